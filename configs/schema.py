@@ -1,0 +1,108 @@
+"""Small validation helpers shared by every config loader: each error names the file and the key."""
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+CONFIG_DIR = Path(__file__).resolve().parent
+
+
+class ConfigError(ValueError):
+    """A config file is missing, unreadable, or has a missing, unknown or out-of-range entry."""
+
+    def __init__(self, path: Path | str, key: str, problem: str) -> None:
+        self.path = str(path)
+        self.key = key
+        self.problem = problem
+        super().__init__(f"{self.path}: '{key}': {problem}")
+
+
+def read_toml(path: Path | str) -> dict[str, Any]:
+    """Parse a TOML file; a missing file or a syntax error becomes a ConfigError naming the file."""
+    p = Path(path)
+    try:
+        with p.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(p, "<file>", "file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(p, "<file>", f"not valid TOML: {exc}") from None
+
+
+class Table:
+    """A view of one TOML table that tracks which keys were read, so leftovers (misspelt keys) are errors."""
+
+    def __init__(self, data: Any, path: Path | str, prefix: str = "") -> None:
+        self.path = path
+        self.prefix = prefix
+        if not isinstance(data, dict):
+            raise ConfigError(path, prefix or "<root>", "expected a table")
+        self.data = data
+        self._used: set[str] = set()
+
+    def key(self, name: str) -> str:
+        return f"{self.prefix}.{name}" if self.prefix else name
+
+    def _get(self, name: str, default: Any = ...) -> Any:
+        if name not in self.data:
+            if default is ...:
+                raise ConfigError(self.path, self.key(name), "missing")
+            return default
+        self._used.add(name)
+        return self.data[name]
+
+    def has(self, name: str) -> bool:
+        return name in self.data
+
+    def table(self, name: str) -> "Table":
+        return Table(self._get(name), self.path, self.key(name))
+
+    def number(self, name: str, lo: float = -math.inf, hi: float = math.inf, default: Any = ...) -> float:
+        """A finite number in [lo, hi]."""
+        v = self._get(name, default)
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ConfigError(self.path, self.key(name), f"expected a number, got {v!r}")
+        v = float(v)
+        if not math.isfinite(v) or not lo <= v <= hi:
+            raise ConfigError(self.path, self.key(name), f"{v} is out of range [{lo}, {hi}]")
+        return v
+
+    def integer(self, name: str, lo: int, hi: int, default: Any = ...) -> int:
+        v = self._get(name, default)
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise ConfigError(self.path, self.key(name), f"expected an integer, got {v!r}")
+        if not lo <= v <= hi:
+            raise ConfigError(self.path, self.key(name), f"{v} is out of range [{lo}, {hi}]")
+        return v
+
+    def string(self, name: str, choices: tuple[str, ...] | None = None, default: Any = ...) -> str:
+        v = self._get(name, default)
+        if not isinstance(v, str):
+            raise ConfigError(self.path, self.key(name), f"expected a string, got {v!r}")
+        if choices is not None and v not in choices:
+            raise ConfigError(self.path, self.key(name), f"{v!r} is not one of {', '.join(choices)}")
+        return v
+
+    def vector(self, name: str, n: int, lo: float = -math.inf, hi: float = math.inf) -> list[float]:
+        v = self._get(name)
+        if not isinstance(v, list) or len(v) != n:
+            raise ConfigError(self.path, self.key(name), f"expected a list of {n} numbers, got {v!r}")
+        out = []
+        for i, x in enumerate(v):
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) or not lo <= x <= hi:
+                raise ConfigError(self.path, f"{self.key(name)}[{i}]", f"{x!r} is not a number in [{lo}, {hi}]")
+            out.append(float(x))
+        return out
+
+    def names(self) -> list[str]:
+        """All keys, marking them read (for tables whose keys are data, e.g. derivative names)."""
+        self._used.update(self.data)
+        return list(self.data)
+
+    def finish(self) -> None:
+        """Raise on any key that was never read: a misspelt or unknown entry."""
+        extra = sorted(set(self.data) - self._used)
+        if extra:
+            raise ConfigError(self.path, self.key(extra[0]), "unknown key (misspelt?)")

@@ -1,0 +1,35 @@
+"""Build hook for the one compiled kernel: the small dense Riccati solver (autopilot/control/_care.c).
+
+Everything else is configured in pyproject.toml. If the compiler is missing the kernel is skipped and the
+pure-numpy path of autopilot.control.riccati is used (same algorithm, slower)."""
+from setuptools import Extension, setup
+from setuptools.command.build_ext import build_ext
+
+
+class OptionalBuildExt(build_ext):
+    """Build C extensions, but never fail the install because of them."""
+
+    def run(self) -> None:
+        try:
+            super().run()
+        except Exception as exc:  # noqa: BLE001 - any compiler problem means: fall back to numpy
+            print(f"warning: optional C kernel not built ({exc}); using the numpy path")
+
+    def build_extension(self, ext: Extension) -> None:
+        try:
+            super().build_extension(ext)
+        except Exception as exc:  # noqa: BLE001
+            print(f"warning: optional C kernel {ext.name} not built ({exc}); using the numpy path")
+
+
+setup(
+    ext_modules=[
+        Extension(
+            "autopilot.control._care",
+            sources=["autopilot/control/_care.c"],
+            extra_compile_args=["-O2"],
+            optional=True,
+        )
+    ],
+    cmdclass={"build_ext": OptionalBuildExt},
+)

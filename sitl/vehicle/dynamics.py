@@ -1,0 +1,181 @@
+"""6-DOF nonlinear NPS AUV model, eq. (2) in Fossen's form:
+
+    M nu_dot + C_RB(nu) nu + [C_A(nu_r) nu_r + D(nu_r) nu_r] + g(eta) = tau_fins + tau_prop + tau_ext
+
+with nu_r = nu - nu_c the velocity relative to an irrotational ocean current that is constant in NED.
+
+- M = M_RB + M_A from the vehicle file (added mass from the acceleration derivatives).
+- C_RB(nu) is derived from M_RB by Fossen's skew-symmetric construction (Fossen 2011, eq. 3.56), which
+  fixes both the heave sign (m (w_dot - u q) = Z, i.e. (Z_q + m u0) q in the linear model) and the
+  (I_z - I_x) p r pitch term that the 2024 MSS rewrite got wrong.
+- The Healey & Lienard velocity derivatives are captive-model (PMM) totals: they already contain the
+  ideal-fluid part C_A(nu_r) nu_r (the Munk moment among it). Adding C_A built from M_A on top would count
+  it twice (the linear yaw coefficient of v would move from -0.050 to -0.333 1/s at 1.63 m/s, see
+  tests/test_physics.py), so the bracket is evaluated as the measured derivative terms
+  sum value * r_k * product(terms) plus strip-theory cross-flow drag.
+- Restoring g(eta) from W, B, r_G, r_B; fins and propeller after Healey & Lienard (MSS form).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from configs.vehicle import VehicleConfig
+from sitl.vehicle.actuators import ActuatorModel
+from sitl.vehicle.integrator import rk4_step
+from sitl.vehicle.kinematics import euler_rate_matrix, rotation_body_to_ned
+
+# State vector layout: nu (6), eta (6), actuators (5).
+NU = slice(0, 6)
+ETA = slice(6, 12)
+ACT = slice(12, 17)
+N_STATE = 17
+
+# Variables a derivative's monomial may contain, indices into the per-call vector z (0 is the constant 1).
+_Z_INDEX = {"u": 1, "v": 2, "w": 3, "p": 4, "q": 5, "r": 6, "dr": 7, "ds": 8, "db2": 9, "eps": 10}
+_MAX_FACTORS = 5
+_U_MIN_PROP_M_S = 0.1  # floor of |u| in the propeller advance ratio, which is singular at rest
+
+
+@dataclass
+class Environment:
+    """Inputs held constant over one integration step."""
+
+    current_ned_m_s: np.ndarray  # (3,) water velocity in NED
+    tau_ext: np.ndarray  # (6,) extra body force/moment (disturbance), N and N m
+
+
+def still_water() -> Environment:
+    return Environment(np.zeros(3), np.zeros(6))
+
+
+class SixDofModel:
+    """The NPS AUV as a pure function x_dot = f(x, command, environment), plus a fixed-step RK4."""
+
+    def __init__(self, cfg: VehicleConfig) -> None:
+        self.cfg = cfg
+        self.m_rb = cfg.rigid_body_mass_matrix()
+        self.m_a = cfg.added_mass_matrix()
+        self.m_inv = np.linalg.inv(self.m_rb + self.m_a)
+        self.actuators = ActuatorModel(cfg)
+        derivs = list(cfg.hydro.values())
+        self._coeff = np.array([d.value * cfg.r(d.scale_k) for d in derivs])
+        self._dof = np.array([d.dof for d in derivs])
+        idx = np.zeros((len(derivs), _MAX_FACTORS), dtype=int)
+        for i, d in enumerate(derivs):
+            idx[i, : len(d.terms)] = [_Z_INDEX[t] for t in d.terms]
+        self._idx = idx
+        L = cfg.length_m
+        dx = L / cfg.cf_strips
+        self._cf_x = -L / 2 + dx * (np.arange(cfg.cf_strips) + 0.5)
+        self._cf_k = 0.5 * cfg.rho_kg_m3 * dx
+        self._r2 = cfg.r(2)
+        self._ct = cfg.prop_ct_coeff * L**2 / 2.0
+        self._sqrt_ct1 = math.sqrt(self._ct + 1.0) - 1.0
+        self._w = cfg.weight_n
+        self._b = cfg.buoyancy_n
+        self._rg = np.array(cfg.r_g_m)
+        self._rb = np.array(cfg.r_b_m)
+
+    # -- force terms ---------------------------------------------------------------------------------
+    def propeller_factor(self, u_r: float, n_rpm: float) -> tuple[float, float]:
+        """Thrust-deduction surge force X_prop and the propeller factor eps (0 at the equilibrium speed)."""
+        cfg = self.cfg
+        kn = cfg.prop_advance_k_m * n_rpm * 2.0 * math.pi / 60.0
+        x_prop = self._r2 * cfg.prop_cd0 * (abs(kn) * kn - abs(u_r) * u_r)
+        if n_rpm == 0.0:
+            return x_prop, -1.0
+        u_eff = math.copysign(max(abs(u_r), _U_MIN_PROP_M_S), u_r if u_r != 0.0 else 1.0)
+        eta = kn / u_eff
+        ct = self._ct * eta * abs(eta)
+        sign = math.copysign(1.0, n_rpm) * math.copysign(1.0, u_eff)
+        eps = -1.0 + sign * (math.sqrt(abs(ct) + 1.0) - 1.0) / self._sqrt_ct1
+        return x_prop, eps
+
+    def hydrodynamic(self, nu_r: np.ndarray, act: np.ndarray, eps: float) -> np.ndarray:
+        """Measured derivative terms (velocity, fin and propeller-coupling), N and N m."""
+        z = np.array(
+            [1.0, nu_r[0], nu_r[1], nu_r[2], nu_r[3], nu_r[4], nu_r[5], act[0], act[1], act[2] + act[3], eps]
+        )
+        return np.bincount(self._dof, self._coeff * z[self._idx].prod(axis=1), minlength=6)
+
+    def crossflow(self, nu_r: np.ndarray) -> np.ndarray:
+        """Strip-theory cross-flow drag of a block-shaped hull (MSS form), integrated over the length."""
+        cfg = self.cfg
+        x = self._cf_x
+        vs = nu_r[1] + x * nu_r[5]
+        ws = nu_r[2] - x * nu_r[4]
+        ucf = np.sqrt(vs * vs + ws * ws) + 1e-9
+        drag = (cfg.cf_cdy * cfg.cf_height_m * vs * vs + cfg.cf_cdz * cfg.cf_width_m * ws * ws) / ucf
+        fy = -self._cf_k * drag * vs
+        fz = -self._cf_k * drag * ws
+        # moments about the origin of forces acting at (x, 0, 0): M = -x Z, N = x Y
+        return np.array([0.0, fy.sum(), fz.sum(), 0.0, -(x * fz).sum(), (x * fy).sum()])
+
+    def coriolis_rigid_body(self, nu: np.ndarray) -> np.ndarray:
+        """C_RB(nu) nu from M_RB: [nu2 x a1; nu1 x a1 + nu2 x a2], a = M_RB nu (Fossen 2011, eq. 3.56)."""
+        a = self.m_rb @ nu
+        n1, n2 = nu[:3], nu[3:]
+        return np.concatenate([_cross(n2, a[:3]), _cross(n1, a[:3]) + _cross(n2, a[3:])])
+
+    def restoring(self, phi: float, theta: float) -> np.ndarray:
+        """g(eta): gravity and buoyancy (Fossen 2011, eq. 4.6)."""
+        W, B, rg, rb = self._w, self._b, self._rg, self._rb
+        cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+        return np.array(
+            [
+                (W - B) * st,
+                -(W - B) * ct * sf,
+                -(W - B) * ct * cf,
+                -(rg[1] * W - rb[1] * B) * ct * cf + (rg[2] * W - rb[2] * B) * ct * sf,
+                (rg[2] * W - rb[2] * B) * st + (rg[0] * W - rb[0] * B) * ct * cf,
+                -(rg[0] * W - rb[0] * B) * ct * sf - (rg[1] * W - rb[1] * B) * st,
+            ]
+        )
+
+    def generalized_force(self, x: np.ndarray, env: Environment) -> np.ndarray:
+        """Everything on the right of M nu_dot = ... at state x (actuators at their actual positions)."""
+        nu, act = x[NU], x[ACT]
+        phi, theta, psi = x[9], x[10], x[11]
+        rot = rotation_body_to_ned(phi, theta, psi)
+        vc = rot.T @ env.current_ned_m_s
+        nu_r = nu.copy()
+        nu_r[:3] -= vc
+        x_prop, eps = self.propeller_factor(nu_r[0], act[4])
+        tau = self.hydrodynamic(nu_r, act, eps) + self.crossflow(nu_r)
+        tau[0] += x_prop
+        tau += env.tau_ext - self.coriolis_rigid_body(nu) - self.restoring(phi, theta)
+        # M_A acts on the relative acceleration; for a current constant in NED, d/dt(nu_c) = nu_c x omega.
+        tau += self.m_a[:, :3] @ _cross(vc, nu[3:])
+        return tau
+
+    def derivative(self, x: np.ndarray, command_sat: np.ndarray, env: Environment) -> np.ndarray:
+        """x_dot = f(x, u): eq. (2) for nu, eq. (1) for eta, actuator dynamics for the fins and propeller."""
+        nu = x[NU]
+        phi, theta, psi = x[9], x[10], x[11]
+        xdot = np.empty(N_STATE)
+        xdot[NU] = self.m_inv @ self.generalized_force(x, env)
+        xdot[6:9] = rotation_body_to_ned(phi, theta, psi) @ nu[:3]
+        xdot[9:12] = euler_rate_matrix(phi, theta) @ nu[3:]
+        xdot[ACT] = self.actuators.derivative(x[ACT], command_sat)
+        return xdot
+
+    def step(self, x: np.ndarray, command: np.ndarray, env: Environment, dt: float) -> np.ndarray:
+        """Advance the state by dt with RK4; the command is saturated and held over the step."""
+        u = self.actuators.saturate(np.asarray(command, dtype=float))
+        return rk4_step(lambda s: self.derivative(s, u, env), x, dt)
+
+    def trim_state(self, u_m_s: float, depth_m: float = 0.0, psi_rad: float = 0.0) -> np.ndarray:
+        """Straight, level run at speed u with neutral fins and the equilibrium propeller speed."""
+        x = np.zeros(N_STATE)
+        x[0] = u_m_s
+        x[8] = depth_m
+        x[11] = psi_rad
+        x[16] = self.cfg.propeller_rpm_for_speed(u_m_s)
+        return x
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
