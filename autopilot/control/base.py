@@ -1,0 +1,56 @@
+"""What every heading or depth control law shares: its explicit state, its output, the error vector."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot.control.design_model import DesignModel, Subsystem
+
+
+@dataclass(frozen=True)
+class LawState:
+    """Everything a law remembers between calls (immutable; each update returns a new one)."""
+
+    t_s: float | None = None  # time of the previous update
+    nu: float = 0.0  # super-twisting integrator (rad of fin)
+    e_int: float = 0.0  # integral of the output error (rad s or m s)
+    fin_rad: float = 0.0  # previous command
+
+
+@dataclass(frozen=True)
+class LawOutput:
+    fin_rad: float  # the command, within the fin limits
+    sigma: float  # sliding variable
+    u_eq_rad: float  # equivalent (state-feedback) part
+    u_sw_rad: float  # switching / higher-order part
+
+
+def tracking_error(subsystem: Subsystem, x: np.ndarray, x_d: np.ndarray) -> np.ndarray:
+    """x - x_d, with the heading error wrapped to [-pi, pi)."""
+    e = np.asarray(x, dtype=float) - np.asarray(x_d, dtype=float)
+    if subsystem is Subsystem.HEADING:
+        e[2] = (e[2] + math.pi) % (2.0 * math.pi) - math.pi
+    return e
+
+
+def elapsed(state: LawState, t_s: float) -> float:
+    """Time since the previous update, 0 on the first call or if time did not advance."""
+    return 0.0 if state.t_s is None else max(0.0, t_s - state.t_s)
+
+
+class SpeedScheduled:
+    """Caches a design per speed bin: the design models depend on speed, and speed changes slowly."""
+
+    def __init__(self, model: DesignModel, speed_bin_m_s: float = 0.02) -> None:
+        self.model = model
+        self.bin = speed_bin_m_s
+        self._cache: dict[int, object] = {}
+
+    def get(self, speed_m_s: float, build):
+        key = int(round(max(speed_m_s, 0.3) / self.bin))
+        if key not in self._cache:
+            a, b = self.model.linear(key * self.bin)
+            self._cache[key] = build(a, b)
+        return self._cache[key]

@@ -1,0 +1,105 @@
+"""Decoupled heading and depth design models (eqs. 11 and 12), built from the vehicle file at a given speed,
+and their state-dependent coefficient (SDC) form A(x), B(x) for the SDRE of eqs. (16)-(19).
+
+Heading, x = [v, r, psi], input rudder:   M_h [v r]_dot = F_h(u) [v r] + b_h(u) delta_r,  psi_dot = r.
+Depth,   x = [w, q, theta, z], stern plane: M_d [w q]_dot = F_d(u) [w q theta] + b_d(u) delta_s,
+         theta_dot = q, z_dot = w cos(theta) - u sin(theta).
+
+Two typos of the paper are corrected here (the physics decides; tests/test_control_design.py checks both
+against the 6-DOF model's Jacobian): in (11) the (2, 1) entry is N_v, not N_r; in (12) the heave-pitch
+coupling is (Z_q + m u0) (Newton: m (w_dot - u q) = Z), not (Z_q - m u0), and the z row is
+z_dot = w - u0 theta (the paper drops the w). The restoring moment is -(z_G W - z_B B) sin(theta).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+
+from configs.vehicle import VehicleConfig
+
+
+class Subsystem(str, Enum):
+    HEADING = "heading"
+    DEPTH = "depth"
+
+
+@dataclass(frozen=True)
+class _Coefficients:
+    m_inv: np.ndarray  # inverse of the 2x2 mass block
+    lin: np.ndarray  # 2 x n_dyn speed-proportional coefficients (multiply by u)
+    const: np.ndarray  # 2 x n_dyn speed-independent coefficients (restoring)
+    fin: np.ndarray  # (2,) fin coefficients (multiply by u^2)
+    quad: np.ndarray  # (2,) quadratic cross-flow drag coefficients (multiply by |x_i|)
+
+
+class DesignModel:
+    """Linear (eq. 11 / 12) and SDC models of one subsystem; pure functions of state and speed."""
+
+    def __init__(self, cfg: VehicleConfig, subsystem: Subsystem) -> None:
+        self.subsystem = Subsystem(subsystem)
+        m = cfg.mass_kg
+        xg, _, zg = cfg.r_g_m
+        mm = cfg.mass_matrix()
+        d = cfg.dim
+        rho2 = 0.5 * cfg.rho_kg_m3
+        L = cfg.length_m
+        # strip-theory cross-flow drag of a block section, at zero angle of attack of the other component:
+        # Y = -rho/2 Cdy H L |v| v, N = -rho/2 Cdy H (L^4 / 32) |r| r (and likewise in heave and pitch)
+        if self.subsystem is Subsystem.HEADING:
+            idx = [1, 5]
+            lin = np.array([[d("Yv"), d("Yr") - m], [d("Nv"), d("Nr") - m * xg]])
+            const = np.zeros((2, 2))
+            fin = np.array([d("Ydr"), d("Ndr")])
+            cd, h = cfg.cf_cdy, cfg.cf_height_m
+            self.n = 3
+            self.output = 2  # psi
+        else:
+            idx = [2, 4]
+            zgw = zg * cfg.weight_n - cfg.r_b_m[2] * cfg.buoyancy_n
+            lin = np.array([[d("Zw"), d("Zq") + m, 0.0], [d("Muw"), d("Muq") - m * xg, 0.0]])
+            const = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, -zgw]])
+            fin = np.array([d("Zds"), d("Mds")])
+            cd, h = cfg.cf_cdz, cfg.cf_width_m
+            self.n = 4
+            self.output = 3  # z
+        quad = -rho2 * cd * h * np.array([L, L**4 / 32.0])
+        self._c = _Coefficients(np.linalg.inv(mm[np.ix_(idx, idx)]), lin, const, fin, quad)
+
+    def linear(self, speed_m_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """A, B of eq. (11) or (12) at straight-run speed u0."""
+        x0 = np.zeros(self.n)
+        return self.sdc(x0, speed_m_s, quadratic=False)
+
+    def sdc(self, x: np.ndarray, speed_m_s: float, quadratic: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """State-dependent coefficients with f(x) = A(x) x + B(x) u exactly for this model:
+        speed dependence of every coefficient, sin(theta)/theta in restoring and depth rate, |v| v drag."""
+        c, u = self._c, speed_m_s
+        ndyn = c.lin.shape[1]
+        f = c.lin * u + c.const
+        if self.subsystem is Subsystem.DEPTH:
+            th = x[2]
+            f = f.copy()
+            f[1, 2] *= _sinc(th)
+        if quadratic:
+            f = f.copy()
+            f[0, 0] += c.quad[0] * abs(x[0])
+            f[1, 1] += c.quad[1] * abs(x[1])
+        a = np.zeros((self.n, self.n))
+        a[:2, :ndyn] = c.m_inv @ f
+        b = np.zeros((self.n, 1))
+        b[:2, 0] = c.m_inv @ (c.fin * u * u)
+        if self.subsystem is Subsystem.HEADING:
+            a[2, 1] = 1.0
+        else:
+            th = x[2]
+            a[2, 1] = 1.0
+            a[3, 0] = math.cos(th)
+            a[3, 2] = -u * _sinc(th)
+        return a, b
+
+
+def _sinc(th: float) -> float:
+    return 1.0 - th * th / 6.0 if abs(th) < 1e-4 else math.sin(th) / th

@@ -1,0 +1,49 @@
+"""Sliding mode control of eqs. (5)-(10):
+
+    u = -k^T x + h^T x_d_dot / (h^T b) - K_sigma sgn(h^T b) s(sigma),   sigma = h^T (x - x_d)
+
+with s = sgn (eq. 8), sat(sigma / Phi) (eq. 9) or tanh(sigma / Phi) (eq. 10). As in eq. (8), K_sigma is in
+fin radians ("corresponding to the maximum value of the controller input"); its sign follows h^T b so that
+sigma sigma_dot < 0. The feedback acts on the state itself, so h^T A_c x = 0 cancels exactly (eq. 6)."""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from autopilot.control.base import LawOutput, LawState, SpeedScheduled, elapsed, tracking_error
+from autopilot.control.design_model import DesignModel
+from autopilot.control.sliding import SWITCHES, Surface, design_surface
+
+
+class SlidingModeControl:
+    """Healey & Lienard SMC of one subsystem (no internal state besides the time stamp)."""
+
+    def __init__(self, model: DesignModel, poles: tuple[float, ...], k_sigma_rad: float, phi: float, switch: str,
+                 fin_max_rad: float) -> None:
+        self.model = model
+        self.name = f"smc_{switch}"
+        self.poles = tuple(poles)
+        self.k_sigma = k_sigma_rad
+        self.phi = phi
+        self.switch = SWITCHES[switch]
+        self.fin_max = fin_max_rad
+        self._designs = SpeedScheduled(model)
+
+    def surface(self, speed_m_s: float) -> Surface:
+        return self._designs.get(speed_m_s, lambda a, b: design_surface(a, b, self.poles, self.model.output))
+
+    def initial_state(self) -> LawState:
+        return LawState()
+
+    def update(self, state: LawState, t_s: float, x: np.ndarray, x_d: np.ndarray, speed_m_s: float,
+               x_d_dot: np.ndarray | None = None) -> tuple[LawOutput, LawState]:
+        srf = self.surface(speed_m_s)
+        e = tracking_error(self.model.subsystem, x, x_d)
+        sigma = float(srf.h @ e)
+        u_eq = -float(srf.k @ x)
+        ff = float(srf.h @ x_d_dot) / srf.hb if x_d_dot is not None else 0.0
+        u_sw = ff - self.k_sigma * math.copysign(1.0, srf.hb) * self.switch(sigma, self.phi)
+        fin = float(np.clip(u_eq + u_sw, -self.fin_max, self.fin_max))
+        return LawOutput(fin, sigma, u_eq, u_sw), replace(state, t_s=t_s, fin_rad=fin)

@@ -1,0 +1,71 @@
+"""Load and validate configs/control.toml: the selected control law and the gains of every law."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from configs.schema import CONFIG_DIR, ConfigError, Table, read_toml
+
+DEFAULT_CONTROL = CONFIG_DIR / "control.toml"
+LAWS = ("smc_sign", "smc_sat", "smc_tanh", "hosmc", "sdre_hosmc")
+
+
+@dataclass(frozen=True)
+class SubsystemGains:
+    poles: tuple[float, ...]
+    smc_k_rad: float
+    ref_omega: float
+    ref_rate_max: float
+    smc_phi: float
+    st_k1: float
+    st_k2: float
+    sdre_q: tuple[float, ...]
+    sdre_r: float
+    sdre_k1: float
+    sdre_k2: float
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    path: str
+    law: str
+    heading: SubsystemGains
+    depth: SubsystemGains
+
+
+def _gains(t: Table, n: int, rate_key: str) -> SubsystemGains:
+    poles = tuple(t.vector("poles", n, -20.0, 0.0))
+    if sum(1 for p in poles if p == 0.0) != 1:
+        raise ConfigError(t.path, t.key("poles"), "exactly one pole must be 0 (the sliding direction)")
+    if len(set(poles)) != n:
+        raise ConfigError(t.path, t.key("poles"), "poles must be distinct (single-input pole placement)")
+    g = SubsystemGains(
+        poles=poles,
+        smc_k_rad=math.radians(t.number("smc_k_deg", 0.0, 45.0)),
+        ref_omega=t.number("ref_omega_rad_s", 0.001, 10.0),
+        ref_rate_max=t.number(rate_key, 1e-3, 100.0) * (math.pi / 180.0 if rate_key.endswith("deg_s") else 1.0),
+        smc_phi=t.number("smc_phi", 1e-6, 100.0),
+        st_k1=t.number("st_k1", 0.0, 10.0),
+        st_k2=t.number("st_k2", 0.0, 10.0),
+        sdre_q=tuple(t.vector("sdre_q", n + 1, 1e-9, 1e9)),  # positive definite, as the solver requires
+        sdre_r=t.number("sdre_r", 1e-9, 1e9),
+        sdre_k1=t.number("sdre_k1", 0.0, 10.0),
+        sdre_k2=t.number("sdre_k2", 0.0, 10.0),
+    )
+    t.finish()
+    return g
+
+
+def load_control(path: Path | str = DEFAULT_CONTROL) -> ControlConfig:
+    """Read and validate the control file; problems raise ConfigError naming the key and the file."""
+    path = Path(path)
+    root = Table(read_toml(path), path)
+    cfg = ControlConfig(
+        path=str(path),
+        law=root.string("law", LAWS),
+        heading=_gains(root.table("heading"), 3, "ref_rate_max_deg_s"),
+        depth=_gains(root.table("depth"), 4, "ref_rate_max_m_s"),
+    )
+    root.finish()
+    return cfg
