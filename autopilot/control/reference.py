@@ -1,8 +1,13 @@
 """Reference models that turn a heading or depth step into a smooth, feasible desired state x_d(t) with its
 derivative x_d_dot, the "desired trajectory" of the paper's eq. (4) and the h^T x_d_dot term of eq. (7).
 
-Second-order, critically damped, with a rate limit (as in Fossen's MSS heading autopilots): the output
-rate never exceeds r_max (heading) or the vertical speed limit (depth). Pure: state in, state out.
+Second order, critically damped, rate limited, with a continuous acceleration:
+
+    y_dot_cmd = r_max sat(omega (target - y) / r_max),   y_ddot = (y_dot_cmd - y_dot) / tau,  tau = 1 / (4 omega)
+
+so the output rate never exceeds r_max (heading turn rate, or the vertical-speed limit in depth) and the
+acceleration has no jumps (a jump would appear in q_d = -z_ddot_d / u and kick the fins). Small steps give
+y'' + 4 omega y' + 4 omega^2 y = 4 omega^2 target: critically damped at 2 omega. Pure: state in, state out.
 """
 from __future__ import annotations
 
@@ -25,11 +30,11 @@ def wrap_pi(a: float) -> float:
 
 def reference_step(s: RefState, target: float, dt: float, omega: float, rate_max: float,
                    angular: bool = False) -> RefState:
-    """Advance the reference by dt towards target (semi-implicit Euler, rate clipped)."""
+    """Advance the reference by dt towards target (semi-implicit Euler)."""
     err = wrap_pi(target - s.y) if angular else target - s.y
-    acc = omega * omega * err - 2.0 * omega * s.y_dot
-    y_dot = max(-rate_max, min(rate_max, s.y_dot + acc * dt))
-    acc = (y_dot - s.y_dot) / dt if dt > 0 else 0.0
+    rate_cmd = max(-rate_max, min(rate_max, omega * err))
+    acc = (rate_cmd - s.y_dot) * 4.0 * omega
+    y_dot = s.y_dot + acc * dt
     y = s.y + y_dot * dt
     return RefState(wrap_pi(y) if angular else y, y_dot, acc)
 
