@@ -128,9 +128,18 @@ def test_linear_subsystems_match_reference(model):
     np.testing.assert_allclose(J[np.ix_(h, h)], REF_HEADING_A, atol=5e-3)
     np.testing.assert_allclose(J[np.ix_(d, [2, 4, 10])], REF_DEPTH_A, atol=5e-3)
     assert J[10, 4] == pytest.approx(1.0) and J[8, 10] == pytest.approx(-U0) and J[8, 2] == pytest.approx(1.0)
-    # Adding C_A(nu) built from M_A would double count the measured Munk moment (see the module docstring):
-    # the yaw-from-sway coefficient would be about -0.333 instead of -0.050.
+    # Adding C_A(nu_r) built from M_A (Fossen's construction) would double count the measured Munk moment
+    # (see the module docstring): the yaw-from-sway coefficient moves far from the data set's.
+    ca = numeric_jacobian(lambda nu: added_mass_coriolis(model.m_a, nu), x0[:6])
+    a_with_ca = np.linalg.solve(M[np.ix_(h, h)], G[np.ix_(h, h)] - ca[np.ix_(h, h)])
     assert a_head[1, 0] == pytest.approx(-0.04992, abs=1e-4)
+    assert a_with_ca[1, 0] < -0.3  # about -0.333 1/s: not the vehicle of the reference note
+
+
+def added_mass_coriolis(m_a: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    """C_A(nu) nu from M_A (Fossen 2011, eq. 6.43), only to show what adding it would do."""
+    a = m_a @ nu
+    return np.concatenate([np.cross(nu[3:], a[:3]), np.cross(nu[:3], a[:3]) + np.cross(nu[3:], a[3:])])
 
 
 def test_unpowered_vehicle_slows_down_and_settles(model):

@@ -1,0 +1,108 @@
+"""Line-of-Sight path following (paper section V.D, eq. 24) with integral LoS for current drift.
+
+Path: waypoints p_0 ... p_m in the horizontal plane (x north, y east). On the active leg p_i -> p_i+1 with
+path angle alpha_i, a vehicle at p has along-track distance s and cross-track error e (positive to starboard
+of the leg):
+
+    s = (p - p_i) . t_i,     e = -(x - x_i) sin(alpha_i) + (y - y_i) cos(alpha_i)
+
+The LoS point lies a lookahead distance Delta ahead of the projection on the leg,
+p_los = p_i + (s + Delta) t_i, and eq. (24) psi_LoS = atan2(y_los - y, x_los - x) is, in closed form,
+psi_LoS = alpha_i - atan(e / Delta).
+
+Integral LoS (Borhaug, Pavlov and Pettersen 2008) removes the steady cross-track error a current causes:
+
+    psi_d = alpha_i - atan((e + kappa y_int) / Delta),   y_int_dot = Delta e / (Delta^2 + (e + kappa y_int)^2)
+
+(kappa = 0 gives plain LoS). y_int is bounded (anti-windup) and kept across legs: the current does not change
+when the leg does. Waypoint switching: circle of acceptance (|p - p_i+1| <= R) or along-track
+(s >= L_i - R); in both modes a leg whose end has been passed (s >= L_i) is left. The last waypoint is
+reached only when its perpendicular plane is crossed (s >= L): the end of a docking path is the dock's
+entrance, to be met, not cut short. Pure: state in, state out.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class LosParams:
+    lookahead_m: float
+    acceptance_radius_m: float
+    switching: str = "along_track"  # "circle" or "along_track"
+    integral_gain: float = 0.0  # kappa of integral LoS; 0 = plain LoS
+    integral_limit_m: float = 20.0  # |kappa y_int| bound
+
+    def __post_init__(self) -> None:
+        if not self.lookahead_m > 0 or not self.acceptance_radius_m > 0:
+            raise ValueError("lookahead and acceptance radius must be positive")
+        if self.switching not in ("circle", "along_track"):
+            raise ValueError(f"switching must be 'circle' or 'along_track', not {self.switching!r}")
+        if self.integral_gain < 0 or self.integral_limit_m < 0:
+            raise ValueError("integral gain and limit must be >= 0")
+
+
+@dataclass(frozen=True)
+class LosState:
+    leg: int = 0  # active leg: from waypoint leg to leg + 1
+    y_int: float = 0.0  # integral-LoS state (m)
+    t_s: float | None = None
+    done: bool = False  # the last waypoint has been reached
+
+
+@dataclass(frozen=True)
+class LosOutput:
+    psi_d_rad: float  # desired heading
+    xte_m: float  # cross-track error, positive to starboard of the leg
+    along_track_m: float  # along the active leg from its start
+    leg: int
+    dist_to_wp_m: float  # to the end of the active leg
+    done: bool
+
+
+def leg_geometry(path: np.ndarray, leg: int, pos: np.ndarray) -> tuple[float, float, float, float]:
+    """(alpha, s, e, leg_length) of pos relative to leg `leg` of the path."""
+    x0, y0 = path[leg]
+    x1, y1 = path[leg + 1]
+    dx, dy = x1 - x0, y1 - y0
+    length = math.hypot(dx, dy)
+    alpha = math.atan2(dy, dx)
+    ca, sa = (dx / length, dy / length) if length > 0 else (1.0, 0.0)
+    px, py = pos[0] - x0, pos[1] - y0
+    return alpha, px * ca + py * sa, -px * sa + py * ca, length
+
+
+def los_step(params: LosParams, path: np.ndarray, state: LosState, t_s: float,
+             pos_xy: np.ndarray) -> tuple[LosOutput, LosState]:
+    """One guidance step: leg switching, cross-track error and the (integral) LoS heading of eq. (24)."""
+    path = np.asarray(path, dtype=float)
+    if path.ndim != 2 or path.shape[1] != 2 or len(path) < 2:
+        raise ValueError("a path needs at least two (x, y) waypoints")
+    last = len(path) - 2
+    leg, done = min(state.leg, last), state.done
+    R = params.acceptance_radius_m
+    while True:
+        alpha, s, e, length = leg_geometry(path, leg, pos_xy)
+        dist = math.hypot(path[leg + 1, 0] - pos_xy[0], path[leg + 1, 1] - pos_xy[1])
+        if leg == last:
+            done = done or s >= length
+            break
+        reached = dist <= R if params.switching == "circle" else s >= length - R
+        if not (reached or s >= length):
+            break
+        leg += 1
+    dt = 0.0 if state.t_s is None else max(0.0, t_s - state.t_s)
+    delta = params.lookahead_m
+    k = params.integral_gain
+    y_int = state.y_int
+    lateral = e + k * y_int
+    if k > 0.0 and not done:
+        y_int += dt * delta * e / (delta * delta + lateral * lateral)
+        lim = params.integral_limit_m / k
+        y_int = max(-lim, min(lim, y_int))
+    psi_d = alpha - math.atan(lateral / delta)
+    psi_d = (psi_d + math.pi) % (2.0 * math.pi) - math.pi
+    return LosOutput(psi_d, e, s, leg, dist, done), LosState(leg, y_int, t_s, done)

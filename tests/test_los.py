@@ -1,0 +1,86 @@
+"""Line-of-Sight guidance (guidance/los.py)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from configs.los import load_los
+from guidance.los import LosParams, LosState, los_step
+
+PATH = np.array([[0.0, 0.0], [100.0, 0.0], [100.0, 100.0], [0.0, 100.0]])
+
+
+def test_eq24_lookahead_point_and_cross_track():
+    p = LosParams(lookahead_m=20.0, acceptance_radius_m=5.0)
+    pos = np.array([30.0, 10.0])  # 10 m to starboard (east) of the northbound first leg
+    out, st = los_step(p, PATH, LosState(), 0.0, pos)
+    assert out.xte_m == pytest.approx(10.0) and out.along_track_m == pytest.approx(30.0) and out.leg == 0
+    # eq. (24): atan2 towards the point 20 m ahead of the projection on the leg
+    los_point = np.array([30.0 + 20.0, 0.0])
+    assert out.psi_d_rad == pytest.approx(math.atan2(los_point[1] - pos[1], los_point[0] - pos[0]))
+    assert out.psi_d_rad == pytest.approx(-math.atan(10.0 / 20.0))  # steer back to port
+
+
+@pytest.mark.parametrize("mode", ["circle", "along_track"])
+def test_waypoint_switching(mode):
+    p = LosParams(lookahead_m=20.0, acceptance_radius_m=5.0, switching=mode)
+    st = LosState()
+    out, st = los_step(p, PATH, st, 0.0, np.array([96.0, 1.0]))
+    assert out.leg == 1  # within 5 m of the first corner
+    out, st = los_step(p, PATH, st, 0.1, np.array([50.0, 1.0]))
+    assert out.leg == 1  # never goes back
+    assert out.xte_m == pytest.approx(50.0)  # leg 1 runs east along x = 100: 50 m to its starboard
+    assert out.psi_d_rad == pytest.approx(math.pi / 2 - math.atan(50.0 / 20.0))  # cut towards the leg
+    out, st = los_step(p, PATH, LosState(leg=2), 0.0, np.array([2.0, 99.0]))
+    assert not out.done  # the last waypoint is met at its perpendicular plane, not within R of it
+    out, st = los_step(p, PATH, st, 0.1, np.array([-0.5, 99.0]))
+    assert out.done and out.leg == 2 and out.dist_to_wp_m == pytest.approx(math.hypot(0.5, 1.0))
+    # a waypoint overshot without entering its circle is still left (along-track past the leg end)
+    out, _ = los_step(LosParams(20.0, 2.0, "circle"), PATH, LosState(), 0.0, np.array([104.0, -9.0]))
+    assert out.leg == 1
+
+
+def simulate_drift(params: LosParams, current_m_s: float, seconds: float = 400.0) -> np.ndarray:
+    """A kinematic vehicle at 1.6 m/s, heading = psi_d, pushed sideways by a current: returns |xte| history."""
+    path = np.array([[0.0, 0.0], [5000.0, 0.0]])
+    pos, st, dt, xte = np.array([0.0, -30.0]), LosState(), 0.1, []
+    for i in range(int(seconds / dt)):
+        out, st = los_step(params, path, st, i * dt, pos)
+        pos = pos + dt * (1.6 * np.array([math.cos(out.psi_d_rad), math.sin(out.psi_d_rad)]) + [0.0, current_m_s])
+        xte.append(out.xte_m)
+    return np.array(xte)
+
+
+def test_integral_los_removes_the_current_offset():
+    plain = simulate_drift(LosParams(20.0, 5.0, integral_gain=0.0), 0.2)
+    ilos = simulate_drift(LosParams(20.0, 5.0, integral_gain=0.3, integral_limit_m=20.0), 0.2)
+    # plain LoS settles where the crab angle balances the drift: e = Delta tan(asin(0.2/1.6)), 2.5 m
+    assert abs(plain[-1]) == pytest.approx(20.0 * math.tan(math.asin(0.2 / 1.6)), rel=0.05)
+    assert abs(ilos[-1]) < 0.05
+    assert np.abs(ilos[-500:]).max() < 0.1
+
+
+def test_integral_state_is_bounded():
+    p = LosParams(20.0, 5.0, integral_gain=0.5, integral_limit_m=5.0)
+    st = LosState()
+    for i in range(5000):
+        _, st = los_step(p, PATH, st, i * 0.1, np.array([10.0, 200.0]))  # far off, never converging
+    assert abs(p.integral_gain * st.y_int) <= 5.0 + 1e-9
+
+
+def test_config_and_bad_params(tmp_path):
+    params = LosParams(**load_los())
+    assert params.lookahead_m > params.acceptance_radius_m
+    with pytest.raises(ValueError):
+        LosParams(lookahead_m=0.0, acceptance_radius_m=1.0)
+    with pytest.raises(ValueError):
+        los_step(params, np.array([[0.0, 0.0]]), LosState(), 0.0, np.zeros(2))
+    from configs.schema import ConfigError
+
+    bad = tmp_path / "los.toml"
+    bad.write_text('lookahead_m = 20.0\nacceptance_radius_m = 8.0\nswitching = "zigzag"\nintegral_gain = 0.3\n'
+                   'integral_limit_m = 15.0\n')
+    with pytest.raises(ConfigError, match="switching"):
+        load_los(bad)
