@@ -29,7 +29,13 @@ setup(
             sources=["autopilot/control/_care.c"],
             extra_compile_args=["-O2"],
             optional=True,
-        )
+        ),
+        Extension(
+            "sitl.vehicle._sixdof",
+            sources=["sitl/vehicle/_sixdof.c"],
+            extra_compile_args=["-O2"],
+            optional=True,
+        ),
     ],
     cmdclass={"build_ext": OptionalBuildExt},
 )

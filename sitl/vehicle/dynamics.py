@@ -14,10 +14,18 @@ with nu_r = nu - nu_c the velocity relative to an irrotational ocean current tha
   tests/test_physics.py), so the bracket is evaluated as the measured derivative terms
   sum value * r_k * product(terms) plus strip-theory cross-flow drag.
 - Restoring g(eta) from W, B, r_G, r_B; fins and propeller after Healey & Lienard (MSS form).
+
+`SixDofModel.step` runs the RK4 step in the optional C kernel `sitl.vehicle._sixdof` (built by setup.py;
+the same formulas term by term, from the arrays precomputed here, agreeing with the Python RK4 to ~1e-15
+relative, see tests/test_sixdof_kernel.py) when it is built; otherwise, or with the environment variable
+`AUV_SIXDOF_NO_KERNEL=1` (any value other than empty/"0") at construction, the Python RK4 of
+`step_python`. `derivative`, `generalized_force` and the force terms are always the Python reference.
 """
 from __future__ import annotations
 
 import math
+import os
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,6 +34,11 @@ from configs.vehicle import VehicleConfig
 from sitl.vehicle.actuators import ActuatorModel
 from sitl.vehicle.integrator import rk4_step
 from sitl.vehicle.kinematics import euler_rate_matrix, rotation_body_to_ned
+
+try:  # optional compiled kernel, built by setup.py (python setup.py build_ext --inplace)
+    from sitl.vehicle import _sixdof as _ckernel
+except ImportError:  # pragma: no cover - depends on the build
+    _ckernel = None
 
 # State vector layout: nu (6), eta (6), actuators (5).
 NU = slice(0, 6)
@@ -49,6 +62,15 @@ class Environment:
 
 def still_water() -> Environment:
     return Environment(np.zeros(3), np.zeros(6))
+
+
+def kernel_available() -> bool:
+    """True if the compiled kernel ``sitl.vehicle._sixdof`` could be imported."""
+    return _ckernel is not None
+
+
+def _kernel_disabled() -> bool:
+    return os.environ.get("AUV_SIXDOF_NO_KERNEL", "").strip() not in ("", "0")
 
 
 class SixDofModel:
@@ -78,6 +100,48 @@ class SixDofModel:
         self._b = cfg.buoyancy_n
         self._rg = np.array(cfg.r_g_m)
         self._rb = np.array(cfg.r_b_m)
+        self._ck = None if _ckernel is None or _kernel_disabled() else self._build_kernel()
+
+    def kernel_params(self) -> dict:
+        """Keyword arguments of `sitl.vehicle._sixdof.Model`: the precomputed arrays and constants above."""
+        cfg = self.cfg
+        f64 = np.ascontiguousarray
+        return dict(
+            m_inv=f64(self.m_inv, dtype=np.float64),
+            m_rb=f64(self.m_rb, dtype=np.float64),
+            m_a3=f64(self.m_a[:, :3], dtype=np.float64),
+            coeff=f64(self._coeff, dtype=np.float64),
+            dof=f64(self._dof, dtype=np.int64),
+            idx=f64(self._idx, dtype=np.int64),
+            cf_x=f64(self._cf_x, dtype=np.float64),
+            cf_k=float(self._cf_k),
+            cf_cdy_h=cfg.cf_cdy * cfg.cf_height_m,
+            cf_cdz_w=cfg.cf_cdz * cfg.cf_width_m,
+            prop_k=float(cfg.prop_advance_k_m),
+            prop_r2_cd0=self._r2 * cfg.prop_cd0,
+            prop_ct=float(self._ct),
+            prop_sqrt_ct1=float(self._sqrt_ct1),
+            weight=float(self._w),
+            buoyancy=float(self._b),
+            r_g=f64(self._rg, dtype=np.float64),
+            r_b=f64(self._rb, dtype=np.float64),
+            limit=f64(self.actuators.limit, dtype=np.float64),
+            inv_lag=f64(self.actuators.inv_lag, dtype=np.float64),
+            rate=f64(self.actuators.rate, dtype=np.float64),
+        )
+
+    def _build_kernel(self):
+        """The C model, parsed once from `kernel_params`; None, with a warning, if it rejects them."""
+        try:
+            return _ckernel.Model(**self.kernel_params())
+        except (TypeError, ValueError) as exc:
+            warnings.warn(f"sitl.vehicle._sixdof rejected the model ({exc}); using the Python RK4", RuntimeWarning)
+            return None
+
+    @property
+    def kernel(self) -> str:
+        """"c" if `step` runs in the compiled kernel, else "python"."""
+        return "c" if self._ck is not None else "python"
 
     # -- force terms ---------------------------------------------------------------------------------
     def propeller_factor(self, u_r: float, n_rpm: float) -> tuple[float, float]:
@@ -163,7 +227,31 @@ class SixDofModel:
         return xdot
 
     def step(self, x: np.ndarray, command: np.ndarray, env: Environment, dt: float) -> np.ndarray:
-        """Advance the state by dt with RK4; the command is saturated and held over the step."""
+        """Advance the state by dt (finite, > 0) with RK4; the command is saturated and held over the step.
+
+        Runs in the C kernel when it is available (see `kernel`), else `step_python`; returns a new array."""
+        ck = self._ck
+        if ck is None:
+            return self.step_python(x, command, env, dt)
+        out = np.empty(N_STATE)
+        try:  # fast path: float64 C-contiguous arrays of the right shapes go straight in
+            return ck.step(x, command, env.current_ned_m_s, env.tau_ext, dt, out)
+        except (TypeError, ValueError):
+            pass
+        # anything else (lists, other dtypes, strided views) is converted; a real error is raised from here
+        f64 = np.ascontiguousarray
+        return ck.step(
+            f64(x, dtype=np.float64),
+            f64(command, dtype=np.float64),
+            f64(env.current_ned_m_s, dtype=np.float64),
+            f64(env.tau_ext, dtype=np.float64),
+            _check_dt(dt),
+            out,
+        )
+
+    def step_python(self, x: np.ndarray, command: np.ndarray, env: Environment, dt: float) -> np.ndarray:
+        """The reference RK4 step in Python/numpy (what the C kernel reproduces)."""
+        dt = _check_dt(dt)
         u = self.actuators.saturate(np.asarray(command, dtype=float))
         return rk4_step(lambda s: self.derivative(s, u, env), x, dt)
 
@@ -175,6 +263,15 @@ class SixDofModel:
         x[11] = psi_rad
         x[16] = self.cfg.propeller_rpm_for_speed(u_m_s)
         return x
+
+
+def _check_dt(dt: float) -> float:
+    if isinstance(dt, (str, bytes)):
+        raise TypeError("step: dt must be a real number")
+    dt = float(dt)
+    if not (math.isfinite(dt) and dt > 0.0):
+        raise ValueError("step: dt must be finite and > 0")
+    return dt
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
