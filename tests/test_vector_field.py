@@ -295,7 +295,7 @@ def test_decimate_keeps_the_ends_and_the_spacing():
 def test_docking_config_loads():
     c = load_docking()
     assert c.first_weights == FIRST and c.second_weights == SECOND
-    assert c.turn_radius_m == 20.0 and c.arrive_radius_m == ARRIVE
+    assert c.turn_radius_m == 35.0 and c.arrive_radius_m == ARRIVE
     s = WeightSchedule(**c.schedule_args())
     assert s.first == FIRST and s.second == SECOND and s.valley_radius_m == c.valley_radius_m
 
@@ -314,9 +314,9 @@ def write_variant(tmp_path: Path, old: str, new: str) -> Path:
         (r"^first = \[0.8, 0.8, 0.5\]", "first = [0.8, -0.8, 0.5]", "weights.first[1]", "not a number in"),
         (r"^second = \[1.0, 1.0, 1.3\]", "second = [1.0, 1.3]", "weights.second", "list of 3"),
         (r"^first = \[0.8, 0.8, 0.5\]", "first = [0.8, 0.8]", "weights.first", "expected 3..16"),
-        (r"^turn_radius_m = 20.0", "turn_radius_m = 0.0", "path.turn_radius_m", "out of range"),
+        (r"^turn_radius_m = 35.0", "turn_radius_m = 0.0", "path.turn_radius_m", "out of range"),
         (r"^step_s = 0.5", "step_s = 0.5\nstep_size = 1", "path.step_size", "unknown key"),
-        (r"^blend_time_s = 30.0", "blend_tim_s = 30.0", "switch.blend_time_s", "missing"),
+        (r"^blend_time_s = 40.0", "blend_tim_s = 40.0", "switch.blend_time_s", "missing"),
         (r"^valley_radius_m = 30.0", "valley_radius_m = 0.8", "switch.valley_radius_m", "arrive_radius_m"),
         (r"^arrive_radius_m = 1.0", 'arrive_radius_m = "1 m"', "path.arrive_radius_m", "expected a number"),
     ],
