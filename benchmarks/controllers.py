@@ -23,6 +23,7 @@ from configs.control import LAWS, ControlConfig, load_control
 from configs.schema import CONFIG_DIR, Table, read_toml
 from configs.vehicle import VehicleConfig, load_vehicle
 from sitl.vehicle.dynamics import Environment, SixDofModel
+from sitl.vehicle.kinematics import rotation_body_to_ned
 
 SCENARIO = CONFIG_DIR / "benchmarks" / "controllers.toml"
 
@@ -77,6 +78,11 @@ def load_scenario(path: Path | str = SCENARIO) -> Scenario:
     return sc
 
 
+def water_relative(x: np.ndarray, current_ned: np.ndarray) -> np.ndarray:
+    """Body-frame velocity relative to the water, nu_1 - R^T v_c (what a water-track log measures)."""
+    return x[:3] - rotation_body_to_ned(x[9], x[10], x[11]).T @ current_ned
+
+
 def perturbed_truth(vehicle: VehicleConfig, seed: int, spread: float) -> VehicleConfig:
     """The truth vehicle: every derivative scaled by a seeded uniform factor in [1 - spread, 1 + spread]."""
     rng = np.random.default_rng(seed)
@@ -94,6 +100,7 @@ class Run:
     fin_cmd: np.ndarray  # commanded fin of the stepped channel (rad)
     fin_actual: np.ndarray
     sigma: np.ndarray
+    reference: np.ndarray  # the reference model's output (rad or m)
     sdre_solver: dict | None
 
 
@@ -115,24 +122,28 @@ def simulate_step(law_name: str, channel: Subsystem, sc: Scenario, vehicle: Vehi
     env = Environment(sc.current_ned, np.concatenate([np.zeros(3), sc.bias_moment]))
     substeps = int(round(1.0 / (sc.control_rate_hz * sc.sim_dt_s)))
     n = int(round((duration_s or sc.duration_s) * sc.control_rate_hz))
-    rec = np.zeros((n, 5))
+    rec = np.zeros((n, 6))
     cmd = np.array([0.0, 0.0, 0.0, 0.0, sc.rpm])
     ref_h, ref_d = RefState(psi0, 0.0), RefState(z0, 0.0)
     gh, gd = control.heading, control.depth
     dt = 1.0 / sc.control_rate_hz
     for i in range(n):
         t = i * dt
-        speed = x[0]  # the comparison feeds true state, as the paper's; the autopilot uses its estimates
+        # The comparison feeds true state, as the paper's; the autopilot uses its estimates. The design models
+        # are written in velocities relative to the water, so the laws get u_r, v_r, w_r.
+        nu_r = water_relative(x, sc.current_ned)
+        speed = nu_r[0]
         xd_h, xdd_h = heading_desired(ref_h)
-        xd_d, xdd_d = depth_desired(ref_d, speed)
-        oh, hs = heading.update(hs, t, x[[1, 5, 11]], xd_h, speed, xdd_h)
-        od, ds = depth.update(ds, t, x[[2, 4, 10, 8]], xd_d, speed, xdd_d)
+        xd_d, xdd_d = depth_desired(ref_d, speed, control.min_speed_m_s)
+        oh, hs = heading.update(hs, t, np.array([nu_r[1], x[5], x[11]]), xd_h, speed, xdd_h)
+        od, ds = depth.update(ds, t, np.array([nu_r[2], x[4], x[10], x[8]]), xd_d, speed, xdd_d)
         ref_h = reference_step(ref_h, psi_d, dt, gh.ref_omega, gh.ref_rate_max, angular=True)
         ref_d = reference_step(ref_d, z_d, dt, gd.ref_omega, gd.ref_rate_max)
         cmd[0], cmd[1] = oh.fin_rad, od.fin_rad
         stepped = oh if channel is Subsystem.HEADING else od
         rec[i] = (t, x[11] if channel is Subsystem.HEADING else x[8], stepped.fin_rad,
-                  x[12] if channel is Subsystem.HEADING else x[13], stepped.sigma)
+                  x[12] if channel is Subsystem.HEADING else x[13], stepped.sigma,
+                  ref_h.y if channel is Subsystem.HEADING else ref_d.y)
         for _ in range(substeps):
             x = model.step(x, cmd, env, sc.sim_dt_s)
     solver = None
@@ -141,7 +152,7 @@ def simulate_step(law_name: str, channel: Subsystem, sc: Scenario, vehicle: Vehi
         solver = {"fast_solves": law.solver.fast_solves, "fallback_solves": law.solver.fallback_solves,
                   "kernel": law.solver.kernel}
     return Run(rec[:, 0], rec[:, 1], psi_d if channel is Subsystem.HEADING else z_d,
-               psi0 if channel is Subsystem.HEADING else z0, rec[:, 2], rec[:, 3], rec[:, 4], solver)
+               psi0 if channel is Subsystem.HEADING else z0, rec[:, 2], rec[:, 3], rec[:, 4], rec[:, 5], solver)
 
 
 def metrics(run: Run, channel: Subsystem, sc: Scenario) -> dict:
@@ -152,8 +163,9 @@ def metrics(run: Run, channel: Subsystem, sc: Scenario) -> dict:
     dt = 1.0 / sc.control_rate_hz
     band = sc.settle_band * abs(step)
     outside = np.nonzero(np.abs(err) > band)[0]
+    # None (null in the JSON) when the output never settles within the band
     settling = float(run.t[outside[-1] + 1]) if len(outside) and outside[-1] + 1 < len(run.t) else (
-        0.0 if not len(outside) else math.inf)
+        0.0 if not len(outside) else None)
     overshoot = max(0.0, float(np.max(err * math.copysign(1.0, step)))) / abs(step) * 100.0
     tail = run.t >= run.t[-1] - sc.steady_window_s
     fin_deg = np.degrees(run.fin_cmd)
@@ -161,6 +173,7 @@ def metrics(run: Run, channel: Subsystem, sc: Scenario) -> dict:
     total = float(np.sum(pxx))
     return {
         "iae": float(np.sum(np.abs(err)) * dt),
+        "iae_ref": float(np.sum(np.abs(run.output - run.reference)) * scale * dt),  # against the reference model
         "settling_time_s": settling,
         "overshoot_pct": overshoot,
         "steady_state_error": float(np.mean(np.abs(err[tail]))),
@@ -195,17 +208,19 @@ def plot(runs: dict, sc: Scenario, out: Path) -> list[str]:
     for ch, name, unit, conv in ((Subsystem.HEADING, "fig2_heading", "heading (deg)", math.degrees(1)),
                                  (Subsystem.DEPTH, "fig3_depth", "depth (m)", 1.0)):
         fig, axes = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
-        for law in ("smc_tanh", "hosmc", "sdre_hosmc"):
+        twin = axes[2].twinx()
+        for law, color in (("smc_tanh", "C0"), ("hosmc", "C1"), ("sdre_hosmc", "C2")):
             r = runs[ch][law]
-            axes[0].plot(r.t, r.output * conv, label=law)
-            axes[1].plot(r.t, np.degrees(r.fin_cmd), lw=0.8, label=law)
-            axes[2].plot(r.t, r.sigma, lw=0.8, label=law)
+            axes[0].plot(r.t, r.output * conv, color=color, label=law)
+            axes[1].plot(r.t, np.degrees(r.fin_cmd), color=color, lw=0.8, label=law)
+            (twin if law == "sdre_hosmc" else axes[2]).plot(r.t, r.sigma, color=color, lw=0.8, label=law)
+        twin.set_ylabel("SDRE-HOSMC sigma (fin rad)", color="C2")
         axes[0].axhline(runs[ch]["sdre_hosmc"].target * conv, color="k", ls="--", lw=0.7)
         if ch is Subsystem.DEPTH:
             axes[0].invert_yaxis()
         axes[0].set_ylabel(unit)
         axes[1].set_ylabel("fin command (deg)")
-        axes[2].set_ylabel("sliding variable")
+        axes[2].set_ylabel(f"SMC / HOSMC sigma ({'rad' if ch is Subsystem.HEADING else 'm'})")
         axes[2].set_xlabel("time (s)")
         axes[0].set_title(f"Fig. {2 if ch is Subsystem.HEADING else 3}: {ch.value} control with disturbance, "
                           "SMC, HOSMC and SDRE-HOSMC")
@@ -246,7 +261,8 @@ def main(argv: list[str] | None = None) -> int:
             if run.sdre_solver:
                 result[ch.value][law]["riccati"] = run.sdre_solver
             m = result[ch.value][law]
-            print(f"{ch.value:8s} {law:11s} iae {m['iae']:9.2f}  settle {m['settling_time_s']:6.1f} s  "
+            settle = "never" if m["settling_time_s"] is None else f"{m['settling_time_s']:5.1f} s"
+            print(f"{ch.value:8s} {law:11s} iae {m['iae']:7.1f} (ref {m['iae_ref']:6.1f})  settle {settle:>7s}  "
                   f"overshoot {m['overshoot_pct']:5.1f} %  sse {m['steady_state_error']:.4f}  "
                   f"tv {m['fin_tv_deg_per_s']:8.2f} deg/s  hf {m['fin_hf_power_fraction']:.3f}  "
                   f"max {m['max_fin_deg']:5.1f} deg  ({time.perf_counter() - t0:.1f} s)", flush=True)
@@ -260,7 +276,7 @@ def main(argv: list[str] | None = None) -> int:
         result["plots"] = plot(runs, sc, args.plots)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result, indent=2, default=float))
+        args.json.write_text(json.dumps(result, indent=2, default=float, allow_nan=False))
     return 0
 
 

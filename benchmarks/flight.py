@@ -14,6 +14,7 @@ from autopilot.control.reference import RefState, depth_desired, heading_desired
 from configs.control import ControlConfig
 from configs.vehicle import VehicleConfig
 from guidance.los import LosParams, LosState, los_step
+from benchmarks.controllers import water_relative
 from sitl.vehicle.dynamics import Environment, SixDofModel
 
 
@@ -60,10 +61,11 @@ def fly_path(waypoints: np.ndarray, start_psi_rad: float, depth_m: float, vehicl
             break
         ref_h = reference_step(ref_h, out.psi_d_rad, dt, gh.ref_omega, gh.ref_rate_max, angular=True)
         ref_d = reference_step(ref_d, depth_m, dt, gd.ref_omega, gd.ref_rate_max)
+        nu_r = water_relative(x, env.current_ned_m_s)  # the design models are water-relative
         xd_h, xdd_h = heading_desired(ref_h)
-        xd_d, xdd_d = depth_desired(ref_d, x[0])
-        oh, hs = heading.update(hs, t, x[[1, 5, 11]], xd_h, x[0], xdd_h)
-        od, ds = depth.update(ds, t, x[[2, 4, 10, 8]], xd_d, x[0], xdd_d)
+        xd_d, xdd_d = depth_desired(ref_d, nu_r[0], control.min_speed_m_s)
+        oh, hs = heading.update(hs, t, np.array([nu_r[1], x[5], x[11]]), xd_h, nu_r[0], xdd_h)
+        od, ds = depth.update(ds, t, np.array([nu_r[2], x[4], x[10], x[8]]), xd_d, nu_r[0], xdd_d)
         cmd[0], cmd[1] = oh.fin_rad, od.fin_rad
         rec.append((t, x[6], x[7], x[11], x[8], out.xte_m, oh.fin_rad))
         for _ in range(substeps):

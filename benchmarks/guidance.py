@@ -26,7 +26,7 @@ from configs.control import load_control
 from configs.docking import DockingConfig, load_docking
 from configs.homing import HomingConfig, load_homing
 from configs.los import load_los
-from configs.schema import CONFIG_DIR, Table, read_toml
+from configs.schema import CONFIG_DIR, ConfigError, Table, read_toml
 from configs.vehicle import load_vehicle
 from guidance.homing import Circle, HomingPlan, Polygon, PotentialParams, Workspace, navigation_function, plan_home
 from guidance.los import LosParams
@@ -59,6 +59,9 @@ class Scene:
     dock_index: int
     dock_heading_rad: float
     dock_starts: list[tuple[float, float, float]]
+    replan_drift_m: float
+    replan_yaw_rad: float
+    replan_seed: int
     flight_start: tuple[float, float, float]
     depth_m: float
     rpm: float
@@ -69,37 +72,37 @@ class Scene:
 
 
 def _obstacles(t: Table) -> tuple:
-    circles = t.data.get("circles", [])
-    polys = t.data.get("polygons", [])
-    t.names()
+    circles = t.rows("circles", 3, default=[])
+    polys = t.polygons("polygons", default=[])
+    t.finish()
+    for i, c in enumerate(circles):
+        if c[2] <= 0:
+            raise ConfigError(t.path, f"{t.key('circles')}[{i}]", "radius must be > 0")
     return tuple(Circle((c[0], c[1]), c[2]) for c in circles) + tuple(
         Polygon(tuple((v[0], v[1]) for v in p)) for p in polys)
 
 
-def _points(t: Table, key: str, width: int) -> list[tuple[float, ...]]:
-    raw = t.data.get(key)
-    t.names()
-    if not isinstance(raw, list) or not raw or any(not isinstance(p, list) or len(p) != width for p in raw):
-        raise ValueError(f"{t.path}: '{t.key(key)}': expected a list of [{width} numbers]")
-    return [tuple(float(v) for v in p) for p in raw]
-
-
 def load_scene(path: Path | str = SCENE) -> Scene:
+    """Read and validate the benchmark's scenes; misspelt or out-of-range entries raise ConfigError."""
     root = Table(read_toml(path), path)
     hom, dock, fl = root.table("homing"), root.table("docking"), root.table("flight")
     boxed = hom.table("boxed")
+    three, four = hom.table("three"), hom.table("four")
     scene = Scene(
         workspace_m=tuple(hom.vector("workspace_m", 4)),
         goal=tuple(hom.vector("goal_m", 2)),
-        starts=_points(hom, "starts_m", 2),
-        obstacles={"three": _obstacles(hom.table("three")), "four": _obstacles(hom.table("four"))},
+        starts=[tuple(p) for p in hom.rows("starts_m", 2)],
+        obstacles={},
         boxed_goal=tuple(boxed.vector("goal_m", 2)),
         boxed=_obstacles(boxed),
-        nodes3=np.array(_points(dock, "nodes3_m", 2)),
-        nodes4=np.array(_points(dock, "nodes4_m", 2)),
+        nodes3=np.array(dock.rows("nodes3_m", 2)),
+        nodes4=np.array(dock.rows("nodes4_m", 2)),
         dock_index=dock.integer("dock_index", 0, 15),
         dock_heading_rad=math.radians(dock.number("dock_heading_deg", -180.0, 180.0)),
-        dock_starts=[(x, y, math.radians(h)) for x, y, h in _points(dock, "starts", 3)],
+        dock_starts=[(x, y, math.radians(h)) for x, y, h in dock.rows("starts", 3)],
+        replan_drift_m=dock.number("replan_drift_m", 0.0, 100.0),
+        replan_yaw_rad=math.radians(dock.number("replan_yaw_deg", 0.0, 90.0)),
+        replan_seed=dock.integer("replan_seed", 0, 2**31 - 1),
         flight_start=(lambda s: (s[0], s[1], math.radians(s[2])))(fl.vector("start", 3)),
         depth_m=fl.number("depth_m", 0.0, 500.0),
         rpm=fl.number("propeller_rpm", 100.0, 1500.0),
@@ -108,8 +111,9 @@ def load_scene(path: Path | str = SCENE) -> Scene:
         sim_dt_s=fl.number("sim_dt_s", 1e-3, 0.1),
         replan_calls=fl.integer("replan_calls", 1, 100000),
     )
+    scene.obstacles.update({"three": _obstacles(three), "four": _obstacles(four)})
     for t in (hom, dock, fl, root):
-        t.names()
+        t.finish()
     return scene
 
 
@@ -156,8 +160,8 @@ def schedule_of(cfg: DockingConfig) -> WeightSchedule:
     return WeightSchedule(**cfg.schedule_args())
 
 
-def docking_path(scene: Scene, cfg: DockingConfig, schedule: WeightSchedule, start, nodes=None,
-                 speed_m_s: float = 1.6336) -> DockingPath:
+def docking_path(scene: Scene, cfg: DockingConfig, schedule: WeightSchedule, start, speed_m_s: float,
+                 nodes: np.ndarray | None = None) -> DockingPath:
     return generate_docking_path((start[0], start[1]), start[2], scene.nodes3 if nodes is None else nodes, schedule,
                                  scene.dock_index, scene.dock_heading_rad, speed_m_s, cfg.step_s, cfg.turn_radius_m,
                                  cfg.max_time_s, cfg.arrive_radius_m)
@@ -174,13 +178,14 @@ def vector_field_section(scene: Scene, cfg: DockingConfig, speed_m_s: float) -> 
     sched = schedule_of(cfg)
     paths = [docking_path(scene, cfg, sched, s, speed_m_s=speed_m_s) for s in scene.dock_starts]
     head_errs = [abs(math.degrees(p.final_heading_err_rad)) for p in paths]
-    # replanning with moving nodes: the dock drifts (+-2 m) and yaws (+-20 deg), replan from a pose part-way
-    rng = np.random.default_rng(1)
+    # replanning with moving nodes: the dock drifts and yaws, replan from a pose part-way
+    rng = np.random.default_rng(scene.replan_seed)
     base = paths[0]
     replan_ms = []
     for k in range(scene.replan_calls):
         i = int(rng.integers(0, max(1, len(base.points) // 2)))
-        moved = transform_nodes(scene.nodes3, *rng.uniform(-2.0, 2.0, 2), math.radians(rng.uniform(-20.0, 20.0)))
+        moved = transform_nodes(scene.nodes3, *rng.uniform(-scene.replan_drift_m, scene.replan_drift_m, 2),
+                                rng.uniform(-scene.replan_yaw_rad, scene.replan_yaw_rad))
         t0 = time.perf_counter()
         generate_docking_path(base.points[i], base.headings[i], moved, sched, scene.dock_index,
                               scene.dock_heading_rad, speed_m_s, cfg.step_s, cfg.turn_radius_m, cfg.max_time_s,

@@ -1,11 +1,13 @@
-"""Benchmark: warm-started certified CARE solver vs SciPy on a state-dependent AUV depth model.
+"""Benchmark: warm-started certified CARE solver vs SciPy on the SDRE depth system.
 
     python -m benchmarks.riccati [--json PATH] [--calls N]
 
-Both solvers are timed side by side in the same loop on the same sequence of matrices: the 4-state depth
-model whose speed-dependent entries (hydrodynamic 2x2 block and the -U kinematic term) are scaled by a
-factor that varies slowly between 0.8 and 1.2, so A changes at every call as in an SDRE controller.
-``measure()`` returns the figures as a dict so that other benchmarks can embed them.
+Both solvers are timed side by side in the same loop on the same sequence of matrices. The matrices are the
+SDC depth model A(x), B(x) of autopilot.control.design_model (the one the SDRE-HOSMC law solves) along a
+state trajectory that changes at every call: pitch swinging +-20 deg (sin(theta)/theta restoring and depth
+rate), heave and pitch rates (|w|, |q| cross-flow drag), speed 1.2-1.8 m/s; Q and R from configs/control.toml.
+The headline figures are for the 4-state system [w, q, theta, z]; `augmented_5_state` repeats them for the
+controller's integral-augmented 5-state system. ``measure()`` returns a dict other benchmarks embed.
 """
 from __future__ import annotations
 
@@ -18,36 +20,33 @@ import time
 
 import numpy as np
 
+from autopilot.control.design_model import DesignModel, Subsystem
 from autopilot.control.riccati import CareSolver, solve_care_scipy
-
-A_DEPTH = np.array(
-    [
-        [-0.32793, -0.25793, 0.00759, 0.0],
-        [0.26720, -0.88385, -0.06554, 0.0],
-        [0.0, 1.0, 0.0, 0.0],
-        [1.0, 0.0, -1.6336, 0.0],
-    ]
-)
-B_DEPTH = np.array([[-0.09937], [-0.16143], [0.0], [0.0]])
-Q_DEPTH = np.diag([1.0, 1.0, 10.0, 0.1])
-R_DEPTH = np.array([[1.0]])
+from configs.control import load_control
+from configs.vehicle import load_vehicle
 
 KEYS = ("fast_us_median", "scipy_us_median", "speedup", "max_rel_err", "kernel", "fallbacks", "calls")
 
 
-def depth_sequence(calls: int, phase: float = 0.0) -> list[np.ndarray]:
-    """A matrices with the speed-dependent entries scaled by 1 + 0.2 sin(.) (factor 0.8 .. 1.2)."""
+def depth_sequence(calls: int, augmented: bool = False, phase: float = 0.0) -> tuple[list[tuple], np.ndarray, np.ndarray]:
+    """(A(x_k), B(x_k)) along a state trajectory, and the Q, R of the depth law."""
+    model = DesignModel(load_vehicle(), Subsystem.DEPTH)
+    gains = load_control().depth
+    n = model.n + (1 if augmented else 0)
     seq = []
     for i in range(calls):
-        s = 1.0 + 0.2 * math.sin(phase + 2.0 * math.pi * i / max(calls, 1))
-        a = A_DEPTH.copy()
-        a[:2, :2] *= s
-        a[3, 2] *= s
-        seq.append(a)
-    return seq
+        s = phase + 2.0 * math.pi * i / max(calls, 1)
+        x = np.array([0.15 * math.sin(3 * s), 0.05 * math.sin(5 * s + 1), math.radians(20) * math.sin(s), 10.0])
+        a, b = model.sdc(x, 1.5 + 0.3 * math.sin(2 * s + 0.5))
+        if augmented:
+            a = np.block([[a, np.zeros((4, 1))], [np.eye(1, 4, model.output), np.zeros((1, 1))]])
+            b = np.vstack([b, [[0.0]]])
+        seq.append((np.ascontiguousarray(a), np.ascontiguousarray(b)))
+    q = np.diag(gains.sdre_q[:n])
+    return seq, q, np.array([[gains.sdre_r]])
 
 
-def measure(calls: int = 2000) -> dict:
+def measure(calls: int = 2000, augmented: bool = False) -> dict:
     """Median us per call of CareSolver.solve and of solve_care_scipy on the same sequence.
 
     ``fallbacks`` counts the SciPy fallbacks of the timed solver, including its one cold start (the
@@ -56,24 +55,24 @@ def measure(calls: int = 2000) -> dict:
     """
     if calls < 1:
         raise ValueError("calls must be >= 1")
-    b = B_DEPTH
     # warm-up: imports, caches, branch predictors (separate solver, different phase)
-    warm = CareSolver(Q_DEPTH, R_DEPTH)
-    for a in depth_sequence(min(calls, 300), phase=1.0):
+    warm_seq, q, r = depth_sequence(min(calls, 300), augmented, phase=1.0)
+    warm = CareSolver(q, r)
+    for a, b in warm_seq:
         warm.solve(a, b)
-        solve_care_scipy(a, b, Q_DEPTH, R_DEPTH)
+        solve_care_scipy(a, b, q, r)
 
-    solver = CareSolver(Q_DEPTH, R_DEPTH)
-    seq = depth_sequence(calls)
+    seq, q, r = depth_sequence(calls, augmented)
+    solver = CareSolver(q, r)
     clock = time.perf_counter_ns
     fast_ns: list[int] = []
     scipy_ns: list[int] = []
     max_rel_err = 0.0
-    for a in seq:
+    for a, b in seq:
         t0 = clock()
         p_fast, _k = solver.solve(a, b)
         t1 = clock()
-        p_ref = solve_care_scipy(a, b, Q_DEPTH, R_DEPTH)
+        p_ref = solve_care_scipy(a, b, q, r)
         t2 = clock()
         fast_ns.append(t1 - t0)
         scipy_ns.append(t2 - t1)
@@ -82,7 +81,7 @@ def measure(calls: int = 2000) -> dict:
 
     fast_us = statistics.median(fast_ns) / 1e3
     scipy_us = statistics.median(scipy_ns) / 1e3
-    return {
+    out = {
         "fast_us_median": fast_us,
         "scipy_us_median": scipy_us,
         "speedup": scipy_us / fast_us if fast_us > 0 else math.inf,
@@ -90,7 +89,11 @@ def measure(calls: int = 2000) -> dict:
         "kernel": solver.kernel,
         "fallbacks": solver.fallback_solves,
         "calls": calls,
+        "states": len(q),
     }
+    if not augmented:
+        out["augmented_5_state"] = measure(calls, augmented=True)
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -107,6 +110,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"max_rel_err     {res['max_rel_err']:.3e}")
     print(f"kernel          {res['kernel']}")
     print(f"fallbacks       {res['fallbacks']}  (of {res['calls']} calls; 1 = the cold start only)")
+    aug = res["augmented_5_state"]
+    print(f"5-state (integral-augmented, as the law solves it): fast {aug['fast_us_median']:.2f} us, scipy "
+          f"{aug['scipy_us_median']:.2f} us, speedup {aug['speedup']:.1f}, max_rel_err {aug['max_rel_err']:.3e}")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(res, fh, indent=2)

@@ -30,6 +30,8 @@ class SubsystemGains:
 class ControlConfig:
     path: str
     law: str
+    min_speed_m_s: float
+    speed_bin_m_s: float
     heading: SubsystemGains
     depth: SubsystemGains
 
@@ -61,11 +63,15 @@ def load_control(path: Path | str = DEFAULT_CONTROL) -> ControlConfig:
     """Read and validate the control file; problems raise ConfigError naming the key and the file."""
     path = Path(path)
     root = Table(read_toml(path), path)
+    sched = root.table("schedule")
     cfg = ControlConfig(
         path=str(path),
         law=root.string("law", LAWS),
+        min_speed_m_s=sched.number("min_speed_m_s", 0.05, 5.0),
+        speed_bin_m_s=sched.number("speed_bin_m_s", 1e-4, 1.0),
         heading=_gains(root.table("heading"), 3, "ref_rate_max_deg_s"),
         depth=_gains(root.table("depth"), 4, "ref_rate_max_m_s"),
     )
+    sched.finish()
     root.finish()
     return cfg

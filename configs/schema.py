@@ -96,6 +96,34 @@ class Table:
             out.append(float(x))
         return out
 
+    def rows(self, name: str, width: int, lo: float = -math.inf, hi: float = math.inf,
+             default: Any = ...) -> list[list[float]]:
+        """A list of rows of `width` finite numbers each (e.g. points or circles); may be empty."""
+        v = self._get(name, default)
+        if not isinstance(v, list):
+            raise ConfigError(self.path, self.key(name), f"expected a list of [{width} numbers] rows, got {v!r}")
+        out = []
+        for i, row in enumerate(v):
+            if not isinstance(row, list) or len(row) != width:
+                raise ConfigError(self.path, f"{self.key(name)}[{i}]", f"expected {width} numbers, got {row!r}")
+            for j, x in enumerate(row):
+                if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) or not lo <= x <= hi:
+                    raise ConfigError(self.path, f"{self.key(name)}[{i}][{j}]", f"{x!r} is not a number in [{lo}, {hi}]")
+            out.append([float(x) for x in row])
+        return out
+
+    def polygons(self, name: str, default: Any = ...) -> list[list[list[float]]]:
+        """A list of polygons, each a list of >= 3 [x, y] vertices."""
+        v = self._get(name, default)
+        if not isinstance(v, list):
+            raise ConfigError(self.path, self.key(name), f"expected a list of polygons, got {v!r}")
+        sub = Table({f"{i}": poly for i, poly in enumerate(v)}, self.path, self.key(name))
+        polys = [sub.rows(f"{i}", 2) for i in range(len(v))]
+        for i, poly in enumerate(polys):
+            if len(poly) < 3:
+                raise ConfigError(self.path, f"{self.key(name)}[{i}]", "a polygon needs at least 3 vertices")
+        return polys
+
     def names(self) -> list[str]:
         """All keys, marking them read (for tables whose keys are data, e.g. derivative names)."""
         self._used.update(self.data)

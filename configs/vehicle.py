@@ -76,6 +76,7 @@ class VehicleConfig:
     prop_cd0: float
     prop_advance_k_m: float
     prop_ct_coeff: float
+    prop_min_advance_speed_m_s: float
     cf_cdy: float
     cf_cdz: float
     cf_height_m: float
@@ -211,6 +212,7 @@ def load_vehicle(path: Path | str = DEFAULT_VEHICLE) -> VehicleConfig:
         prop_cd0=prop.number("cd0", 0.0, 1.0),
         prop_advance_k_m=prop.number("advance_k_m", 1e-4, 1.0),
         prop_ct_coeff=prop.number("ct_coeff", 0.0, 1.0),
+        prop_min_advance_speed_m_s=prop.number("min_advance_speed_m_s", 0.001, 1.0),
         cf_cdy=cf.number("cdy", 0.0, 5.0),
         cf_cdz=cf.number("cdz", 0.0, 5.0),
         cf_height_m=cf.number("height_m", 0.0, 20.0),

@@ -14,8 +14,9 @@ Integral LoS (Borhaug, Pavlov and Pettersen 2008) removes the steady cross-track
 
     psi_d = alpha_i - atan((e + kappa y_int) / Delta),   y_int_dot = Delta e / (Delta^2 + (e + kappa y_int)^2)
 
-(kappa = 0 gives plain LoS). y_int is bounded (anti-windup) and kept across legs: the current does not change
-when the leg does. Waypoint switching: circle of acceptance (|p - p_i+1| <= R) or along-track
+(kappa = 0 gives plain LoS). y_int is bounded (anti-windup). It is a cross-track quantity of the active leg, so
+at a leg switch it is carried over projected onto the new leg's normal (times cos of the course change): the
+current does not change when the leg does, but its cross-track share does. Waypoint switching: circle of acceptance (|p - p_i+1| <= R) or along-track
 (s >= L_i - R); in both modes a leg whose end has been passed (s >= L_i) is left. The last waypoint is
 reached only when its perpendicular plane is crossed (s >= L): the end of a docking path is the dock's
 entrance, to be met, not cut short. Pure: state in, state out.
@@ -83,6 +84,8 @@ def los_step(params: LosParams, path: np.ndarray, state: LosState, t_s: float,
         raise ValueError("a path needs at least two (x, y) waypoints")
     last = len(path) - 2
     leg, done = min(state.leg, last), state.done
+    y_int = state.y_int
+    alpha_prev = leg_geometry(path, leg, pos_xy)[0] if y_int != 0.0 else 0.0
     R = params.acceptance_radius_m
     while True:
         alpha, s, e, length = leg_geometry(path, leg, pos_xy)
@@ -94,10 +97,11 @@ def los_step(params: LosParams, path: np.ndarray, state: LosState, t_s: float,
         if not (reached or s >= length):
             break
         leg += 1
+    if leg != state.leg and y_int != 0.0:
+        y_int *= math.cos(alpha - alpha_prev)
     dt = 0.0 if state.t_s is None else max(0.0, t_s - state.t_s)
     delta = params.lookahead_m
     k = params.integral_gain
-    y_int = state.y_int
     lateral = e + k * y_int
     if k > 0.0 and not done:
         y_int += dt * delta * e / (delta * delta + lateral * lateral)

@@ -137,15 +137,23 @@ def test_integrators_do_not_wind_up_while_saturated(vehicle, control, name):
     assert abs(out.fin_rad) < 0.5 * vehicle.fin_max_rad
 
 
-def test_reference_model_is_rate_limited_and_converges():
+def test_reference_model_is_rate_limited_smooth_and_converges():
     s = RefState(0.0, 0.0)
-    rates = []
-    for _ in range(6000):  # 120 s, twelve time constants
-        s = reference_step(s, 10.0, 0.02, 0.1, 0.3)
-        rates.append(s.y_dot)
-    assert max(rates) <= 0.3 + 1e-12 and s.y == pytest.approx(10.0, abs=5e-3)
+    dt, omega, rate = 0.02, 0.1, 0.3
+    states = []
+    for _ in range(6000):  # 120 s
+        s = reference_step(s, 10.0, dt, omega, rate)
+        states.append(s)
+    rates = np.array([r.y_dot for r in states])
+    acc = np.array([0.0] + [r.y_ddot for r in states])
+    assert rates.max() <= 1.05 * rate and rates.max() >= 0.99 * rate  # the limit is reached, barely exceeded
+    assert s.y == pytest.approx(10.0, abs=5e-3)
+    # no acceleration jump at the step (it would kick the fins through q_d = -z_ddot_d / u)
+    max_acc = 4.0 * omega * rate
+    assert np.abs(np.diff(acc)).max() <= dt * 8.0 * omega * max_acc * 1.0001
+    assert abs(acc[1]) < 0.02 * max_acc
     s = reference_step(RefState(math.radians(179.0), 0.0), math.radians(-179.0), 0.02, 0.15, 0.05, angular=True)
-    assert s.y_dot > 0  # the short way round
+    assert s.y_ddot > 0  # the short way round
 
 
 def test_bad_control_file(tmp_path):

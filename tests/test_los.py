@@ -84,3 +84,13 @@ def test_config_and_bad_params(tmp_path):
                    'integral_limit_m = 15.0\n')
     with pytest.raises(ConfigError, match="switching"):
         load_los(bad)
+
+
+def test_integral_state_is_projected_at_a_leg_switch():
+    p = LosParams(20.0, 5.0, integral_gain=0.3, integral_limit_m=20.0)
+    st = LosState(leg=0, y_int=4.0, t_s=0.0)
+    _, st90 = los_step(p, PATH, st, 0.0, np.array([99.0, 1.0]))  # a 90 deg corner
+    assert st90.leg == 1 and abs(st90.y_int) < 1e-9
+    gentle = np.array([[0.0, 0.0], [100.0, 0.0], [200.0, 100.0 * math.tan(math.radians(20.0))]])
+    _, st20 = los_step(p, gentle, st, 0.0, np.array([99.0, 0.5]))
+    assert st20.leg == 1 and st20.y_int == pytest.approx(4.0 * math.cos(math.radians(20.0)), rel=1e-3)

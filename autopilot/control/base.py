@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable, Generic, TypeVar
 
 import numpy as np
 
@@ -40,16 +41,21 @@ def elapsed(state: LawState, t_s: float) -> float:
     return 0.0 if state.t_s is None else max(0.0, t_s - state.t_s)
 
 
-class SpeedScheduled:
-    """Caches a design per speed bin: the design models depend on speed, and speed changes slowly."""
+T = TypeVar("T")
 
-    def __init__(self, model: DesignModel, speed_bin_m_s: float = 0.02) -> None:
+
+class SpeedScheduled(Generic[T]):
+    """Caches a design per speed bin: the design models depend on speed, and speed changes slowly. Speeds
+    below min_speed_m_s are designed at min_speed_m_s."""
+
+    def __init__(self, model: DesignModel, min_speed_m_s: float, speed_bin_m_s: float) -> None:
         self.model = model
+        self.min_speed = min_speed_m_s
         self.bin = speed_bin_m_s
-        self._cache: dict[int, object] = {}
+        self._cache: dict[int, T] = {}
 
-    def get(self, speed_m_s: float, build):
-        key = int(round(max(speed_m_s, 0.3) / self.bin))
+    def get(self, speed_m_s: float, build: Callable[[np.ndarray, np.ndarray], T]) -> T:
+        key = int(round(max(speed_m_s, self.min_speed) / self.bin))
         if key not in self._cache:
             a, b = self.model.linear(key * self.bin)
             self._cache[key] = build(a, b)

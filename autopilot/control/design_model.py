@@ -5,7 +5,7 @@ Heading, x = [v, r, psi], input rudder:   M_h [v r]_dot = F_h(u) [v r] + b_h(u) 
 Depth,   x = [w, q, theta, z], stern plane: M_d [w q]_dot = F_d(u) [w q theta] + b_d(u) delta_s,
          theta_dot = q, z_dot = w cos(theta) - u sin(theta).
 
-Two typos of the paper are corrected here (the physics decides; tests/test_control_design.py checks both
+Two typos of the paper are corrected here (the physics decides; tests/test_control.py checks both
 against the 6-DOF model's Jacobian): in (11) the (2, 1) entry is N_v, not N_r; in (12) the heave-pitch
 coupling is (Z_q + m u0) (Newton: m (w_dot - u q) = Z), not (Z_q - m u0), and the z row is
 z_dot = w - u0 theta (the paper drops the w). The restoring moment is -(z_G W - z_B B) sin(theta).

@@ -31,13 +31,13 @@ class SuperTwistingControl:
     name = "hosmc"
 
     def __init__(self, model: DesignModel, poles: tuple[float, ...], k1: float, k2: float,
-                 fin_max_rad: float) -> None:
+                 fin_max_rad: float, min_speed_m_s: float, speed_bin_m_s: float) -> None:
         self.model = model
         self.poles = tuple(poles)
         self.k1 = k1
         self.k2 = k2
         self.fin_max = fin_max_rad
-        self._designs = SpeedScheduled(model)
+        self._designs: SpeedScheduled[Surface] = SpeedScheduled(model, min_speed_m_s, speed_bin_m_s)
 
     def surface(self, speed_m_s: float) -> Surface:
         return self._designs.get(speed_m_s, lambda a, b: design_surface(a, b, self.poles, self.model.output))

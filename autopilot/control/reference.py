@@ -1,13 +1,16 @@
 """Reference models that turn a heading or depth step into a smooth, feasible desired state x_d(t) with its
 derivative x_d_dot, the "desired trajectory" of the paper's eq. (4) and the h^T x_d_dot term of eq. (7).
 
-Second order, critically damped, rate limited, with a continuous acceleration:
+Third order, rate limited, with a continuous acceleration (bounded jerk):
 
-    y_dot_cmd = r_max sat(omega (target - y) / r_max),   y_ddot = (y_dot_cmd - y_dot) / tau,  tau = 1 / (4 omega)
+    y_dot_cmd = r_max sat(omega (target - y) / r_max)
+    a_cmd     = 4 omega (y_dot_cmd - y_dot)
+    y_dddot   = (a_cmd - y_ddot) / tau_a,    tau_a = 1 / (8 omega)
 
-so the output rate never exceeds r_max (heading turn rate, or the vertical-speed limit in depth) and the
-acceleration has no jumps (a jump would appear in q_d = -z_ddot_d / u and kick the fins). Small steps give
-y'' + 4 omega y' + 4 omega^2 y = 4 omega^2 target: critically damped at 2 omega. Pure: state in, state out.
+Small steps see poles at 2 omega (double) and 8 omega; the output rate stays within about r_max (turn rate,
+or the vertical-speed limit in depth; the acceleration lag lets it overshoot by a few per cent) and the
+acceleration never jumps, so q_d = -z_ddot_d / u and the heading reference's r_dot_d stay continuous and do
+not kick the fins at a step. Pure: state in, state out.
 """
 from __future__ import annotations
 
@@ -22,6 +25,7 @@ class RefState:
     y: float  # reference output (psi rad, or z m)
     y_dot: float
     y_ddot: float = 0.0
+    y_dddot: float = 0.0
 
 
 def wrap_pi(a: float) -> float:
@@ -33,10 +37,12 @@ def reference_step(s: RefState, target: float, dt: float, omega: float, rate_max
     """Advance the reference by dt towards target (semi-implicit Euler)."""
     err = wrap_pi(target - s.y) if angular else target - s.y
     rate_cmd = max(-rate_max, min(rate_max, omega * err))
-    acc = (rate_cmd - s.y_dot) * 4.0 * omega
+    acc_cmd = (rate_cmd - s.y_dot) * 4.0 * omega
+    jerk = (acc_cmd - s.y_ddot) * 8.0 * omega
+    acc = s.y_ddot + jerk * dt
     y_dot = s.y_dot + acc * dt
     y = s.y + y_dot * dt
-    return RefState(wrap_pi(y) if angular else y, y_dot, acc)
+    return RefState(wrap_pi(y) if angular else y, y_dot, acc, jerk)
 
 
 def heading_desired(s: RefState) -> tuple[np.ndarray, np.ndarray]:
@@ -44,9 +50,10 @@ def heading_desired(s: RefState) -> tuple[np.ndarray, np.ndarray]:
     return np.array([0.0, s.y_dot, s.y]), np.array([0.0, s.y_ddot, s.y_dot])
 
 
-def depth_desired(s: RefState, speed_m_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """x_d = [w_d, q_d, theta_d, z_d] with theta_d = -z_dot_d / u (z_dot = w - u theta, w_d = 0)."""
-    u = max(speed_m_s, 0.3)
+def depth_desired(s: RefState, speed_m_s: float, min_speed_m_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """x_d = [w_d, q_d, theta_d, z_d] with theta_d = -z_dot_d / u (z_dot = w - u theta, w_d = 0), and its
+    derivative (speed taken as constant over the step; floored at min_speed_m_s)."""
+    u = max(speed_m_s, min_speed_m_s)
     theta_d = -s.y_dot / u
     q_d = -s.y_ddot / u
-    return np.array([0.0, q_d, theta_d, s.y]), np.array([0.0, 0.0, q_d, s.y_dot])
+    return np.array([0.0, q_d, theta_d, s.y]), np.array([0.0, -s.y_dddot / u, q_d, s.y_dot])

@@ -33,7 +33,7 @@ class SdreHosmc:
     name = "sdre_hosmc"
 
     def __init__(self, model: DesignModel, q_diag: tuple[float, ...], r: float, k1: float, k2: float,
-                 fin_max_rad: float) -> None:
+                 fin_max_rad: float, min_speed_m_s: float) -> None:
         self.model = model
         n = model.n
         if len(q_diag) != n + 1:
@@ -42,6 +42,7 @@ class SdreHosmc:
         self.k1 = k1
         self.k2 = k2
         self.fin_max = fin_max_rad
+        self.min_speed = min_speed_m_s
         self._a = np.zeros((n + 1, n + 1))
         self._a[n, model.output] = 1.0
         self._b = np.zeros((n + 1, 1))
@@ -51,12 +52,12 @@ class SdreHosmc:
         return LawState()
 
     def augmented(self, x: np.ndarray, speed_m_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """A_a(x), B_a(x): the SDC model with the output integrator appended."""
-        a, b = self.model.sdc(x, speed_m_s)
+        """A_a(x), B_a(x): the SDC model at max(speed, min_speed) with the output integrator appended."""
+        a, b = self.model.sdc(x, max(speed_m_s, self.min_speed))
         n = self.model.n
         self._a[:n, :n] = a
         self._b[:n] = b
-        return self._a, self._b
+        return self._a.copy(), self._b.copy()
 
     def update(self, state: LawState, t_s: float, x: np.ndarray, x_d: np.ndarray, speed_m_s: float,
                x_d_dot: np.ndarray | None = None) -> tuple[LawOutput, LawState]:
@@ -65,7 +66,7 @@ class SdreHosmc:
         xa = np.append(e, state.e_int)
         a, b = self.augmented(np.asarray(x, dtype=float), speed_m_s)
         p, k = self.solver.solve(a, b)
-        self.last_gain = k[0]
+        self.last_gain = k[0].copy()
         pb = p @ b[:, 0]
         u_eq = -float(k[0] @ xa)
         if x_d_dot is not None:

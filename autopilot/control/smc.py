@@ -21,7 +21,7 @@ class SlidingModeControl:
     """Healey & Lienard SMC of one subsystem (no internal state besides the time stamp)."""
 
     def __init__(self, model: DesignModel, poles: tuple[float, ...], k_sigma_rad: float, phi: float, switch: str,
-                 fin_max_rad: float) -> None:
+                 fin_max_rad: float, min_speed_m_s: float, speed_bin_m_s: float) -> None:
         self.model = model
         self.name = f"smc_{switch}"
         self.poles = tuple(poles)
@@ -29,7 +29,7 @@ class SlidingModeControl:
         self.phi = phi
         self.switch = SWITCHES[switch]
         self.fin_max = fin_max_rad
-        self._designs = SpeedScheduled(model)
+        self._designs: SpeedScheduled[Surface] = SpeedScheduled(model, min_speed_m_s, speed_bin_m_s)
 
     def surface(self, speed_m_s: float) -> Surface:
         return self._designs.get(speed_m_s, lambda a, b: design_surface(a, b, self.poles, self.model.output))

@@ -60,7 +60,6 @@
 #define N_ACT 5
 #define N_FACTORS 5
 #define N_Z 11
-#define U_MIN_PROP 0.1 /* floor of |u| in the propeller advance ratio */
 
 #ifndef M_PI
 #define M_PI 3.14159265358979323846
@@ -82,7 +81,7 @@ typedef struct {
     double *cf_x;     /* n_strips */
     double *scratch;  /* 4 * n_strips: fy, fz, x fy, x fz */
     double cf_k, cf_cdy_h, cf_cdz_w;
-    double prop_k, prop_r2_cd0, prop_ct, prop_sqrt_ct1;
+    double prop_k, prop_r2_cd0, prop_ct, prop_sqrt_ct1, prop_u_min;
     double wb;        /* W - B */
     double gw[3];     /* r_g[i] W - r_b[i] B */
     double limit[N_ACT], inv_lag[N_ACT], rate[N_ACT];
@@ -137,7 +136,7 @@ static void propeller_factor(const ModelObject *m, double u_r, double n_rpm, dou
         return;
     }
     const double au = fabs(u_r);
-    const double floor_u = (U_MIN_PROP > au) ? U_MIN_PROP : au; /* Python max(|u|, 0.1) */
+    const double floor_u = (m->prop_u_min > au) ? m->prop_u_min : au; /* Python max(|u|, u_min) */
     const double u_eff = copysign(floor_u, u_r != 0.0 ? u_r : 1.0);
     const double eta = kn / u_eff;
     const double ct = m->prop_ct * eta * fabs(eta);
@@ -424,19 +423,24 @@ static PyObject *Model_new(PyTypeObject *type, PyObject *args, PyObject *kwargs)
 {
     static char *kwlist[] = {"m_inv", "m_rb", "m_a3", "coeff", "dof", "idx", "cf_x", "cf_k", "cf_cdy_h",
                              "cf_cdz_w", "prop_k", "prop_r2_cd0", "prop_ct", "prop_sqrt_ct1", "weight",
-                             "buoyancy", "r_g", "r_b", "limit", "inv_lag", "rate", NULL};
+                             "buoyancy", "r_g", "r_b", "limit", "inv_lag", "rate", "prop_u_min", NULL};
     PyObject *o_minv, *o_mrb, *o_ma3, *o_coeff, *o_dof, *o_idx, *o_cfx, *o_rg, *o_rb, *o_lim, *o_lag, *o_rate;
-    double cf_k, cf_cdy_h, cf_cdz_w, prop_k, prop_r2_cd0, prop_ct, prop_sqrt_ct1, weight, buoyancy;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "OOOOOOOdddddddddOOOOO:Model", kwlist, &o_minv, &o_mrb, &o_ma3,
+    double cf_k, cf_cdy_h, cf_cdz_w, prop_k, prop_r2_cd0, prop_ct, prop_sqrt_ct1, weight, buoyancy, prop_u_min;
+    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "OOOOOOOdddddddddOOOOOd:Model", kwlist, &o_minv, &o_mrb, &o_ma3,
                                      &o_coeff, &o_dof, &o_idx, &o_cfx, &cf_k, &cf_cdy_h, &cf_cdz_w, &prop_k,
                                      &prop_r2_cd0, &prop_ct, &prop_sqrt_ct1, &weight, &buoyancy, &o_rg, &o_rb,
-                                     &o_lim, &o_lag, &o_rate))
+                                     &o_lim, &o_lag, &o_rate, &prop_u_min))
         return NULL;
     if (finite_scalar(cf_k, "cf_k") || finite_scalar(cf_cdy_h, "cf_cdy_h") || finite_scalar(cf_cdz_w, "cf_cdz_w") ||
         finite_scalar(prop_k, "prop_k") || finite_scalar(prop_r2_cd0, "prop_r2_cd0") ||
         finite_scalar(prop_ct, "prop_ct") || finite_scalar(prop_sqrt_ct1, "prop_sqrt_ct1") ||
-        finite_scalar(weight, "weight") || finite_scalar(buoyancy, "buoyancy"))
+        finite_scalar(weight, "weight") || finite_scalar(buoyancy, "buoyancy") ||
+        finite_scalar(prop_u_min, "prop_u_min"))
         return NULL;
+    if (!(prop_u_min > 0.0)) {
+        PyErr_SetString(PyExc_ValueError, "prop_u_min must be > 0");
+        return NULL;
+    }
 
     Py_buffer v_minv, v_mrb, v_ma3, v_coeff, v_dof, v_idx, v_cfx, v_rg, v_rb, v_lim, v_lag, v_rate;
     Py_buffer *all[] = {&v_minv, &v_mrb, &v_ma3, &v_coeff, &v_dof, &v_idx,
@@ -521,6 +525,7 @@ static PyObject *Model_new(PyTypeObject *type, PyObject *args, PyObject *kwargs)
     self->prop_r2_cd0 = prop_r2_cd0;
     self->prop_ct = prop_ct;
     self->prop_sqrt_ct1 = prop_sqrt_ct1;
+    self->prop_u_min = prop_u_min;
     self->wb = weight - buoyancy;
     for (int i = 0; i < 3; i++)
         self->gw[i] = rg[i] * weight - rb[i] * buoyancy;
@@ -648,7 +653,7 @@ static PyGetSetDef Model_getset[] = {
 
 PyDoc_STRVAR(Model_doc,
 "Model(m_inv, m_rb, m_a3, coeff, dof, idx, cf_x, cf_k, cf_cdy_h, cf_cdz_w, prop_k,\n"
-"      prop_r2_cd0, prop_ct, prop_sqrt_ct1, weight, buoyancy, r_g, r_b, limit, inv_lag, rate)\n"
+"      prop_r2_cd0, prop_ct, prop_sqrt_ct1, weight, buoyancy, r_g, r_b, limit, inv_lag, rate, prop_u_min)\n"
 "\n"
 "The NPS AUV 6-DOF model of sitl.vehicle.dynamics.SixDofModel with its parameters parsed\n"
 "once into a C struct.  See the module source for the meaning of each array.");

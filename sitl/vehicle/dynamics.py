@@ -49,7 +49,6 @@ N_STATE = 17
 # Variables a derivative's monomial may contain, indices into the per-call vector z (0 is the constant 1).
 _Z_INDEX = {"u": 1, "v": 2, "w": 3, "p": 4, "q": 5, "r": 6, "dr": 7, "ds": 8, "db2": 9, "eps": 10}
 _MAX_FACTORS = 5
-_U_MIN_PROP_M_S = 0.1  # floor of |u| in the propeller advance ratio, which is singular at rest
 
 
 @dataclass
@@ -128,6 +127,7 @@ class SixDofModel:
             limit=f64(self.actuators.limit, dtype=np.float64),
             inv_lag=f64(self.actuators.inv_lag, dtype=np.float64),
             rate=f64(self.actuators.rate, dtype=np.float64),
+            prop_u_min=float(cfg.prop_min_advance_speed_m_s),
         )
 
     def _build_kernel(self):
@@ -151,7 +151,7 @@ class SixDofModel:
         x_prop = self._r2 * cfg.prop_cd0 * (abs(kn) * kn - abs(u_r) * u_r)
         if n_rpm == 0.0:
             return x_prop, -1.0
-        u_eff = math.copysign(max(abs(u_r), _U_MIN_PROP_M_S), u_r if u_r != 0.0 else 1.0)
+        u_eff = math.copysign(max(abs(u_r), cfg.prop_min_advance_speed_m_s), u_r if u_r != 0.0 else 1.0)
         eta = kn / u_eff
         ct = self._ct * eta * abs(eta)
         sign = math.copysign(1.0, n_rpm) * math.copysign(1.0, u_eff)
