@@ -1,7 +1,8 @@
-"""Build hook for the one compiled kernel: the small dense Riccati solver (autopilot/control/_care.c).
+"""Build hook for the two optional compiled kernels: the small dense Riccati solver (autopilot/control/_care.c)
+and the 6-DOF RK4 step (sitl/vehicle/_sixdof.c).
 
-Everything else is configured in pyproject.toml. If the compiler is missing the kernel is skipped and the
-pure-numpy path of autopilot.control.riccati is used (same algorithm, slower)."""
+Everything else is configured in pyproject.toml. If the compiler is missing the kernels are skipped and the
+numpy/Python paths are used (same algorithms, slower)."""
 from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 

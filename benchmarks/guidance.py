@@ -164,7 +164,7 @@ def docking_path(scene: Scene, cfg: DockingConfig, schedule: WeightSchedule, sta
                  nodes: np.ndarray | None = None) -> DockingPath:
     return generate_docking_path((start[0], start[1]), start[2], scene.nodes3 if nodes is None else nodes, schedule,
                                  scene.dock_index, scene.dock_heading_rad, speed_m_s, cfg.step_s, cfg.turn_radius_m,
-                                 cfg.max_time_s, cfg.arrive_radius_m)
+                                 cfg.max_time_s, cfg.arrive_radius_m, capture_radius_m=cfg.capture_radius_m)
 
 
 def vector_field_section(scene: Scene, cfg: DockingConfig, speed_m_s: float) -> tuple[dict, dict]:
@@ -189,7 +189,7 @@ def vector_field_section(scene: Scene, cfg: DockingConfig, speed_m_s: float) -> 
         t0 = time.perf_counter()
         generate_docking_path(base.points[i], base.headings[i], moved, sched, scene.dock_index,
                               scene.dock_heading_rad, speed_m_s, cfg.step_s, cfg.turn_radius_m, cfg.max_time_s,
-                              cfg.arrive_radius_m)
+                              cfg.arrive_radius_m, capture_radius_m=cfg.capture_radius_m)
         replan_ms.append((time.perf_counter() - t0) * 1e3)
     out = {
         "equal_weights_minimum_err_m": eq_err,

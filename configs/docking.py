@@ -24,6 +24,7 @@ class DockingConfig:
     arrive_radius_m: float
     max_time_s: float
     waypoint_spacing_m: float
+    capture_radius_m: float
 
     def schedule_args(self) -> dict[str, Any]:
         """Keyword arguments of guidance.vector_field.WeightSchedule: `WeightSchedule(**cfg.schedule_args())`.
@@ -67,6 +68,7 @@ def load_docking(path: Path | str = DEFAULT_DOCKING) -> DockingConfig:
         arrive_radius_m=pt.number("arrive_radius_m", 0.05, 50.0),
         max_time_s=pt.number("max_time_s", 1.0, 86400.0),
         waypoint_spacing_m=pt.number("waypoint_spacing_m", 0.5, 500.0),
+        capture_radius_m=pt.number("capture_radius_m", 0.0, 5000.0),
     )
     if cfg.arrive_radius_m >= cfg.valley_radius_m:
         raise ConfigError(path, sw.key("valley_radius_m"), "must be larger than path.arrive_radius_m")

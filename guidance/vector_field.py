@@ -309,6 +309,7 @@ def generate_docking_path(
     max_time_s: float,
     arrive_radius_m: float,
     t_since_switch_s: float | None = None,
+    capture_radius_m: float = 0.0,
 ) -> DockingPath:
     """Follow the switched weighted field (eqs. 21-22) from a start pose with a constant-speed unicycle.
 
@@ -321,7 +322,15 @@ def generate_docking_path(
     nodes[dock_index] (the last point is then the closest point of that segment), or at max_time_s.
 
     Replanning after the switch: pass the time since the switch as t_since_switch_s, and the new path starts
-    switched (switch_index 0) with the blend continuing where it was, instead of latching afresh."""
+    switched (switch_index 0) with the blend continuing where it was, instead of latching afresh.
+
+    Final docking orientation: with capture_radius_m > 0, once armed and within that distance of the dock on
+    its entrance side, the steering direction blends (smoothstep of the remaining distance) from the field's
+    direction to a line-of-sight onto the dock axis (the line through the dock along final_heading_rad) whose
+    lookahead is half the distance still to go along the axis: the cross-track error then shrinks as the
+    square of that distance and the heading error with it, so the path arrives on the axis, along the required
+    heading, even when the node geometry would bring it in at another angle. 0 leaves the flow alone (the
+    paper's method)."""
     if speed_m_s <= 0.0 or step_s <= 0.0 or turn_radius_m <= 0.0 or arrive_radius_m <= 0.0:
         raise ValueError("speed, step, turn radius and arrive radius must be positive")
     nd = np.asarray(nodes, dtype=float)
@@ -365,6 +374,12 @@ def generate_docking_path(
     cos, sin, atan2, sqrt = math.cos, math.sin, math.atan2, math.sqrt
     pi = math.pi
 
+    cap = float(capture_radius_m)
+    if cap < 0.0:
+        raise ValueError("capture_radius_m must be >= 0")
+    cap2 = cap * cap
+    fhx, fhy = cos(final_heading_rad), sin(final_heading_rad)
+
     d0 = math.hypot(x - dock_x, y - dock_y)
     if not switching and d0 <= ar:
         reached = True
@@ -389,6 +404,17 @@ def generate_docking_path(
                 c = (wa[i] + s * wd[i]) / r
                 fx += c * dx
                 fy += c * dy
+        if armed and cap > 0.0:
+            rx, ry = x - dock_x, y - dock_y
+            d2 = rx * rx + ry * ry
+            along = rx * fhx + ry * fhy
+            if d2 < cap2 and along < 0.0:  # inside the capture circle, on the entrance side
+                beta = smoothstep(1.0 - sqrt(d2) / cap)
+                cross = -rx * fhy + ry * fhx
+                psi_axis = final_heading_rad - math.atan(cross / max(-0.5 * along, 1e-3))
+                fn = math.hypot(fx, fy) or 1.0
+                fx = (1.0 - beta) * fx / fn + beta * cos(psi_axis)
+                fy = (1.0 - beta) * fy / fn + beta * sin(psi_axis)
         if fx != 0.0 or fy != 0.0:
             e = (atan2(fy, fx) - h + pi) % TWO_PI - pi
             if e > dpsi_max:

@@ -131,7 +131,9 @@ def test_integrators_do_not_wind_up_while_saturated(vehicle, control, name):
     for i in range(3000):  # 60 s at 50 Hz, fin pinned at the limit
         out, state = law.update(state, i * 0.02, x, xd, 1.6)
     assert abs(out.fin_rad) == pytest.approx(vehicle.fin_max_rad)
-    assert abs(state.e_int) < 0.2 and abs(state.nu) <= vehicle.fin_max_rad * 3
+    # the clamp: |nu| <= |gain| fin_max, gain = h^T b for super-twisting on the SMC surface, 1 on the SDRE one
+    gain = abs(law.surface(1.6).hb) if name == "hosmc" else 1.0
+    assert abs(state.e_int) < 0.2 and abs(state.nu) <= gain * vehicle.fin_max_rad + 1e-12
     # on release the command leaves the limit at once (no stored windup holding it there)
     out, _ = law.update(state, 60.0, np.zeros(3), xd, 1.6)
     assert abs(out.fin_rad) < 0.5 * vehicle.fin_max_rad

@@ -69,7 +69,8 @@ def test_straight_level_run_holds(model):
     last_20s = traj[-1000:]
     assert np.ptp(last_20s[:, 11]) < np.radians(0.5)  # heading steady
     assert np.ptp(last_20s[:, 8]) < 0.05  # depth steady (level)
-    assert abs(end[8] - 10.0) < 3.0  # the initial pitch moves the run by a bounded amount
+    # the initial 2 deg pitch and 0.43 m/s speed deficit move the level run by a bounded amount (measured 0.6 m)
+    assert abs(end[8] - 10.0) < 1.0
 
 
 def test_fin_force_and_moment_signs(model):

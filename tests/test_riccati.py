@@ -446,6 +446,6 @@ def test_c_kernel_aliasing_is_harmless() -> None:
     p = q  # same object used as Q and as the in/out P
     before = p.copy()
     st, _, _ = _care.nk_solve(A_DEPTH, B_DEPTH, q, np.ones((1, 1)), p, 8, 1e-12)
-    assert st in (0, 1, 2, 3)
-    if st == 0:
-        assert np.allclose(p, solve_care_scipy(A_DEPTH, B_DEPTH, before, R_DEPTH), rtol=1e-8)
+    # the warm start (the LQR solution for Q_DEPTH) stabilises A, so Newton-Kleinman must converge
+    assert st == 0
+    np.testing.assert_allclose(p, solve_care_scipy(A_DEPTH, B_DEPTH, before, R_DEPTH), rtol=1e-8)

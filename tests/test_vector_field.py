@@ -332,3 +332,20 @@ def test_missing_docking_file_names_the_file(tmp_path):
     with pytest.raises(ConfigError, match="file not found") as e:
         load_docking(tmp_path / "nope.toml")
     assert "nope.toml" in str(e.value)
+
+
+def test_final_docking_orientation_is_a_requirement_not_a_coincidence():
+    """An asymmetric node set brings the flow in at another angle; with the axis capture the path still
+    arrives along the required dock heading (here 12 deg off the geometry's own approach direction)."""
+    nodes = np.array([[0.0, -300.0], [60.0, 200.0], [150.0, 0.0]])
+    sched = WeightSchedule((0.8, 0.8, 0.5), (1.0, 1.0, 1.3), valley_radius_m=30.0, blend_time_s=40.0)
+    free = generate_docking_path((-500.0, -300.0), 0.5, nodes, sched, 2, 0.0, 1.6, 0.5, 35.0, 3000.0, 1.0)
+    natural = free.headings[-1]
+    want = natural - math.radians(12.0)
+    capt = generate_docking_path((-500.0, -300.0), 0.5, nodes, sched, 2, want, 1.6, 0.5, 35.0, 3000.0, 1.0,
+                                 capture_radius_m=80.0)
+    assert capt.reached and capt.final_dist_m <= 1.0
+    assert abs(math.degrees(capt.final_heading_err_rad)) <= 5.0
+    assert abs(math.degrees(wrap_angle(free.headings[-1] - want))) > 10.0  # without the capture it misses
+    steps = np.abs(np.diff(np.unwrap(capt.headings)))
+    assert steps.max() <= 1.6 * 0.5 / 35.0 + 1e-9  # still a flyable path
