@@ -1,0 +1,682 @@
+"""Load and validate a simulator scenario (configs/scenarios/*.toml) into frozen dataclasses in SI units and
+radians: the run, the vehicle's start, the ocean current, obstacles, the LBL network, the sensors, the
+floating dock with its nodes and terminal-homing sensor, and the docking judge.
+
+Conventions: x north, y east, z down (m); headings from north towards east; a current direction is where the
+water flows TO. The dock frame has x forward along the dock axis (the direction the vehicle heads when it
+enters), y to starboard, z down from the dock's depth; its origin is the entrance.
+
+Random streams: `component_rng(seed, name)` (and `Scenario.rng(name)`) give each simulator component its own
+numpy Generator from the scenario seed, keyed by the component's name (SeedSequence with a spawn key from the
+name), so adding a component or drawing more numbers in one never changes another's stream.
+
+The obstacle dataclasses carry their own exact 2-D distance helpers (point and segment), used here to check
+the scenario and by the simulator's docking judge (sitl may import configs, not guidance). They mirror the
+attribute names of guidance.homing.Circle / Polygon (`center`, `radius_m`, `vertices`), so converting is
+`Circle(o.center, o.radius_m)` / `Polygon(o.vertices)`.
+"""
+from __future__ import annotations
+
+import math
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Union
+
+import numpy as np
+
+from configs.schema import CONFIG_DIR, ConfigError, Table, read_toml
+from configs.vehicle import VehicleConfig, load_vehicle
+
+DEFAULT_SCENARIO = CONFIG_DIR / "scenarios" / "dock.toml"
+DEFAULT_VEHICLE_FILE = "vehicles/nps_auv.toml"
+
+__all__ = [
+    "DEFAULT_SCENARIO",
+    "RunConfig",
+    "VehicleStart",
+    "CurrentConfig",
+    "CircleObstacle",
+    "PolygonObstacle",
+    "Obstacle",
+    "BeaconConfig",
+    "LblConfig",
+    "AhrsConfig",
+    "DepthSensorConfig",
+    "DvlConfig",
+    "SensorsConfig",
+    "DockNode",
+    "UsblConfig",
+    "DockConfig",
+    "JudgeConfig",
+    "Scenario",
+    "component_rng",
+    "dock_to_ned",
+    "ned_to_dock",
+    "load_scenario",
+]
+
+
+def component_rng(seed: int, name: str) -> np.random.Generator:
+    """The random stream of one simulator component: independent of every other name's stream."""
+    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(zlib.crc32(name.encode()),)))
+
+
+def _rot(heading_rad: float) -> np.ndarray:
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def dock_to_ned(points_dock: Any, origin_ned: Any, heading_rad: float) -> np.ndarray:
+    """Dock-frame points (..., 3) to NED: rotate by the axis heading (the dock stays level), add the origin."""
+    p = np.asarray(points_dock, dtype=float)
+    return p @ _rot(heading_rad).T + np.asarray(origin_ned, dtype=float)
+
+
+def ned_to_dock(points_ned: Any, origin_ned: Any, heading_rad: float) -> np.ndarray:
+    """NED points (..., 3) to the dock frame (inverse of dock_to_ned)."""
+    p = np.asarray(points_ned, dtype=float) - np.asarray(origin_ned, dtype=float)
+    return p @ _rot(heading_rad)
+
+
+# ------------------------------------------------------------------------------------------------ obstacles
+
+
+def _point_segment_distance(p: Any, a: Any, b: Any) -> float:
+    """Distance from point p to segment ab (2-D, plain floats: called in the simulator's step)."""
+    px, py, ax, ay, bx, by = float(p[0]), float(p[1]), float(a[0]), float(a[1]), float(b[0]), float(b[1])
+    abx, aby = bx - ax, by - ay
+    den = abx * abx + aby * aby
+    t = 0.0 if den <= 0.0 else min(1.0, max(0.0, ((px - ax) * abx + (py - ay) * aby) / den))
+    return math.hypot(px - ax - t * abx, py - ay - t * aby)
+
+
+def _cross(o: Any, a: Any, b: Any) -> float:
+    ox, oy = float(o[0]), float(o[1])
+    return (float(a[0]) - ox) * (float(b[1]) - oy) - (float(a[1]) - oy) * (float(b[0]) - ox)
+
+
+def _segments_cross(a: Any, b: Any, c: Any, d: Any) -> bool:
+    """Proper crossing of segments ab and cd (touching is caught by the distance test)."""
+    d1, d2 = _cross(c, d, a), _cross(c, d, b)
+    d3, d4 = _cross(a, b, c), _cross(a, b, d)
+    return d1 * d2 < 0.0 and d3 * d4 < 0.0
+
+
+def _segment_segment_distance(a: Any, b: Any, c: Any, d: Any) -> float:
+    if _segments_cross(a, b, c, d):
+        return 0.0
+    return min(
+        _point_segment_distance(a, c, d),
+        _point_segment_distance(b, c, d),
+        _point_segment_distance(c, a, b),
+        _point_segment_distance(d, a, b),
+    )
+
+
+@dataclass(frozen=True)
+class CircleObstacle:
+    """A vertical circular column: center (north, east) m, radius m."""
+
+    center: tuple[float, float]
+    radius_m: float
+
+    def distance(self, p: Any) -> float:
+        """Horizontal distance from point (north, east[, down]) to the obstacle; 0 inside."""
+        return max(0.0, math.hypot(float(p[0]) - self.center[0], float(p[1]) - self.center[1]) - self.radius_m)
+
+    def segment_distance(self, a: Any, b: Any) -> float:
+        """Horizontal distance from segment ab to the obstacle; 0 if they meet."""
+        return max(0.0, _point_segment_distance(self.center, a, b) - self.radius_m)
+
+
+@dataclass(frozen=True)
+class PolygonObstacle:
+    """A vertical column with a simple polygonal section: vertices (north, east) m, either orientation."""
+
+    vertices: tuple[tuple[float, float], ...]
+
+    @property
+    def array(self) -> np.ndarray:
+        return np.asarray(self.vertices, dtype=float)
+
+    def contains(self, p: Any) -> bool:
+        """Even-odd test of the horizontal position of p."""
+        x, y = float(p[0]), float(p[1])
+        inside = False
+        v = self.vertices
+        for i in range(len(v)):
+            (x0, y0), (x1, y1) = v[i], v[(i + 1) % len(v)]
+            if (y0 > y) != (y1 > y) and x < x0 + (y - y0) * (x1 - x0) / (y1 - y0):
+                inside = not inside
+        return inside
+
+    def _edges(self):
+        v = self.vertices
+        return zip(v, v[1:] + v[:1])
+
+    def distance(self, p: Any) -> float:
+        """Horizontal distance from point (north, east[, down]) to the obstacle; 0 inside."""
+        if self.contains(p):
+            return 0.0
+        return min(_point_segment_distance(p, a, b) for a, b in self._edges())
+
+    def segment_distance(self, a: Any, b: Any) -> float:
+        """Horizontal distance from segment ab to the obstacle; 0 if they meet or ab lies inside."""
+        if self.contains(a) or self.contains(b):
+            return 0.0
+        return min(_segment_segment_distance(a, b, c, d) for c, d in self._edges())
+
+
+Obstacle = Union[CircleObstacle, PolygonObstacle]
+
+
+# ------------------------------------------------------------------------------------------------ sections
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    seed: int
+    time_limit_s: float
+    step_s: float
+
+
+@dataclass(frozen=True)
+class VehicleStart:
+    """Vehicle file and initial state: position, depth, heading, surge speed and the propeller speed that
+    holds it (one of the two is given in the file, the other follows from the vehicle's advance ratio)."""
+
+    file: str
+    north_m: float
+    east_m: float
+    depth_m: float
+    heading_rad: float
+    speed_m_s: float
+    propeller_rpm: float
+    length_m: float
+    config: VehicleConfig = field(repr=False, compare=False)
+
+    @property
+    def position_ned(self) -> np.ndarray:
+        return np.array([self.north_m, self.east_m, self.depth_m])
+
+
+@dataclass(frozen=True)
+class CurrentConfig:
+    """Constant part (speed, direction it flows towards) plus a first-order Gauss-Markov part per horizontal
+    axis with time constant gm_tau_s and stationary standard deviation gm_sigma_m_s."""
+
+    speed_m_s: float
+    direction_rad: float
+    gm_tau_s: float
+    gm_sigma_m_s: float
+
+    @property
+    def mean_ned(self) -> np.ndarray:
+        return self.speed_m_s * np.array([math.cos(self.direction_rad), math.sin(self.direction_rad), 0.0])
+
+
+@dataclass(frozen=True)
+class BeaconConfig:
+    """An LBL transponder. on_dock: it is a dock node (position_ned is then its position at the dock's mean
+    pose, and the simulator moves it with the dock); otherwise a moored beacon at a fixed position."""
+
+    id: int
+    position_ned: tuple[float, float, float]
+    on_dock: bool
+
+
+@dataclass(frozen=True)
+class LblConfig:
+    beacons: tuple[BeaconConfig, ...]
+    ping_period_s: float = 2.0
+    sound_speed_m_s: float = 1500.0
+    range_sigma_m: float = 0.5
+    outlier_rate: float = 0.05
+    outlier_min_m: float = 20.0
+    outlier_max_m: float = 700.0
+    dropout_rate: float = 0.10
+    max_range_m: float = 4000.0
+
+
+@dataclass(frozen=True)
+class AhrsConfig:
+    """Per-axis (roll, pitch, yaw) and (p, q, r) white noise and bias: bias(0) = constant + N(0, bias_sigma),
+    then a random walk with the given intensity (per sqrt(s)). Radians and rad/s."""
+
+    rate_hz: float = 50.0
+    angle_sigma_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    angle_bias_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    angle_bias_sigma_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    angle_bias_walk_rad_sqrt_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rate_sigma_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rate_bias_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rate_bias_sigma_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rate_bias_walk_rad_s_sqrt_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class DepthSensorConfig:
+    rate_hz: float = 10.0
+    atmosphere_hpa: float = 1013.25
+    rho_kg_m3: float = 1025.0
+    g_m_s2: float = 9.81
+    sigma_hpa: float = 2.0
+
+
+@dataclass(frozen=True)
+class DvlConfig:
+    rate_hz: float = 5.0
+    sigma_m_s: float = 0.01
+    water_depth_m: float = 50.0
+    min_altitude_m: float = 0.5
+    max_altitude_m: float = 80.0
+    lock_loss_rate: float = 0.0
+
+
+@dataclass(frozen=True)
+class SensorsConfig:
+    ahrs: AhrsConfig
+    depth: DepthSensorConfig
+    dvl: DvlConfig
+
+
+@dataclass(frozen=True)
+class DockNode:
+    """A node rigidly attached to the dock: its id and its position in the dock frame (m)."""
+
+    id: int
+    position_dock: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class UsblConfig:
+    enabled: bool = True
+    max_range_m: float = 50.0
+    rate_hz: float = 1.0
+    range_sigma_m: float = 0.1
+    bearing_sigma_rad: float = math.radians(1.0)
+    elevation_sigma_rad: float = math.radians(1.0)
+    dropout_rate: float = 0.0
+
+
+@dataclass(frozen=True)
+class DockConfig:
+    """Mean pose (origin north/east/depth, axis heading), the bounds and time scale of the wander, the
+    acoustic report and the nodes. yaw_rad is the bound of the heading wander (+-)."""
+
+    north_m: float
+    east_m: float
+    depth_m: float
+    axis_heading_rad: float
+    nodes: tuple[DockNode, ...]
+    docking_node_id: int
+    drift_m: float = 1.0
+    yaw_rad: float = math.radians(20.0)
+    wander_time_s: float = 300.0
+    report_period_s: float = 10.0
+    report_latency_s: float = 1.0
+    report_position_sigma_m: float = 0.3
+    report_heading_sigma_rad: float = math.radians(0.5)
+    usbl: UsblConfig = UsblConfig()
+
+    @property
+    def mean_position_ned(self) -> np.ndarray:
+        return np.array([self.north_m, self.east_m, self.depth_m])
+
+    def node_positions_ned(self) -> dict[int, np.ndarray]:
+        """The nodes' NED positions at the mean pose."""
+        return {
+            n.id: dock_to_ned(n.position_dock, self.mean_position_ned, self.axis_heading_rad) for n in self.nodes
+        }
+
+
+@dataclass(frozen=True)
+class JudgeConfig:
+    """Docking judge settings. The loader fills time_limit_s (from [run]), vehicle_length_m (from the
+    vehicle file) and obstacles (from [[obstacles]])."""
+
+    lateral_window_m: float = 0.5
+    vertical_window_m: float = 0.5
+    heading_tol_rad: float = math.radians(10.0)
+    pitch_tol_rad: float = math.radians(15.0)
+    speed_min_m_s: float = 0.3
+    speed_max_m_s: float = 2.0
+    hull_radius_m: float = 0.3
+    platform_length_m: float = 6.0
+    platform_width_m: float = 4.0
+    platform_height_m: float = 2.0
+    vehicle_length_m: float = 5.3
+    time_limit_s: float = math.inf
+    obstacles: tuple[Obstacle, ...] = ()
+
+
+@dataclass(frozen=True)
+class Scenario:
+    path: str
+    run: RunConfig
+    vehicle: VehicleStart
+    current: CurrentConfig
+    obstacles: tuple[Obstacle, ...]
+    lbl: LblConfig
+    sensors: SensorsConfig
+    dock: DockConfig
+    judge: JudgeConfig
+
+    def rng(self, name: str) -> np.random.Generator:
+        """The independent random stream of component `name` (e.g. "current", "lbl", "ahrs", "depth",
+        "dvl", "dock", "usbl") for this scenario's seed."""
+        return component_rng(self.run.seed, name)
+
+
+# ------------------------------------------------------------------------------------------------ loading
+
+_XY_M = 1.0e5  # bound of horizontal positions (m)
+
+
+def _pair_list(t: Table, name: str, lo: float, hi: float) -> list[tuple[float, float]]:
+    raw = t._get(name)
+    key = t.key(name)
+    if not isinstance(raw, list) or len(raw) < 3:
+        raise ConfigError(t.path, key, f"expected a list of at least 3 [north, east] pairs, got {raw!r}")
+    out = []
+    for i, v in enumerate(raw):
+        ok = isinstance(v, list) and len(v) == 2 and all(
+            not isinstance(x, bool) and isinstance(x, (int, float)) and math.isfinite(x) and lo <= x <= hi for x in v
+        )
+        if not ok:
+            raise ConfigError(t.path, f"{key}[{i}]", f"expected a [north, east] pair in [{lo}, {hi}], got {v!r}")
+        out.append((float(v[0]), float(v[1])))
+    return out
+
+
+def _check_polygon(path: Path, key: str, verts: list[tuple[float, float]]) -> tuple[tuple[float, float], ...]:
+    if len(verts) >= 4 and verts[0] == verts[-1]:
+        verts = verts[:-1]
+    if len(verts) < 3:
+        raise ConfigError(path, key, "a polygon needs at least 3 distinct vertices")
+    v = np.asarray(verts)
+    area2 = float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
+    if abs(area2) < 1e-6:
+        raise ConfigError(path, key, "the polygon encloses no area")
+    n = len(v)
+    for i in range(n):
+        if np.allclose(v[i], v[(i + 1) % n]):
+            raise ConfigError(path, key, f"repeated consecutive vertices at index {i}")
+        for k in range(i + 2, n):
+            if i == 0 and k == n - 1:
+                continue  # adjacent through the closing edge
+            if _segment_segment_distance(v[i], v[(i + 1) % n], v[k], v[(k + 1) % n]) <= 0.0:
+                raise ConfigError(path, key, f"the polygon is not simple: edges {i} and {k} meet")
+    return tuple(verts)
+
+
+def _obstacles(root: Table, path: Path) -> tuple[Obstacle, ...]:
+    raw = root._get("obstacles", [])
+    if not isinstance(raw, list):
+        raise ConfigError(path, "obstacles", "expected an array of tables ([[obstacles]])")
+    out: list[Obstacle] = []
+    for i, entry in enumerate(raw):
+        t = Table(entry, path, f"obstacles[{i}]")
+        if t.has("center_m") == t.has("vertices_m"):
+            raise ConfigError(path, t.prefix, "give either center_m and radius_m (a circle) or vertices_m (a polygon)")
+        if t.has("center_m"):
+            c = t.vector("center_m", 2, -_XY_M, _XY_M)
+            out.append(CircleObstacle((c[0], c[1]), t.number("radius_m", 0.01, 1e4)))
+        else:
+            verts = _pair_list(t, "vertices_m", -_XY_M, _XY_M)
+            out.append(PolygonObstacle(_check_polygon(path, t.key("vertices_m"), verts)))
+        t.finish()
+    return tuple(out)
+
+
+def _deg3(t: Table, name: str, hi: float) -> tuple[float, float, float]:
+    if not t.has(name):
+        return (0.0, 0.0, 0.0)
+    return tuple(math.radians(x) for x in t.vector(name, 3, 0.0, hi))  # type: ignore[return-value]
+
+
+def _deg3_signed(t: Table, name: str, hi: float) -> tuple[float, float, float]:
+    if not t.has(name):
+        return (0.0, 0.0, 0.0)
+    return tuple(math.radians(x) for x in t.vector(name, 3, -hi, hi))  # type: ignore[return-value]
+
+
+def _rate(t: Table, name: str, step_s: float) -> float:
+    r = t.number(name, 1e-4, 1.0e4)
+    if r * step_s > 1.0 + 1e-9:
+        raise ConfigError(t.path, t.key(name), f"{r} Hz is faster than the simulation step ({1.0 / step_s:g} Hz)")
+    return r
+
+
+def _boolean(t: Table, name: str, default: Any = ...) -> bool:
+    v = t._get(name, default)
+    if not isinstance(v, bool):
+        raise ConfigError(t.path, t.key(name), f"expected true or false, got {v!r}")
+    return v
+
+
+def _vehicle(root: Table, path: Path) -> VehicleStart:
+    t = root.table("vehicle")
+    file = t.string("file", default=DEFAULT_VEHICLE_FILE)
+    vpath = Path(file) if Path(file).is_absolute() else CONFIG_DIR / file
+    if not vpath.is_file():
+        raise ConfigError(path, t.key("file"), f"vehicle file {vpath} not found")
+    vcfg = load_vehicle(vpath)  # its own errors name the vehicle file and key
+    if t.has("speed_m_s") == t.has("propeller_rpm"):
+        raise ConfigError(path, t.key("speed_m_s"), "give exactly one of speed_m_s and propeller_rpm")
+    if t.has("speed_m_s"):
+        speed = t.number("speed_m_s", 0.0, 5.0)
+        rpm = vcfg.propeller_rpm_for_speed(speed)
+        if rpm > vcfg.prop_max_rpm:
+            raise ConfigError(path, t.key("speed_m_s"), f"needs {rpm:.0f} rpm, above the maximum {vcfg.prop_max_rpm:.0f}")
+    else:
+        rpm = t.number("propeller_rpm", 0.0, vcfg.prop_max_rpm)
+        speed = rpm * 2.0 * math.pi / 60.0 * vcfg.prop_advance_k_m
+    out = VehicleStart(
+        file=str(vpath),
+        north_m=t.number("north_m", -1e5, 1e5),
+        east_m=t.number("east_m", -1e5, 1e5),
+        depth_m=t.number("depth_m", 0.0, 1000.0),
+        heading_rad=math.radians(t.number("heading_deg", -360.0, 360.0)),
+        speed_m_s=speed,
+        propeller_rpm=rpm,
+        length_m=vcfg.length_m,
+        config=vcfg,
+    )
+    t.finish()
+    return out
+
+
+def _dock(root: Table, path: Path, current: CurrentConfig, step_s: float) -> DockConfig:
+    t = root.table("dock")
+    if t.has("axis_heading_deg"):
+        heading = math.radians(t.number("axis_heading_deg", -360.0, 360.0))
+    else:
+        heading = current.direction_rad + math.pi  # a moored dock weathervanes into the current
+    heading = math.atan2(math.sin(heading), math.cos(heading))
+    raw_nodes = t._get("nodes")
+    if not isinstance(raw_nodes, list) or not 1 <= len(raw_nodes) <= 16:
+        raise ConfigError(path, t.key("nodes"), "expected 1..16 [[dock.nodes]] tables")
+    nodes = []
+    for i, entry in enumerate(raw_nodes):
+        nt = Table(entry, path, f"dock.nodes[{i}]")
+        xyz = nt.vector("position_m", 3, -1e4, 1e4)
+        nodes.append(DockNode(nt.integer("id", 0, 65535), (xyz[0], xyz[1], xyz[2])))
+        nt.finish()
+    ids = [n.id for n in nodes]
+    if len(set(ids)) != len(ids):
+        raise ConfigError(path, t.key("nodes"), f"node ids must be unique, got {ids}")
+    dock_id = t.integer("docking_node_id", 0, 65535)
+    if dock_id not in ids:
+        raise ConfigError(path, t.key("docking_node_id"), f"{dock_id} is not one of the node ids {ids}")
+    u = t.table("usbl")
+    usbl = UsblConfig(
+        enabled=_boolean(u, "enabled"),
+        max_range_m=u.number("max_range_m", 0.1, 1e4),
+        rate_hz=_rate(u, "rate_hz", step_s),
+        range_sigma_m=u.number("range_sigma_m", 0.0, 100.0),
+        bearing_sigma_rad=math.radians(u.number("bearing_sigma_deg", 0.0, 90.0)),
+        elevation_sigma_rad=math.radians(u.number("elevation_sigma_deg", 0.0, 90.0)),
+        dropout_rate=u.number("dropout_rate", 0.0, 1.0, default=0.0),
+    )
+    u.finish()
+    cfg = DockConfig(
+        north_m=t.number("north_m", -1e5, 1e5),
+        east_m=t.number("east_m", -1e5, 1e5),
+        depth_m=t.number("depth_m", 0.0, 1000.0),
+        axis_heading_rad=heading,
+        nodes=tuple(nodes),
+        docking_node_id=dock_id,
+        drift_m=t.number("drift_m", 0.0, 100.0),
+        yaw_rad=math.radians(t.number("yaw_deg", 0.0, 90.0)),
+        wander_time_s=t.number("wander_time_s", 1.0, 1e5),
+        report_period_s=t.number("report_period_s", step_s, 3600.0),
+        report_latency_s=t.number("report_latency_s", 0.0, 60.0),
+        report_position_sigma_m=t.number("report_position_sigma_m", 0.0, 100.0),
+        report_heading_sigma_rad=math.radians(t.number("report_heading_sigma_deg", 0.0, 45.0)),
+        usbl=usbl,
+    )
+    t.finish()
+    return cfg
+
+
+def _lbl(root: Table, path: Path, dock: DockConfig) -> LblConfig:
+    t = root.table("lbl")
+    beacons: list[BeaconConfig] = []
+    if _boolean(t, "dock_beacons", default=True):
+        for nid, pos in dock.node_positions_ned().items():
+            beacons.append(BeaconConfig(nid, tuple(float(x) for x in pos), True))  # type: ignore[arg-type]
+    raw = t._get("fixed", [])
+    if not isinstance(raw, list):
+        raise ConfigError(path, t.key("fixed"), "expected an array of tables ([[lbl.fixed]])")
+    for i, entry in enumerate(raw):
+        ft = Table(entry, path, f"lbl.fixed[{i}]")
+        bid = ft.integer("id", 0, 65535)
+        if any(b.id == bid for b in beacons):
+            raise ConfigError(path, ft.key("id"), f"beacon id {bid} is already used")
+        beacons.append(BeaconConfig(bid, tuple(ft.vector("position_m", 3, -1e5, 1e5)), False))  # type: ignore[arg-type]
+        ft.finish()
+    if not beacons:
+        raise ConfigError(path, t.key("dock_beacons"), "no beacon: no dock beacons and no [[lbl.fixed]]")
+    cfg = LblConfig(
+        beacons=tuple(beacons),
+        ping_period_s=t.number("ping_period_s", 0.05, 600.0),
+        sound_speed_m_s=t.number("sound_speed_m_s", 1400.0, 1600.0),
+        range_sigma_m=t.number("range_sigma_m", 0.0, 100.0),
+        outlier_rate=t.number("outlier_rate", 0.0, 1.0),
+        outlier_min_m=t.number("outlier_min_m", 0.0, 1e4),
+        outlier_max_m=t.number("outlier_max_m", 0.0, 1e4),
+        dropout_rate=t.number("dropout_rate", 0.0, 1.0),
+        max_range_m=t.number("max_range_m", 1.0, 1e5, default=4000.0),
+    )
+    if cfg.outlier_max_m < cfg.outlier_min_m:
+        raise ConfigError(path, t.key("outlier_max_m"), "must be >= outlier_min_m")
+    t.finish()
+    return cfg
+
+
+def _sensors(root: Table, path: Path, step_s: float) -> SensorsConfig:
+    s = root.table("sensors")
+    a = s.table("ahrs")
+    ahrs = AhrsConfig(
+        rate_hz=_rate(a, "rate_hz", step_s),
+        angle_sigma_rad=_deg3(a, "angle_sigma_deg", 45.0),
+        angle_bias_rad=_deg3_signed(a, "angle_bias_deg", 45.0),
+        angle_bias_sigma_rad=_deg3(a, "angle_bias_sigma_deg", 45.0),
+        angle_bias_walk_rad_sqrt_s=_deg3(a, "angle_bias_walk_deg_sqrt_s", 10.0),
+        rate_sigma_rad_s=_deg3(a, "rate_sigma_deg_s", 45.0),
+        rate_bias_rad_s=_deg3_signed(a, "rate_bias_deg_s", 45.0),
+        rate_bias_sigma_rad_s=_deg3(a, "rate_bias_sigma_deg_s", 45.0),
+        rate_bias_walk_rad_s_sqrt_s=_deg3(a, "rate_bias_walk_deg_s_sqrt_s", 10.0),
+    )
+    d = s.table("depth")
+    depth = DepthSensorConfig(
+        rate_hz=_rate(d, "rate_hz", step_s),
+        atmosphere_hpa=d.number("atmosphere_hpa", 800.0, 1200.0),
+        rho_kg_m3=d.number("rho_kg_m3", 990.0, 1050.0),
+        g_m_s2=d.number("g_m_s2", 9.7, 9.9),
+        sigma_hpa=d.number("sigma_hpa", 0.0, 1000.0),
+    )
+    v = s.table("dvl")
+    dvl = DvlConfig(
+        rate_hz=_rate(v, "rate_hz", step_s),
+        sigma_m_s=v.number("sigma_m_s", 0.0, 10.0),
+        water_depth_m=v.number("water_depth_m", 0.0, 12000.0),
+        min_altitude_m=v.number("min_altitude_m", 0.0, 1000.0),
+        max_altitude_m=v.number("max_altitude_m", 0.0, 12000.0),
+        lock_loss_rate=v.number("lock_loss_rate", 0.0, 1.0, default=0.0),
+    )
+    if dvl.max_altitude_m < dvl.min_altitude_m:
+        raise ConfigError(path, v.key("max_altitude_m"), "must be >= min_altitude_m")
+    for tab in (a, d, v, s):
+        tab.finish()
+    return SensorsConfig(ahrs, depth, dvl)
+
+
+def _judge(root: Table, path: Path, run: RunConfig, length_m: float, obstacles: tuple[Obstacle, ...]) -> JudgeConfig:
+    t = root.table("judge")
+    cfg = JudgeConfig(
+        lateral_window_m=t.number("lateral_window_m", 0.01, 10.0),
+        vertical_window_m=t.number("vertical_window_m", 0.01, 10.0),
+        heading_tol_rad=math.radians(t.number("heading_tol_deg", 0.1, 90.0)),
+        pitch_tol_rad=math.radians(t.number("pitch_tol_deg", 0.1, 90.0, default=15.0)),
+        speed_min_m_s=t.number("speed_min_m_s", 0.0, 10.0),
+        speed_max_m_s=t.number("speed_max_m_s", 0.0, 10.0),
+        hull_radius_m=t.number("hull_radius_m", 0.01, 5.0),
+        platform_length_m=t.number("platform_length_m", 0.1, 100.0),
+        platform_width_m=t.number("platform_width_m", 0.1, 100.0),
+        platform_height_m=t.number("platform_height_m", 0.1, 100.0),
+        vehicle_length_m=length_m,
+        time_limit_s=run.time_limit_s,
+        obstacles=obstacles,
+    )
+    if cfg.speed_max_m_s <= cfg.speed_min_m_s:
+        raise ConfigError(path, t.key("speed_max_m_s"), "must be larger than speed_min_m_s")
+    if 2.0 * cfg.lateral_window_m > cfg.platform_width_m or 2.0 * cfg.vertical_window_m > cfg.platform_height_m:
+        raise ConfigError(path, t.key("lateral_window_m"), "the entry window must fit in the platform's face")
+    t.finish()
+    return cfg
+
+
+def load_scenario(path: Path | str = DEFAULT_SCENARIO) -> Scenario:
+    """Read and validate a scenario file; every problem raises ConfigError naming the key and the file."""
+    path = Path(path)
+    root = Table(read_toml(path), path)
+    r = root.table("run")
+    run = RunConfig(
+        seed=r.integer("seed", 0, 2**63 - 1),
+        time_limit_s=r.number("time_limit_s", 1.0, 1e6),
+        step_s=r.number("step_s", 1e-4, 1.0),
+    )
+    r.finish()
+    vehicle = _vehicle(root, path)
+    c = root.table("current")
+    current = CurrentConfig(
+        speed_m_s=c.number("speed_m_s", 0.0, 5.0),
+        direction_rad=math.radians(c.number("direction_deg", -360.0, 360.0)),
+        gm_tau_s=c.number("gm_tau_s", 1e-3, 1e6),
+        gm_sigma_m_s=c.number("gm_sigma_m_s", 0.0, 2.0),
+    )
+    c.finish()
+    obstacles = _obstacles(root, path)
+    dock = _dock(root, path, current, run.step_s)
+    lbl = _lbl(root, path, dock)
+    sensors = _sensors(root, path, run.step_s)
+    judge = _judge(root, path, run, vehicle.length_m, obstacles)
+    root.finish()
+
+    # Geometry checks: the vehicle must start clear of every obstacle and of the dock, and no obstacle may
+    # cover the dock or its final approach (the 2 vehicle lengths in front of the entrance).
+    half = vehicle.length_m / 2.0
+    for i, ob in enumerate(obstacles):
+        if ob.distance(vehicle.position_ned) < half + judge.hull_radius_m:
+            raise ConfigError(path, f"obstacles[{i}]", "the vehicle starts inside or touching this obstacle")
+        mouth = dock.mean_position_ned
+        ahead = dock_to_ned([-2.0 * vehicle.length_m, 0.0, 0.0], mouth, dock.axis_heading_rad)
+        if ob.segment_distance(ahead, mouth) < judge.platform_width_m:
+            raise ConfigError(path, f"obstacles[{i}]", "this obstacle covers the dock or its entrance")
+    start_dock = ned_to_dock(vehicle.position_ned, dock.mean_position_ned, dock.axis_heading_rad)
+    if np.hypot(start_dock[0], start_dock[1]) < vehicle.length_m + judge.platform_length_m:
+        raise ConfigError(path, "vehicle.north_m", "the vehicle starts on the dock")
+    return Scenario(str(path), run, vehicle, current, obstacles, lbl, sensors, dock, judge)
