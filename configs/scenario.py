@@ -219,7 +219,7 @@ class CurrentConfig:
 @dataclass(frozen=True)
 class BeaconConfig:
     """An LBL transponder. on_dock: it is a dock node (position_ned is then its position at the dock's mean
-    pose, and the simulator moves it with the dock); otherwise a moored beacon at a fixed position."""
+    pose, and the simulator moves it with the dock's drift); otherwise a moored beacon at a fixed position."""
 
     id: int
     position_ned: tuple[float, float, float]
@@ -283,7 +283,9 @@ class SensorsConfig:
 
 @dataclass(frozen=True)
 class DockNode:
-    """A node rigidly attached to the dock: its id and its position in the dock frame (m)."""
+    """A node moored around the dock: its id and its position (m) in the dock frame at the dock's MEAN
+    heading. The simulator moves it with the dock's drift (translation) but not with its yaw wander, so the
+    layout keeps the mean heading while the entrance axis yaws."""
 
     id: int
     position_dock: tuple[float, float, float]
@@ -303,7 +305,8 @@ class UsblConfig:
 @dataclass(frozen=True)
 class DockConfig:
     """Mean pose (origin north/east/depth, axis heading), the bounds and time scale of the wander, the
-    acoustic report and the nodes. yaw_rad is the bound of the heading wander (+-)."""
+    acoustic report and the nodes. drift_m bounds the origin's horizontal wander, which the nodes follow;
+    yaw_rad is the bound of the entrance axis' heading wander (+-), which the nodes do not follow."""
 
     north_m: float
     east_m: float
@@ -325,7 +328,7 @@ class DockConfig:
         return np.array([self.north_m, self.east_m, self.depth_m])
 
     def node_positions_ned(self) -> dict[int, np.ndarray]:
-        """The nodes' NED positions at the mean pose."""
+        """The nodes' NED positions at the mean pose (the simulator adds the dock's drift offset)."""
         return {
             n.id: dock_to_ned(n.position_dock, self.mean_position_ned, self.axis_heading_rad) for n in self.nodes
         }
@@ -352,6 +355,14 @@ class JudgeConfig:
 
 
 @dataclass(frozen=True)
+class FinNodeConfig:
+    """The simulated fin and propeller node on CAN."""
+
+    command_timeout_s: float = 0.2  # simulated time without a valid command before neutral + propeller stop
+    heartbeat_period_s: float = 1.0
+
+
+@dataclass(frozen=True)
 class Scenario:
     path: str
     run: RunConfig
@@ -362,6 +373,7 @@ class Scenario:
     sensors: SensorsConfig
     dock: DockConfig
     judge: JudgeConfig
+    fin_node: FinNodeConfig = FinNodeConfig()
 
     def rng(self, name: str) -> np.random.Generator:
         """The independent random stream of component `name` (e.g. "current", "lbl", "ahrs", "depth",
@@ -664,6 +676,12 @@ def load_scenario(path: Path | str = DEFAULT_SCENARIO) -> Scenario:
     lbl = _lbl(root, path, dock)
     sensors = _sensors(root, path, run.step_s)
     judge = _judge(root, path, run, vehicle.length_m, obstacles)
+    fn = root.table("fin_node")
+    fin_node = FinNodeConfig(
+        command_timeout_s=fn.number("command_timeout_s", run.step_s, 60.0),
+        heartbeat_period_s=fn.number("heartbeat_period_s", 0.01, 60.0),
+    )
+    fn.finish()
     root.finish()
 
     # Geometry checks: the vehicle must start clear of every obstacle and of the dock, and no obstacle may
@@ -679,4 +697,4 @@ def load_scenario(path: Path | str = DEFAULT_SCENARIO) -> Scenario:
     start_dock = ned_to_dock(vehicle.position_ned, dock.mean_position_ned, dock.axis_heading_rad)
     if np.hypot(start_dock[0], start_dock[1]) < vehicle.length_m + judge.platform_length_m:
         raise ConfigError(path, "vehicle.north_m", "the vehicle starts on the dock")
-    return Scenario(str(path), run, vehicle, current, obstacles, lbl, sensors, dock, judge)
+    return Scenario(str(path), run, vehicle, current, obstacles, lbl, sensors, dock, judge, fin_node)

@@ -1,5 +1,5 @@
 """The floating docking platform: a moored dock that weathervanes into the mean current and wanders within
-bounds, its rigidly attached nodes (LBL transponders), its low-rate acoustic pose report and its
+bounds, the nodes (LBL transponders) moored around it, its low-rate acoustic pose report and its
 terminal-homing sensor (USBL-like: range, bearing and elevation of the vehicle).
 
 Dock frame: origin at the entrance on the dock axis, x forward along the axis (the direction the vehicle
@@ -16,38 +16,59 @@ so the heading offset is within +-yaw_rad by construction; the horizontal offset
 radially, offset = raw * drift_m tanh(|raw| / drift_m) / |raw|, so |offset| < drift_m, smoothly (no clip
 kinks; the 1.5 lets the wander use most of the bound). The pose is a smooth pure function of t (the depth
 stays constant), and its time derivative is exact, so the wander's velocity is available (the judge uses it
-for the entry speed relative to the dock). The nodes turn with the dock: with +-20 deg of yaw a node 300 m
-away swings by up to +-100 m, at up to about yaw_rad * 300 m * 2 pi / (0.5 wander_time_s).
+for the entry speed relative to the dock).
+
+Nodes: moored around the dock, they move with its drift but not with its yaw wander. Their layout (the
+configured dock-frame positions) is fixed in the frame of the dock's MEAN heading (axis_heading_rad) and
+travels with the dock origin:
+
+    node_i(t) = origin(t) + R(mean heading) p_i
+
+so every node stays within drift_m of its mean position (configs DockConfig.node_positions_ned()), moving
+at the drift's speed (centimetres per second), while the entrance axis itself still yaws by +-yaw_rad. A
+node at the dock origin (p_i = 0, the docking node) is the origin.
 
 Reports: every report_period_s (first at t = 0) the dock measures its pose with noise (horizontal position
 N(0, report_position_sigma_m^2) per axis, heading N(0, report_heading_sigma^2); depth exact) and sends it;
 it is delivered report_latency_s later (at the first step at or after that time), with the node positions
-computed rigidly from the noisy pose (so a heading error of 0.5 deg moves the 300 m-away nodes by 2.6 m).
+computed from the noisy position and the mean-heading layout (so the heading noise moves no node; the
+position noise moves all of them together).
 
 USBL: at rate_hz, when enabled and the vehicle is within max_range_m of the dock origin: slant range,
 bearing from north (from the dock towards the vehicle) and elevation (positive when the vehicle is above the
 dock, i.e. shallower), each with Gaussian noise; lost in a share dropout_rate of the fixes.
 
 Random streams: the wander parameters and the report noise from `rng` ("dock"), the USBL noise from
-`usbl_rng` ("usbl"); fixed numbers of draws per event.
+`usbl_rng` ("usbl"); fixed numbers of draws per event (three normals per report; three normals and one
+uniform, made from a normal, per USBL slot).
+
+Speed: `update` evaluates the twelve sinusoids with plain floats (no numpy per step), builds the node
+positions as float triples (BeaconPositions: numpy arrays only when read) and does report and USBL work
+only when due.
 """
 from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, replace
+from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 
 from configs.scenario import DockConfig, Scenario, dock_to_ned, ned_to_dock
-from sitl.sensors import RateSchedule, wrap_pi
+from sitl.lbl import BeaconPositions
+from sitl.sensors import NormalBlock, RateSchedule, fast_frozen_init
 
 __all__ = ["DockPose", "DockReport", "UsblFix", "DockStep", "DockPlatform"]
 
 _N_SINES = 4
 _EPS_S = 1e-9
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+_HALF_PI = 0.5 * math.pi
 
 
+@fast_frozen_init
 @dataclass(frozen=True)
 class DockPose:
     """True pose of the dock at time_s: origin (NED), axis heading, and their rates."""
@@ -81,6 +102,7 @@ class DockPose:
         return ned_to_dock(points_ned, self.position_ned, self.heading_rad)
 
 
+@fast_frozen_init
 @dataclass(frozen=True)
 class DockReport:
     """The dock's acoustic report of its (noisy) pose and node positions, measured at measured_time_s and
@@ -96,6 +118,7 @@ class DockReport:
     heading_sigma_rad: float
 
 
+@fast_frozen_init
 @dataclass(frozen=True)
 class UsblFix:
     """The vehicle as seen from the dock's origin. bearing: from north towards east, of the vehicle from
@@ -110,12 +133,31 @@ class UsblFix:
     elevation_sigma_rad: float
 
 
+@fast_frozen_init
 @dataclass(frozen=True)
 class DockStep:
     pose: DockPose
-    beacons_ned: dict[int, np.ndarray]  # true node positions (feed LblNetwork.set_beacon_positions)
+    beacons_ned: Mapping[int, np.ndarray]  # true node positions (feed LblNetwork.set_beacon_positions)
     report: DockReport | None  # delivered in this step
     usbl: UsblFix | None  # delivered in this step
+
+
+def _wander_function(terms: tuple) -> object:
+    """t -> (value, rate) of each channel's sum of sinusoids, sum_k w_k sin(om_k t + ph_k) and
+    sum_k w_k om_k cos(om_k t + ph_k), as one generated function with the seeded constants written in
+    (repr round-trips floats exactly; the same sums, in the same order, as a loop over the terms)."""
+    lines, outs = [], []
+    for c, channel in enumerate(terms):
+        val, rate = [], []
+        for k, (om, ph, w, wo) in enumerate(channel):
+            lines.append(f"    a{c}_{k} = {om!r} * t + {ph!r}")
+            val.append(f"{w!r} * sin(a{c}_{k})")
+            rate.append(f"{wo!r} * cos(a{c}_{k})")
+        outs += [" + ".join(val) or "0.0", " + ".join(rate) or "0.0"]
+    src = "def wander(t, sin=sin, cos=cos):\n" + "\n".join(lines) + "\n    return (" + ", ".join(outs) + ")\n"
+    ns: dict = {"sin": math.sin, "cos": math.cos}
+    exec(src, ns)  # noqa: S102 - generated from numbers only
+    return ns["wander"]
 
 
 class DockPlatform:
@@ -133,8 +175,27 @@ class DockPlatform:
         self._phase = rng.uniform(0.0, 2.0 * math.pi, (3, _N_SINES))
         w = rng.uniform(0.5, 1.0, (3, _N_SINES))
         self._weight = w / w.sum(axis=1, keepdims=True)
+        # per channel: (omega, phase, weight, weight * omega) of each sinusoid, as floats; the position
+        # channels carry the 1.5 drift_m and the yaw channel yaw_rad
+        scale = (1.5 * config.drift_m, 1.5 * config.drift_m, config.yaw_rad)
+        self._terms = tuple(
+            tuple((float(om), float(ph), float(s * wt), float(s * wt * om))
+                  for om, ph, wt in zip(self._omega[c], self._phase[c], self._weight[c]))
+            for c, s in enumerate(scale)
+        )
+        self._wander = _wander_function(self._terms)
+        self._noise = NormalBlock(rng, 64)
+        self._usbl_noise = NormalBlock(self._usbl_rng, 256) if self._usbl_rng is not rng else self._noise
         self._nodes = tuple(config.nodes)
-        self._node_xyz = np.array([n.position_dock for n in config.nodes], dtype=float)
+        # the layout in the mean heading's frame, as NED offsets from the dock origin
+        ch, sh = math.cos(config.axis_heading_rad), math.sin(config.axis_heading_rad)
+        self._node_off = tuple(
+            (n.id, ch * float(x) - sh * float(y), sh * float(x) + ch * float(y), float(z))
+            for n, (x, y, z) in ((n, n.position_dock) for n in config.nodes)
+        )
+        self._node_ids = tuple(n.id for n in config.nodes)
+        self._n0, self._e0, self._d0 = float(config.north_m), float(config.east_m), float(config.depth_m)
+        self._h0, self._drift = float(config.axis_heading_rad), float(config.drift_m)
         self._report_sched = RateSchedule(config.report_period_s)
         self._reports: deque[DockReport] = deque()
         self._usbl_sched = RateSchedule(1.0 / config.usbl.rate_hz)
@@ -146,83 +207,74 @@ class DockPlatform:
 
     # -------------------------------------------------------------------------------------------- pose
 
-    def _channels(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        arg = self._omega * t + self._phase
-        val = np.sum(self._weight * np.sin(arg), axis=1)
-        rate = np.sum(self._weight * self._omega * np.cos(arg), axis=1)
-        return val, rate
-
     def pose(self, t: float) -> DockPose:
-        c = self.config
-        val, rate = self._channels(float(t))
-        raw = 1.5 * c.drift_m * val[:2]
-        draw = 1.5 * c.drift_m * rate[:2]
-        r = float(np.hypot(*raw))
-        if c.drift_m > 0.0 and r > 1e-9 * c.drift_m:
+        t = float(t)
+        rn, vn, re, ve, ry, vy = self._wander(t)
+        # raw offset (rn, re) with rate (vn, ve); yaw offset ry with rate vy
+        D = self._drift
+        r = math.sqrt(rn * rn + re * re)
+        if D > 0.0 and r > 1e-9 * D:
             # offset = raw f(r), f(r) = D tanh(r / D) / r; d/dt = raw' f + raw f'(r) (raw . raw') / r
-            th = math.tanh(r / c.drift_m)
-            f = c.drift_m * th / r
-            df = ((1.0 - th * th) * r - c.drift_m * th) / (r * r)
-            off = raw * f
-            doff = draw * f + raw * df * float(raw @ draw) / r
+            th = math.tanh(r / D)
+            f = D * th / r
+            k = ((1.0 - th * th) * r - D * th) / (r * r) * (rn * vn + re * ve) / r
+            on, oe = rn * f, re * f
+            dn, de = vn * f + rn * k, ve * f + re * k
         else:
-            off, doff = raw, draw
-        heading = wrap_pi(c.axis_heading_rad + c.yaw_rad * val[2])
-        return DockPose(
-            time_s=float(t),
-            north_m=c.north_m + float(off[0]),
-            east_m=c.east_m + float(off[1]),
-            down_m=c.depth_m,
-            heading_rad=float(heading),
-            north_rate_m_s=float(doff[0]),
-            east_rate_m_s=float(doff[1]),
-            heading_rate_rad_s=float(c.yaw_rad * rate[2]),
-        )
+            on, oe, dn, de = rn, re, vn, ve
+        heading = (self._h0 + ry + _PI) % _TWO_PI - _PI
+        return DockPose(t, self._n0 + on, self._e0 + oe, self._d0, heading, dn, de, vy)
+
+    def _node_triples(self, north: float, east: float, down: float) -> dict[int, tuple[float, float, float]]:
+        return BeaconPositions((north, east, down), self._node_off, self._node_ids).triples()
 
     def node_positions(self, pose: DockPose) -> dict[int, np.ndarray]:
-        """True NED positions of the nodes for a pose."""
-        pts = pose.to_ned(self._node_xyz)
-        return {n.id: pts[i] for i, n in enumerate(self._nodes)}
+        """True NED positions of the nodes for a pose: the mean-heading layout at the pose's origin (the
+        pose's heading does not enter)."""
+        return {i: np.array(p) for i, p in self._node_triples(pose.north_m, pose.east_m, pose.down_m).items()}
 
     # -------------------------------------------------------------------------------------------- step
 
     def _measure_report(self, pose: DockPose) -> DockReport:
         c = self.config
-        n = self._rng.standard_normal(3)
-        pos = pose.position_ned + np.array([c.report_position_sigma_m * n[0], c.report_position_sigma_m * n[1], 0.0])
-        heading = float(wrap_pi(pose.heading_rad + c.report_heading_sigma_rad * n[2]))
-        pts = dock_to_ned(self._node_xyz, pos, heading)
+        z = self._noise.take(3)
+        s = c.report_position_sigma_m
+        pos = (pose.north_m + s * z[0], pose.east_m + s * z[1], pose.down_m)
+        heading = (pose.heading_rad + c.report_heading_sigma_rad * z[2] + _PI) % _TWO_PI - _PI
+        nodes = self._node_triples(*pos)
         return DockReport(
             time_s=pose.time_s + c.report_latency_s,  # replaced by the delivery step's time
             measured_time_s=pose.time_s,
-            position_ned=(float(pos[0]), float(pos[1]), float(pos[2])),
+            position_ned=pos,
             heading_rad=heading,
-            nodes=tuple((node.id, tuple(float(v) for v in pts[i])) for i, node in enumerate(self._nodes)),
+            nodes=tuple((node.id, nodes[node.id]) for node in self._nodes),
             docking_node_id=c.docking_node_id,
-            position_sigma_m=c.report_position_sigma_m,
+            position_sigma_m=s,
             heading_sigma_rad=c.report_heading_sigma_rad,
         )
 
-    def _usbl(self, t: float, pose: DockPose, vehicle_pos_ned: np.ndarray) -> UsblFix | None:
+    def _usbl(self, t: float, pose: DockPose, vehicle_pos_ned: object) -> UsblFix | None:
         u = self.config.usbl
-        if not u.enabled or not self._usbl_sched.due(t):
+        z = self._usbl_noise.take(4)  # three noises and the dropout draw
+        if type(vehicle_pos_ned) is np.ndarray:
+            v = vehicle_pos_ned[:3].tolist()  # type: ignore[index]
+        else:
+            v = [float(vehicle_pos_ned[i]) for i in range(3)]  # type: ignore[index]
+        dn, de, dd = v[0] - pose.north_m, v[1] - pose.east_m, v[2] - pose.down_m
+        horiz = math.hypot(dn, de)
+        rng = math.hypot(horiz, dd)
+        if rng > u.max_range_m or (u.dropout_rate > 0.0 and NormalBlock.uniform(z[3]) < u.dropout_rate):
             return None
-        n = self._usbl_rng.standard_normal(3)
-        u_drop = self._usbl_rng.random()
-        d = vehicle_pos_ned - pose.position_ned
-        rng = float(np.linalg.norm(d))
-        if rng > u.max_range_m or u_drop < u.dropout_rate:
-            return None
-        bearing = math.atan2(d[1], d[0])
-        elevation = math.atan2(-d[2], math.hypot(d[0], d[1]))
+        bearing = math.atan2(de, dn) + u.bearing_sigma_rad * z[1]
+        elevation = math.atan2(-dd, horiz) + u.elevation_sigma_rad * z[2]
         return UsblFix(
-            time_s=t,
-            range_m=max(0.0, rng + u.range_sigma_m * n[0]),
-            bearing_rad=float(wrap_pi(bearing + u.bearing_sigma_rad * n[1])),
-            elevation_rad=float(np.clip(elevation + u.elevation_sigma_rad * n[2], -math.pi / 2, math.pi / 2)),
-            range_sigma_m=u.range_sigma_m,
-            bearing_sigma_rad=u.bearing_sigma_rad,
-            elevation_sigma_rad=u.elevation_sigma_rad,
+            t,
+            max(0.0, rng + u.range_sigma_m * z[0]),
+            (bearing + _PI) % _TWO_PI - _PI,
+            min(_HALF_PI, max(-_HALF_PI, elevation)),
+            u.range_sigma_m,
+            u.bearing_sigma_rad,
+            u.elevation_sigma_rad,
         )
 
     def update(self, t: float, vehicle_pos_ned: object) -> DockStep:
@@ -231,11 +283,18 @@ class DockPlatform:
             raise ValueError(f"time went backwards: {t} after {self._t_last}")
         self._t_last = t
         pose = self.pose(t)
-        if self._report_sched.due(t):
+        rs = self._report_sched
+        if t >= rs._skip_below and rs.due(t):
             self._reports.append(self._measure_report(pose))
         report = None
-        if self._reports and self._reports[0].time_s <= t + _EPS_S:
-            r = self._reports.popleft()
-            report = replace(r, time_s=t)
-        vpos = np.asarray(vehicle_pos_ned, dtype=float)[:3]
-        return DockStep(pose, self.node_positions(pose), report, self._usbl(t, pose, vpos))
+        reps = self._reports
+        if reps and reps[0].time_s <= t + _EPS_S:
+            r = reps.popleft()
+            report = DockReport(t, r.measured_time_s, r.position_ned, r.heading_rad, r.nodes, r.docking_node_id,
+                                r.position_sigma_m, r.heading_sigma_rad)
+        usbl = None
+        us = self._usbl_sched
+        if self.config.usbl.enabled and t >= us._skip_below and us.due(t):
+            usbl = self._usbl(t, pose, vehicle_pos_ned)
+        nodes = BeaconPositions((pose.north_m, pose.east_m, pose.down_m), self._node_off, self._node_ids)
+        return DockStep(pose, nodes, report, usbl)

@@ -22,25 +22,34 @@ a share dropout_rate of the replies is lost, and beacons farther than max_range_
 Every (ping, beacon) pair draws the same four random numbers whether or not it is used, so streams stay
 aligned when rates change.
 
-Beacon positions: `set_beacon_positions` moves the true transponders (the dock's nodes move with it; call it
-before `update` in each step); `publish_beacon_positions` sets the positions that measurements carry (what a
-navigator is told), which start as the configured ones (for dock nodes: at the dock's mean pose) and change
-only when published.
+Beacon positions: `set_beacon_positions` moves the true transponders (the dock's nodes move with the dock's
+drift; call it before `update` in each step); `publish_beacon_positions` sets the positions that
+measurements carry (what a navigator is told), which start as the configured ones (for dock nodes: at the
+dock's mean pose) and change only when published. `BeaconPositions` is the read-only mapping the dock hands
+over each step ({id: NED array}, nothing computed until read); the network keeps it and takes its float
+triples only when it needs the positions.
+
+Speed: plain floats per step; between pings, with no reply travelling, `update` only checks the ping
+schedule. The four random numbers of a (ping, beacon) pair are normals from the stream's block (the three
+uniforms are Phi of a normal, see sitl.sensors.NormalBlock).
 """
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 import numpy as np
 
 from configs.scenario import LblConfig, Scenario
-from sitl.sensors import RateSchedule
+from sitl.sensors import NormalBlock, RateSchedule, fast_frozen_init
 
-__all__ = ["LblRange", "LblNetwork"]
+__all__ = ["LblRange", "LblNetwork", "BeaconPositions"]
+
+_dist = math.dist
 
 
+@fast_frozen_init
 @dataclass(frozen=True)
 class LblRange:
     """One delivered LBL reply. The truth_* fields are for logs and tests only: never send them to the
@@ -57,18 +66,86 @@ class LblRange:
     truth_outlier: bool
 
 
-@dataclass
+class BeaconPositions(Mapping):
+    """Read-only {beacon id: NED position as a numpy array (3,)} for beacons at fixed offsets from a moving
+    origin: position = origin + offset, offsets given as (id, d_north, d_east, d_down) and finite. Nothing
+    is computed until read (the float triples on first use, an id's array when it is first read);
+    LblNetwork.set_beacon_positions keeps the object and takes its triples only when it needs positions."""
+
+    __slots__ = ("_origin", "_offsets", "_ids", "_xyz", "_arrays")
+
+    def __init__(self, origin: tuple[float, float, float], offsets: tuple[tuple[int, float, float, float], ...],
+                 ids: tuple[int, ...] | None = None) -> None:
+        self._origin = origin
+        self._offsets = offsets
+        self._ids = ids if ids is not None else tuple(o[0] for o in offsets)
+        self._xyz: dict[int, tuple[float, float, float]] | None = None
+        self._arrays: dict[int, np.ndarray] | None = None
+
+    def triples(self) -> dict[int, tuple[float, float, float]]:
+        """{id: (north, east, down)} as floats (the same dict on every call: do not modify it)."""
+        xyz = self._xyz
+        if xyz is None:
+            n, e, d = self._origin
+            xyz = self._xyz = {i: (n + dn, e + de, d + dd) for i, dn, de, dd in self._offsets}
+        return xyz
+
+    def __getitem__(self, bid: int) -> np.ndarray:
+        arrays = self._arrays
+        if arrays is None:
+            arrays = self._arrays = {}
+        a = arrays.get(bid)
+        if a is None:
+            a = arrays[bid] = np.array(self.triples()[bid])
+        return a
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(self._ids)
+
+    def __len__(self) -> int:
+        return len(self._ids)
+
+    def __contains__(self, bid: object) -> bool:
+        return bid in self.triples()
+
+    def __repr__(self) -> str:
+        return f"BeaconPositions({self.triples()!r})"
+
+
 class _Pending:
-    beacon_id: int
-    ping_time_s: float
-    ping_pos: np.ndarray  # vehicle position at the ping
-    noise_m: float
-    outlier_m: float  # the gross error added (0 when not an outlier)
-    is_outlier: bool
-    f_prev: float  # the active leg's f at the previous step
-    b_prev: np.ndarray  # the beacon's position at the previous step (outgoing leg)
-    t_beacon: float = math.nan  # reception at the beacon (nan while the ping travels out)
-    b_reply: np.ndarray | None = None  # the beacon's position when it replied
+    __slots__ = ("beacon_id", "ping_time_s", "ping_pos", "noise_m", "outlier_m", "is_outlier", "f_prev", "b_prev",
+                 "t_beacon", "b_reply")
+
+    def __init__(self, beacon_id: int, ping_time_s: float, ping_pos: tuple, noise_m: float, outlier_m: float,
+                 is_outlier: bool, f_prev: float, b_prev: tuple) -> None:
+        self.beacon_id = beacon_id
+        self.ping_time_s = ping_time_s
+        self.ping_pos = ping_pos  # vehicle position at the ping
+        self.noise_m = noise_m
+        self.outlier_m = outlier_m  # the gross error added (0 when not an outlier)
+        self.is_outlier = is_outlier
+        self.f_prev = f_prev  # the active leg's f at the previous step
+        self.b_prev = b_prev  # the beacon's position at the previous step (outgoing leg)
+        self.t_beacon = math.nan  # reception at the beacon (nan while the ping travels out)
+        self.b_reply: tuple | None = None  # the beacon's position when it replied
+
+
+def _triple(pos: object, what: str, finite: bool = True) -> tuple[float, float, float]:
+    v = np.asarray(pos, dtype=float)
+    if v.shape != (3,):
+        raise ValueError(f"{what}: expected {'a finite' if finite else 'an'} NED position (3,), got {pos!r}")
+    a, b, c = v.tolist()
+    if finite and not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
+        raise ValueError(f"{what}: expected a finite NED position (3,), got {pos!r}")
+    return (a, b, c)
+
+
+def _position(p: object) -> tuple[float, float, float]:
+    """The first three entries of a position as floats."""
+    if type(p) is np.ndarray:
+        v = p[:3].tolist()  # type: ignore[index]
+        return (float(v[0]), float(v[1]), float(v[2]))
+    return (float(p[0]), float(p[1]), float(p[2]))  # type: ignore[index]
 
 
 class LblNetwork:
@@ -77,14 +154,19 @@ class LblNetwork:
     def __init__(self, config: LblConfig, rng: np.random.Generator) -> None:
         self.config = config
         self._rng = rng
+        self._noise = NormalBlock(rng, 256)
         self._c = float(config.sound_speed_m_s)
         self._ids = tuple(b.id for b in config.beacons)
-        self._true = {b.id: np.array(b.position_ned, dtype=float) for b in config.beacons}
-        self._published = {b.id: tuple(float(v) for v in b.position_ned) for b in config.beacons}
+        self._true: dict[int, tuple[float, float, float]] = {
+            b.id: tuple(float(v) for v in b.position_ned) for b in config.beacons  # type: ignore[misc]
+        }
+        self._published = dict(self._true)
+        self._lazy: BeaconPositions | None = None  # handed over by set_beacon_positions, not applied yet
+        self._checked_ids: tuple[int, ...] | None = None
         self._sched = RateSchedule(config.ping_period_s)
         self._pending: list[_Pending] = []
         self._t_last: float | None = None
-        self._p_last: np.ndarray | None = None
+        self._p_last: tuple[float, float, float] | None = None
         self.pings = 0
 
     @classmethod
@@ -97,27 +179,42 @@ class LblNetwork:
 
     def beacon_positions(self) -> dict[int, np.ndarray]:
         """The true beacon positions (NED)."""
-        return {i: p.copy() for i, p in self._true.items()}
+        return {i: np.array(p) for i, p in self._positions().items()}
+
+    def _positions(self) -> dict[int, tuple[float, float, float]]:
+        """The true positions, after applying a BeaconPositions handed over and not read yet."""
+        lazy = self._lazy
+        if lazy is not None:
+            self._true.update(lazy.triples())
+            self._lazy = None
+        return self._true
 
     def set_beacon_positions(self, positions: Mapping[int, object]) -> None:
         """Move (some of) the true transponders: {beacon id: NED position (3,)}."""
+        true = self._true
+        if type(positions) is BeaconPositions:
+            ids = positions._ids
+            if ids is not self._checked_ids:
+                for bid in ids:
+                    if bid not in true:
+                        raise KeyError(f"unknown beacon id {bid}; known: {self._ids}")
+                self._checked_ids = ids
+            if self._lazy is not None and self._lazy._ids is not ids:
+                self._positions()  # an earlier hand-over for other ids
+            self._lazy = positions  # read when needed (a ping, or a ping travelling out)
+            return
+        true = self._positions()
         for bid, pos in positions.items():
-            if bid not in self._true:
+            if bid not in true:
                 raise KeyError(f"unknown beacon id {bid}; known: {self._ids}")
-            p = np.asarray(pos, dtype=float)
-            if p.shape != (3,) or not np.all(np.isfinite(p)):
-                raise ValueError(f"beacon {bid}: expected a finite NED position (3,), got {pos!r}")
-            self._true[bid] = p.copy()
+            true[bid] = _triple(pos, f"beacon {bid}")
 
     def publish_beacon_positions(self, positions: Mapping[int, object]) -> None:
         """Set the positions that later measurements carry as the beacons' published positions."""
         for bid, pos in positions.items():
             if bid not in self._published:
                 raise KeyError(f"unknown beacon id {bid}; known: {self._ids}")
-            p = np.asarray(pos, dtype=float)
-            if p.shape != (3,):
-                raise ValueError(f"beacon {bid}: expected an NED position (3,), got {pos!r}")
-            self._published[bid] = (float(p[0]), float(p[1]), float(p[2]))
+            self._published[bid] = _triple(pos, f"beacon {bid}", finite=False)
 
     @property
     def pending(self) -> int:
@@ -126,60 +223,66 @@ class LblNetwork:
 
     def update(self, t: float, vehicle_pos_ned: object) -> list[LblRange]:
         t = float(t)
-        if self._t_last is not None and t < self._t_last:
-            raise ValueError(f"time went backwards: {t} after {self._t_last}")
-        p = np.asarray(vehicle_pos_ned, dtype=float)[:3].copy()
-        t_prev = self._t_last if self._t_last is not None else t
+        t_prev = self._t_last
+        if t_prev is not None and t < t_prev:
+            raise ValueError(f"time went backwards: {t} after {t_prev}")
+        p = _position(vehicle_pos_ned)
+        sched = self._sched
+        due = t >= sched._skip_below and sched.due(t)
+        pending = self._pending
+        if not pending and not due:
+            self._t_last, self._p_last = t, p
+            return []
+        if t_prev is None:
+            t_prev = t
         p_prev = self._p_last if self._p_last is not None else p
         self._t_last, self._p_last = t, p
-        c, cfg = self._c, self.config
+        c, cfg, true = self._c, self.config, self._positions()
         out: list[LblRange] = []
-        still: list[_Pending] = []
-        for r in self._pending:
-            if r.b_reply is None:  # outgoing leg
-                b_now = self._true[r.beacon_id]
-                f = c * (t - r.ping_time_s) - float(np.linalg.norm(b_now - r.ping_pos))
-                if f < 0.0:
-                    r.f_prev, r.b_prev = f, b_now
+        if pending:
+            still: list[_Pending] = []
+            dt = t - t_prev
+            for r in pending:
+                if r.b_reply is None:  # outgoing leg
+                    b_now = true[r.beacon_id]
+                    f = c * (t - r.ping_time_s) - _dist(b_now, r.ping_pos)
+                    if f < 0.0:
+                        r.f_prev, r.b_prev = f, b_now
+                        still.append(r)
+                        continue
+                    fp = r.f_prev
+                    frac = (-fp) / (f - fp) if f > fp else 1.0
+                    r.t_beacon = t_prev + frac * dt
+                    bp = r.b_prev
+                    r.b_reply = (bp[0] + frac * (b_now[0] - bp[0]), bp[1] + frac * (b_now[1] - bp[1]),
+                                 bp[2] + frac * (b_now[2] - bp[2]))
+                    # the return leg's f at the previous step (negative: the reply had not left yet)
+                    r.f_prev = c * (t_prev - r.t_beacon) - _dist(p_prev, r.b_reply)
+                g = c * (t - r.t_beacon) - _dist(p, r.b_reply)
+                if g < 0.0:
+                    r.f_prev = g
                     still.append(r)
                     continue
-                frac = (-r.f_prev) / (f - r.f_prev) if f > r.f_prev else 1.0
-                r.t_beacon = t_prev + frac * (t - t_prev)
-                r.b_reply = r.b_prev + frac * (b_now - r.b_prev)
-                # the return leg's f at the previous step (negative: the reply had not left yet)
-                r.f_prev = c * (t_prev - r.t_beacon) - float(np.linalg.norm(p_prev - r.b_reply))
-            g = c * (t - r.t_beacon) - float(np.linalg.norm(p - r.b_reply))
-            if g < 0.0:
-                r.f_prev = g
-                still.append(r)
-                continue
-            frac = (-r.f_prev) / (g - r.f_prev) if g > r.f_prev else 1.0
-            twtt = t_prev + frac * (t - t_prev) - r.ping_time_s
-            true_range = 0.5 * c * twtt
-            out.append(
-                LblRange(
-                    beacon_id=r.beacon_id,
-                    range_m=true_range + r.noise_m + r.outlier_m,
-                    sigma_m=cfg.range_sigma_m,
-                    time_s=t,
-                    ping_time_s=r.ping_time_s,
-                    beacon_pos_ned=self._published[r.beacon_id],
-                    truth_range_m=true_range,
-                    truth_twtt_s=twtt,
-                    truth_outlier=r.is_outlier,
-                )
-            )
-        self._pending = still
-        if self._sched.due(t):
+                fp = r.f_prev
+                frac = (-fp) / (g - fp) if g > fp else 1.0
+                twtt = t_prev + frac * dt - r.ping_time_s
+                true_range = 0.5 * c * twtt
+                out.append(LblRange(r.beacon_id, true_range + r.noise_m + r.outlier_m, cfg.range_sigma_m, t,
+                                    r.ping_time_s, self._published[r.beacon_id], true_range, twtt, r.is_outlier))
+            self._pending = still
+        if due:
             self.pings += 1
+            uniform = NormalBlock.uniform
+            take = self._noise.take
+            drop, out_rate, sigma = cfg.dropout_rate, cfg.outlier_rate, cfg.range_sigma_m
+            lo, span = cfg.outlier_min_m, cfg.outlier_max_m - cfg.outlier_min_m
             for bid in self._ids:
-                u_drop, n = self._rng.random(), self._rng.standard_normal()
-                u_out, u_mag = self._rng.random(), self._rng.random()
-                b = self._true[bid]
-                d = float(np.linalg.norm(b - p))
-                if d > cfg.max_range_m or u_drop < cfg.dropout_rate:
+                z_drop, n, z_out, z_mag = take(4)  # four numbers per (ping, beacon), used or not
+                b = true[bid]
+                d = _dist(b, p)
+                if d > cfg.max_range_m or (drop > 0.0 and uniform(z_drop) < drop):
                     continue
-                is_out = u_out < cfg.outlier_rate
-                gross = cfg.outlier_min_m + u_mag * (cfg.outlier_max_m - cfg.outlier_min_m) if is_out else 0.0
-                self._pending.append(_Pending(bid, t, p, cfg.range_sigma_m * n, gross, is_out, -d, b))
+                is_out = out_rate > 0.0 and uniform(z_out) < out_rate
+                gross = lo + uniform(z_mag) * span if is_out else 0.0
+                self._pending.append(_Pending(bid, t, p, sigma * n, gross, is_out, -d, b))
         return out

@@ -9,9 +9,17 @@ per step (the loader refuses such rates).
 
 Pure and deterministic: the noise comes from the Generator handed in (one stream per sensor), drawn in a
 fixed number per sample whatever the settings, so changing one noise level never shifts another stream.
+
+Speed (the whole environment runs once per 0.02 s step and must cost a few microseconds): the per-step path
+uses plain Python floats and `math`, never small numpy arrays. Random numbers come from `NormalBlock`, which
+draws standard normals from a stream's Generator in blocks and hands them out one by one (uniform numbers are
+made from normals, u = Phi(z), so one block buffer serves a stream); the numbers a stream hands out are its
+Generator's standard-normal sequence in order, whatever the block size. The helpers shared by the
+environment modules (RateSchedule, wrap_pi, NormalBlock, fast_frozen_init) live here.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -21,6 +29,9 @@ from configs.scenario import AhrsConfig, DepthSensorConfig, DvlConfig, Scenario,
 
 __all__ = [
     "RateSchedule",
+    "NormalBlock",
+    "fast_frozen_init",
+    "state_list",
     "wrap_pi",
     "AhrsSample",
     "DepthSample",
@@ -33,6 +44,9 @@ __all__ = [
 ]
 
 _EPS_S = 1e-9
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+_INV_SQRT2 = 1.0 / math.sqrt(2.0)
 
 
 def wrap_pi(a: float | np.ndarray) -> float | np.ndarray:
@@ -40,9 +54,44 @@ def wrap_pi(a: float | np.ndarray) -> float | np.ndarray:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def fast_frozen_init(cls: type) -> type:
+    """Class decorator for a frozen dataclass (put it above @dataclass(frozen=True)): replaces the generated
+    __init__, which sets each field through object.__setattr__ (about 0.15 us a field), by one that sets the
+    instance __dict__ at once. Same signature, defaults, equality, hash, repr and immutability; for the
+    result objects built in every simulation step."""
+    fields = dataclasses.fields(cls)
+    ns: dict = {"__sa": object.__setattr__}
+    params = []
+    for f in fields:
+        if f.default_factory is not dataclasses.MISSING or not f.init:
+            raise TypeError(f"{cls.__name__}.{f.name}: fast_frozen_init supports plain fields with plain defaults")
+        if f.default is dataclasses.MISSING:
+            params.append(f.name)
+        else:
+            ns[f"__default_{f.name}"] = f.default
+            params.append(f"{f.name}=__default_{f.name}")
+    body = ", ".join(f"{f.name!r}: {f.name}" for f in fields)
+    src = f"def __init__(self, {', '.join(params)}):\n    __sa(self, '__dict__', {{{body}}})\n"
+    exec(src, ns)  # noqa: S102 - generated from the dataclass' own field names, as dataclasses does
+    init = ns["__init__"]
+    init.__qualname__ = f"{cls.__qualname__}.__init__"
+    cls.__init__ = init
+    return cls
+
+
+def state_list(x: object, n: int = 12) -> list:
+    """The first entries of a state vector as a list of Python floats (one C call for a numpy array)."""
+    xs = x.tolist() if type(x) is np.ndarray else [float(v) for v in x]  # type: ignore[attr-defined, union-attr]
+    if len(xs) < n:
+        raise ValueError(f"the state needs at least {n} entries, got {len(xs)}")
+    return xs
+
+
 class RateSchedule:
     """Due at the first step at or after each k * period + offset (k = 0, 1, ...); missed slots are skipped
-    (at most one event per call)."""
+    (at most one event per call). A call before the next slot costs one comparison."""
+
+    __slots__ = ("period_s", "offset_s", "_k", "_skip_below")
 
     def __init__(self, period_s: float, offset_s: float = 0.0) -> None:
         if not period_s > 0.0:
@@ -50,25 +99,68 @@ class RateSchedule:
         self.period_s = float(period_s)
         self.offset_s = float(offset_s)
         self._k = 0
+        self._skip_below = self._threshold()
+
+    def _threshold(self) -> float:
+        # below this t the exact test floor((t - offset + eps) / period) >= k cannot hold (margin far above
+        # the rounding of the division)
+        base = self.offset_s + self._k * self.period_s
+        return base - _EPS_S - 1e-6 * self.period_s - 1e-12 * abs(base) - 1e-12
 
     def due(self, t: float) -> bool:
+        if t < self._skip_below:
+            return False
         n = math.floor((t - self.offset_s + _EPS_S) / self.period_s)
         if n >= self._k:
             self._k = n + 1
+            self._skip_below = self._threshold()
             return True
         return False
 
 
-def _state(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    x = np.asarray(x, dtype=float)
-    if x.shape[0] < 12:
-        raise ValueError(f"the state needs at least 12 entries (nu, eta), got {x.shape}")
-    return x[0:6], x[6:12]
+class NormalBlock:
+    """Standard normal numbers from one Generator, drawn `size` at a time and handed out in order (the
+    sequence is the Generator's standard_normal stream whatever the block size). `take(k)` returns the next
+    k as a list of floats; `uniform(z)` maps a standard normal to a uniform number in (0, 1)."""
+
+    __slots__ = ("_rng", "_size", "_buf", "_i")
+
+    def __init__(self, rng: np.random.Generator, size: int = 1024) -> None:
+        if size < 1:
+            raise ValueError(f"block size must be >= 1, got {size}")
+        self._rng = rng
+        self._size = int(size)
+        self._buf: list[float] = []
+        self._i = 0
+
+    def take(self, k: int) -> list[float]:
+        i = self._i
+        j = i + k
+        buf = self._buf
+        if j > len(buf):
+            buf = self._buf = buf[i:] + self._rng.standard_normal(max(self._size, k)).tolist()
+            i, j = 0, k
+        self._i = j
+        return buf[i:j]
+
+    def one(self) -> float:
+        i = self._i
+        if i >= len(self._buf):
+            self._buf = self._rng.standard_normal(self._size).tolist()
+            i = 0
+        self._i = i + 1
+        return self._buf[i]
+
+    @staticmethod
+    def uniform(z: float) -> float:
+        """Phi(z): uniform in (0, 1) for a standard normal z (erfc keeps the lower tail accurate)."""
+        return 0.5 * math.erfc(-z * _INV_SQRT2)
 
 
 # ------------------------------------------------------------------------------------------------ AHRS
 
 
+@fast_frozen_init
 @dataclass(frozen=True)
 class AhrsSample:
     time_s: float
@@ -82,41 +174,67 @@ class AhrsSample:
 
 class Ahrs:
     """Roll, pitch, yaw and body rates with white noise plus a bias per axis: constant (config value plus a
-    turn-on draw N(0, bias_sigma)) and, if configured, a random walk (std walk * sqrt(elapsed s))."""
+    turn-on draw N(0, bias_sigma)) and, if configured, a random walk (std walk * sqrt(elapsed s)). Twelve
+    normals per sample (angle noise, rate noise, angle walk, rate walk) whatever the settings."""
 
     def __init__(self, config: AhrsConfig, rng: np.random.Generator) -> None:
         self.config = config
         self._rng = rng
+        self._noise = NormalBlock(rng, 4096)
         self._sched = RateSchedule(1.0 / config.rate_hz)
-        self._angle_sigma = np.array(config.angle_sigma_rad)
-        self._rate_sigma = np.array(config.rate_sigma_rad_s)
-        self._angle_walk = np.array(config.angle_bias_walk_rad_sqrt_s)
-        self._rate_walk = np.array(config.rate_bias_walk_rad_s_sqrt_s)
-        turn_on = rng.standard_normal(6)
-        self.angle_bias = np.array(config.angle_bias_rad) + np.array(config.angle_bias_sigma_rad) * turn_on[:3]
-        self.rate_bias = np.array(config.rate_bias_rad_s) + np.array(config.rate_bias_sigma_rad_s) * turn_on[3:]
+        self._angle_sigma = tuple(float(v) for v in config.angle_sigma_rad)
+        self._rate_sigma = tuple(float(v) for v in config.rate_sigma_rad_s)
+        self._angle_walk = tuple(float(v) for v in config.angle_bias_walk_rad_sqrt_s)
+        self._rate_walk = tuple(float(v) for v in config.rate_bias_walk_rad_s_sqrt_s)
+        # the random walks that are on: (bias list, axis, walk intensity, index of its normal in a sample)
+        self._walks: tuple = ()
+        z = self._noise.take(6)
+        # constant bias plus the turn-on draw
+        self._ab = [b + s * n for b, s, n in zip(config.angle_bias_rad, config.angle_bias_sigma_rad, z[:3])]
+        self._rb = [b + s * n for b, s, n in zip(config.rate_bias_rad_s, config.rate_bias_sigma_rad_s, z[3:])]
+        self._walks = tuple((self._ab, k, w, 6 + k) for k, w in enumerate(self._angle_walk) if w != 0.0) + tuple(
+            (self._rb, k, w, 9 + k) for k, w in enumerate(self._rate_walk) if w != 0.0)
         self._t_last: float | None = None
 
+    @property
+    def angle_bias(self) -> np.ndarray:
+        """The current roll, pitch, yaw bias (rad)."""
+        return np.array(self._ab)
+
+    @property
+    def rate_bias(self) -> np.ndarray:
+        """The current p, q, r bias (rad/s)."""
+        return np.array(self._rb)
+
     def update(self, t: float, x: np.ndarray) -> AhrsSample | None:
-        if not self._sched.due(t):
+        if t < self._sched._skip_below or not self._sched.due(t):
             return None
-        nu, eta = _state(x)
-        n = self._rng.standard_normal(12)  # angle noise, rate noise, angle walk, rate walk
-        if self._t_last is not None:
+        return self._sample(float(t), state_list(x))
+
+    def _sample(self, t: float, xs: list) -> AhrsSample:
+        n = self._noise.take(12)
+        ab, rb = self._ab, self._rb
+        if self._walks and self._t_last is not None:
             root = math.sqrt(max(0.0, t - self._t_last))
-            self.angle_bias = self.angle_bias + self._angle_walk * root * n[6:9]
-            self.rate_bias = self.rate_bias + self._rate_walk * root * n[9:12]
-        self._t_last = float(t)
-        ang = eta[3:6] + self.angle_bias + self._angle_sigma * n[0:3]
-        rate = nu[3:6] + self.rate_bias + self._rate_sigma * n[3:6]
-        ang = wrap_pi(ang)
-        a, w = (float(v) for v in ang), (float(v) for v in rate)
-        return AhrsSample(float(t), *a, *w)
+            for bias, k, w, j in self._walks:
+                bias[k] += w * root * n[j]
+        self._t_last = t
+        sa, sr = self._angle_sigma, self._rate_sigma
+        return AhrsSample(
+            t,
+            (xs[9] + ab[0] + sa[0] * n[0] + _PI) % _TWO_PI - _PI,
+            (xs[10] + ab[1] + sa[1] * n[1] + _PI) % _TWO_PI - _PI,
+            (xs[11] + ab[2] + sa[2] * n[2] + _PI) % _TWO_PI - _PI,
+            xs[3] + rb[0] + sr[0] * n[3],
+            xs[4] + rb[1] + sr[1] * n[4],
+            xs[5] + rb[2] + sr[2] * n[5],
+        )
 
 
 # ------------------------------------------------------------------------------------------------ depth
 
 
+@fast_frozen_init
 @dataclass(frozen=True)
 class DepthSample:
     time_s: float
@@ -127,27 +245,35 @@ class DepthSample:
 
 
 class DepthSensor:
-    """Absolute pressure p = p_atm + rho g max(depth, 0) / 100 hPa plus white noise, and the implied depth."""
+    """Absolute pressure p = p_atm + rho g max(depth, 0) / 100 hPa plus white noise, and the implied depth.
+    One normal per sample."""
 
     def __init__(self, config: DepthSensorConfig, rng: np.random.Generator) -> None:
         self.config = config
         self._rng = rng
+        self._noise = NormalBlock(rng, 256)
         self._sched = RateSchedule(1.0 / config.rate_hz)
         self._hpa_per_m = config.rho_kg_m3 * config.g_m_s2 / 100.0
+        self._p_atm = float(config.atmosphere_hpa)
+        self._sigma = float(config.sigma_hpa)
+        self._sigma_m = self._sigma / self._hpa_per_m
 
     def update(self, t: float, x: np.ndarray) -> DepthSample | None:
-        if not self._sched.due(t):
+        if t < self._sched._skip_below or not self._sched.due(t):
             return None
-        _, eta = _state(x)
-        c = self.config
-        p = c.atmosphere_hpa + self._hpa_per_m * max(float(eta[2]), 0.0) + c.sigma_hpa * self._rng.standard_normal()
+        return self._sample(float(t), state_list(x))
+
+    def _sample(self, t: float, xs: list) -> DepthSample:
         k = self._hpa_per_m
-        return DepthSample(float(t), p, (p - c.atmosphere_hpa) / k, c.sigma_hpa, c.sigma_hpa / k)
+        d = xs[8]
+        p = self._p_atm + k * (d if d > 0.0 else 0.0) + self._sigma * self._noise.one()
+        return DepthSample(t, p, (p - self._p_atm) / k, self._sigma, self._sigma_m)
 
 
 # ------------------------------------------------------------------------------------------------ DVL
 
 
+@fast_frozen_init
 @dataclass(frozen=True)
 class DvlSample:
     time_s: float
@@ -157,34 +283,41 @@ class DvlSample:
     sigma_m_s: float
 
 
+_NAN3 = (math.nan, math.nan, math.nan)
+
+
 class Dvl:
     """Body-frame velocity over ground plus white noise per axis. Bottom lock needs an altitude (water depth
     minus vehicle depth) within [min_altitude_m, max_altitude_m]; it is also lost at random in a share
-    lock_loss_rate of the samples. Without lock the sample has valid=False and NaN velocity and altitude."""
+    lock_loss_rate of the samples. Without lock the sample has valid=False and NaN velocity and altitude.
+    Four normals per sample (three velocity noises, one made uniform for the lock loss)."""
 
     def __init__(self, config: DvlConfig, rng: np.random.Generator) -> None:
         self.config = config
         self._rng = rng
+        self._noise = NormalBlock(rng, 256)
         self._sched = RateSchedule(1.0 / config.rate_hz)
 
     def update(self, t: float, x: np.ndarray) -> DvlSample | None:
-        if not self._sched.due(t):
+        if t < self._sched._skip_below or not self._sched.due(t):
             return None
-        nu, eta = _state(x)
+        return self._sample(float(t), state_list(x))
+
+    def _sample(self, t: float, xs: list) -> DvlSample:
         c = self.config
-        n = self._rng.standard_normal(3)
-        u_loss = self._rng.random()
-        alt = c.water_depth_m - float(eta[2])
-        valid = c.min_altitude_m <= alt <= c.max_altitude_m and u_loss >= c.lock_loss_rate
+        n = self._noise.take(4)
+        alt = c.water_depth_m - xs[8]
+        valid = c.min_altitude_m <= alt <= c.max_altitude_m and NormalBlock.uniform(n[3]) >= c.lock_loss_rate
         if not valid:
-            return DvlSample(float(t), (math.nan, math.nan, math.nan), False, math.nan, c.sigma_m_s)
-        v = nu[0:3] + c.sigma_m_s * n
-        return DvlSample(float(t), (float(v[0]), float(v[1]), float(v[2])), True, alt, c.sigma_m_s)
+            return DvlSample(t, _NAN3, False, math.nan, c.sigma_m_s)
+        s = c.sigma_m_s
+        return DvlSample(t, (xs[0] + s * n[0], xs[1] + s * n[1], xs[2] + s * n[2]), True, alt, s)
 
 
 # ------------------------------------------------------------------------------------------------ suite
 
 
+@fast_frozen_init
 @dataclass(frozen=True)
 class SensorReadings:
     ahrs: AhrsSample | None
@@ -205,10 +338,23 @@ class SensorSuite:
         self.ahrs = Ahrs(config.ahrs, ahrs_rng)
         self.depth = DepthSensor(config.depth, depth_rng)
         self.dvl = Dvl(config.dvl, dvl_rng)
+        self._sa, self._sd, self._sv = self.ahrs._sched, self.depth._sched, self.dvl._sched
 
     @classmethod
     def from_scenario(cls, scenario: Scenario) -> "SensorSuite":
         return cls(scenario.sensors, scenario.rng("ahrs"), scenario.rng("depth"), scenario.rng("dvl"))
 
     def update(self, t: float, x: np.ndarray) -> SensorReadings:
-        return SensorReadings(self.ahrs.update(t, x), self.depth.update(t, x), self.dvl.update(t, x))
+        t = float(t)
+        xs = None
+        a = d = v = None
+        if t >= self._sa._skip_below and self._sa.due(t):
+            xs = state_list(x)
+            a = self.ahrs._sample(t, xs)
+        if t >= self._sd._skip_below and self._sd.due(t):
+            xs = xs if xs is not None else state_list(x)
+            d = self.depth._sample(t, xs)
+        if t >= self._sv._skip_below and self._sv.due(t):
+            xs = xs if xs is not None else state_list(x)
+            v = self.dvl._sample(t, xs)
+        return SensorReadings(a, d, v)

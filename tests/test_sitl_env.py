@@ -35,9 +35,9 @@ from configs.scenario import (
 )
 from sitl.dock import DockPlatform, DockPose
 from sitl.judge import DockingJudge, segment_box_distance
-from sitl.lbl import LblNetwork
+from sitl.lbl import BeaconPositions, LblNetwork
 from sitl.ocean import OceanCurrent
-from sitl.sensors import Ahrs, DepthSensor, Dvl, SensorSuite
+from sitl.sensors import Ahrs, DepthSensor, Dvl, NormalBlock, RateSchedule, SensorSuite
 from sitl.vehicle.kinematics import rotation_body_to_ned
 
 
@@ -371,32 +371,53 @@ def test_dock_wander_bounded_smooth_and_moving():
     assert np.abs(vel[:, :2]).max() < 0.2 and np.abs(vel[:, 2]).max() < math.radians(3.0)
 
 
-def test_dock_beacons_move_rigidly_with_the_dock():
-    dock = DockPlatform(_dock_config(), component_rng(8, "dock"))
+def test_dock_nodes_translate_with_the_drift_but_keep_the_mean_heading():
+    """The nodes are moored around the dock: they move with its drift (translation, within drift_m of
+    their mean positions, at the drift's speed) but not with its yaw wander: their layout stays fixed in
+    the frame of the dock's mean heading while the entrance axis yaws by up to +-20 deg."""
+    cfg = _dock_config()
+    dock = DockPlatform(cfg, component_rng(8, "dock"))
+    mean_nodes = cfg.node_positions_ned()
     net = LblNetwork(
-        LblConfig(beacons=tuple(BeaconConfig(i, tuple(p), True) for i, p in _dock_config().node_positions_ned().items()),
+        LblConfig(beacons=tuple(BeaconConfig(i, tuple(p), True) for i, p in mean_nodes.items()),
                   range_sigma_m=0.0, outlier_rate=0.0, dropout_rate=0.0, ping_period_s=1.0),
         component_rng(8, "lbl"),
     )
     vehicle = np.array([200.0, 150.0, 10.0])
-    first = None
-    moved = 0.0
+    moved, yawed, swing, node_speed = 0.0, 0.0, 0.0, 0.0
+    prev = None
     for k in range(0, 20_000, 4):  # 400 s at 0.02 s, every 4th step
         t = k * 0.02
         st = dock.update(t, vehicle)
-        nodes = st.beacons_ned
-        np.testing.assert_allclose(nodes[3], st.pose.position_ned, atol=1e-12)
-        np.testing.assert_allclose(st.pose.to_dock(nodes[1]), [-150.0, -259.8, 0.0], atol=1e-9)
+        nodes, pose = st.beacons_ned, st.pose
+        assert set(nodes) == {1, 2, 3} and len(nodes) == 3
+        np.testing.assert_allclose(nodes[3], pose.position_ned, atol=1e-12)  # the docking node is the dock
+        drift = pose.position_ned - cfg.mean_position_ned
+        for i in (1, 2):
+            # translation with the drift: the same offset as the dock origin's
+            np.testing.assert_allclose(nodes[i] - mean_nodes[i], drift, atol=1e-9)
+            # the layout in the frame of the MEAN heading, at the drifting origin
+            np.testing.assert_allclose(ned_to_dock(nodes[i], pose.position_ned, cfg.axis_heading_rad),
+                                       cfg.nodes[i - 1].position_dock, atol=1e-9)
         np.testing.assert_allclose(np.linalg.norm(nodes[1] - nodes[2]), 519.6, atol=1e-9)
-        first = first if first is not None else nodes[2].copy()
-        moved = max(moved, float(np.linalg.norm(nodes[2] - first)))
+        assert np.linalg.norm(nodes[1] - mean_nodes[1]) <= cfg.drift_m + 1e-12
+        moved = max(moved, float(np.linalg.norm(nodes[2] - mean_nodes[2])))
+        yawed = max(yawed, abs((pose.heading_rad - cfg.axis_heading_rad + math.pi) % (2 * math.pi) - math.pi))
+        # seen from the yawing entrance axis, the nodes swing (the axis turns, the layout does not)
+        swing = max(swing, float(np.linalg.norm(pose.to_dock(nodes[1]) - cfg.nodes[0].position_dock)))
+        if prev is not None:
+            node_speed = max(node_speed, float(np.linalg.norm(nodes[1] - prev)) / 0.08)
+        prev = nodes[1].copy()
         net.set_beacon_positions(nodes)
         for r in net.update(t, vehicle):
             # the reply leaves the node where it was when the ping reached it (the vehicle is still)
             at_node = r.ping_time_s + r.truth_twtt_s / 2.0
             node = dock.node_positions(dock.pose(at_node))[r.beacon_id]
             assert r.truth_range_m == pytest.approx(np.linalg.norm(node - vehicle), abs=0.01)
-    assert moved > 20.0  # a 300 m-away node swings with the heading wander
+    assert moved > 0.5  # the nodes drift (most of the 1 m bound)
+    assert yawed > math.radians(10.0)  # while the entrance axis yaws
+    assert swing > 50.0  # which would have swung a rigidly attached node 300 m away by tens of metres
+    assert node_speed < 0.2  # the drift's speed, not the 2.5 m/s of a node turning with the heading
 
 
 def test_dock_reports_latency_and_noise():
@@ -418,7 +439,13 @@ def test_dock_reports_latency_and_noise():
     r = reps[0]
     ids = [i for i, _ in r.nodes]
     assert ids == [1, 2, 3] and r.docking_node_id == 3
-    np.testing.assert_allclose(dict(r.nodes)[3], r.position_ned, atol=1e-9)  # rigid with the reported pose
+    for r in reps:
+        nodes = dict(r.nodes)
+        np.testing.assert_allclose(nodes[3], r.position_ned, atol=1e-9)  # at the reported position
+        # the mean-heading layout at the reported position: the heading noise moves no node
+        for node in cfg.nodes:
+            np.testing.assert_allclose(ned_to_dock(nodes[node.id], r.position_ned, cfg.axis_heading_rad),
+                                       node.position_dock, atol=1e-9)
 
 
 def test_usbl_rate_range_limit_and_noise():
@@ -629,3 +656,112 @@ def test_dvl_noise_and_bottom_lock():
     lossy = Dvl(DvlConfig(rate_hz=5.0, lock_loss_rate=0.2), component_rng(3, "dvl"))
     lost = sum(not lossy.update(k * 0.2, _truth(0.0)).valid for k in range(3000))
     assert binomial_ok(lost, 3000, 0.2)
+
+
+# ------------------------------------------------------------------------------------------------ speed helpers
+
+
+def test_normal_block_is_the_generators_normal_stream_and_uniforms_are_uniform():
+    ref = component_rng(5, "x").standard_normal(1000)
+    for size in (1, 7, 256, 4096):
+        blk = NormalBlock(component_rng(5, "x"), size)
+        got = []
+        for k in range(200):
+            got += blk.take(1 + k % 5) if k % 3 else [blk.one()]
+        np.testing.assert_array_equal(got, ref[: len(got)])  # block size does not change the sequence
+    u = np.array([NormalBlock.uniform(z) for z in component_rng(6, "x").standard_normal(20_000)])
+    assert u.min() > 0.0 and u.max() < 1.0
+    # Kolmogorov-Smirnov distance against U(0, 1): 1.63 / sqrt(n) is the 1 % critical value
+    d = np.max(np.abs(np.sort(u) - (np.arange(1, u.size + 1) - 0.5) / u.size))
+    assert d < 1.63 / math.sqrt(u.size)
+
+
+def test_rate_schedule_fast_path_matches_the_exact_rule():
+    rng = np.random.default_rng(3)
+    for period, offset in ((0.02, 0.0), (0.1, 0.0), (1.0 / 3.0, 0.0), (2.0, 0.7), (10.0, 0.0)):
+        for dt in (0.02, 0.013, 0.5):
+            sched = RateSchedule(period, offset)
+            k = 0
+            for i in range(3000):
+                t = i * dt + (rng.uniform(-1e-10, 1e-10) if i % 7 == 0 else 0.0)
+                n = math.floor((t - offset + 1e-9) / period)  # the rule, without the fast path
+                expected = n >= k
+                if expected:
+                    k = n + 1
+                assert sched.due(t) == expected, (period, offset, dt, t)
+
+
+def test_beacon_positions_mapping_and_lazy_hand_over():
+    bp = BeaconPositions((10.0, 20.0, 5.0), ((1, 1.0, 0.0, 0.0), (2, 0.0, -2.0, 1.0)))
+    assert list(bp) == [1, 2] and len(bp) == 2 and 2 in bp and 3 not in bp
+    np.testing.assert_array_equal(bp[2], [10.0, 18.0, 6.0])
+    assert bp[2] is bp[2] and dict(bp.items()).keys() == {1, 2}
+    cfg = _lbl_config(range_sigma_m=0.0, ping_period_s=1.0)
+    net = LblNetwork(cfg, component_rng(6, "lbl"))
+    net.set_beacon_positions(BeaconPositions((100.0, 0.0, 10.0), ((1, 0.0, 0.0, 0.0),)))
+    np.testing.assert_array_equal(net.beacon_positions()[1], [100.0, 0.0, 10.0])
+    net.set_beacon_positions(BeaconPositions((50.0, 0.0, 10.0), ((1, 0.0, 0.0, 0.0),)))
+    net.set_beacon_positions({2: [0.0, 70.0, 10.0]})  # a plain mapping after a hand-over: both apply
+    pos = net.beacon_positions()
+    np.testing.assert_array_equal(pos[1], [50.0, 0.0, 10.0])
+    np.testing.assert_array_equal(pos[2], [0.0, 70.0, 10.0])
+    r = {x.beacon_id: x for x in _run_lbl(net, 1.0, 0.02)}
+    assert r[1].truth_range_m == pytest.approx(math.hypot(50.0, 0.0), abs=1e-9)
+    assert r[2].truth_range_m == pytest.approx(70.0, abs=1e-9)
+    with pytest.raises(KeyError):
+        net.set_beacon_positions(BeaconPositions((0.0, 0.0, 0.0), ((99, 0.0, 0.0, 0.0),)))
+    with pytest.raises(ValueError):
+        net.set_beacon_positions({1: [math.nan, 0.0, 0.0]})
+
+
+def test_environment_benchmark_runs_and_the_judge_sees_the_docking():
+    from benchmarks.sitl_env import COMPONENTS, measure, trajectory
+
+    s = load_scenario()
+    xs = trajectory(s)
+    assert 10_000 < len(xs) < 20_000  # ~260 s at 1.5 m/s
+    r = measure(steps=300, repeats=1, scenario=s)
+    assert r["steps"] == 300 and set(r["components"]) == {*COMPONENTS, "all"}
+    assert all(v["median_us"] >= 0.0 for v in r["components"].values())
+    # the whole approach ends with a docking (the trajectory follows the wandering dock into its entrance)
+    judge = DockingJudge.from_scenario(s)
+    dock = DockPlatform.from_scenario(s)
+    res = None
+    for k, x in enumerate(xs):
+        res = judge.update(k * s.run.step_s, x, dock.update(k * s.run.step_s, x[6:9]).pose)
+        if res is not None:
+            break
+    assert res is not None and res.docked, res
+
+
+def test_judge_obstacle_early_outs_miss_no_contact(scenario):
+    """Random wandering runs among the default obstacles: the judge (bounding circles, clear disc) reports
+    the obstacle at the first step where the brute-force capsule test finds contact, and never before."""
+    obs = scenario.obstacles
+    far_dock = DockPose(0.0, 5000.0, 5000.0, 10.0, 0.0)
+    rng = np.random.default_rng(11)
+    hits = 0
+    centres = [np.array(o.center) if isinstance(o, CircleObstacle) else o.array.mean(axis=0) for o in obs]
+    for run in range(20):
+        judge = DockingJudge(JudgeConfig(obstacles=obs))
+        pos = np.array([rng.uniform(0.0, 200.0), rng.uniform(0.0, 220.0), 10.0])
+        while min(o.distance(pos) for o in obs) < 4.0:
+            pos[:2] = rng.uniform(0.0, 200.0), rng.uniform(0.0, 220.0)
+        aim = centres[run % len(centres)] - pos[:2]  # roughly towards an obstacle, then wandering
+        psi = math.atan2(aim[1], aim[0]) + rng.normal(0.0, 0.3)
+        expected = None
+        for k in range(3000):
+            psi += rng.normal(0.0, 0.05)
+            pos = pos + 0.5 * np.array([math.cos(psi), math.sin(psi), 0.0])
+            x = np.zeros(17)
+            x[6:9], x[11] = pos, psi
+            half = 0.5 * L * np.array([math.cos(psi), math.sin(psi), 0.0])
+            touch = [i for i, o in enumerate(obs) if o.segment_distance(pos - half, pos + half) < 0.3]
+            res = judge.update(k * 0.02, x, far_dock)
+            if touch:
+                expected = touch[0]
+                assert res is not None and res.reason == "obstacle" and res.obstacle_index == expected, (run, k)
+                hits += 1
+                break
+            assert res is None, (run, k, res)
+    assert 10 <= hits < 20, hits  # most runs end on an obstacle, some pass

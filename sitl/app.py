@@ -1,0 +1,175 @@
+"""The auv-sitl process: steps the World, sends the sensor messages over MAVLink, is the fin node on CAN,
+keeps time in lockstep (or real time with a speedup), and writes the truth log and the result JSON.
+
+Lockstep, as PX4 and ArduPilot SITL do it: the simulator owns time. Each step it sends that step's sensor
+messages with HIL_SENSOR last (time_usec = simulated time), waits for the autopilot's FIN_CMD on CAN, and only
+then integrates the step. A command that does not come within command_timeout_s (wall clock) is counted as
+late, and the step runs with the last valid command (the fin node's own timeout, in simulated time, then
+takes over). Start-up: the simulator listens on the sim link and starts once the autopilot has sent anything
+(its HEARTBEAT), so neither process has to be started first.
+"""
+from __future__ import annotations
+
+import json
+import signal
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from configs.scenario import Scenario
+from drivers.can_bus import open_bus
+from drivers.fin_codec import FinCodec
+from drivers.mavlink_link import drain, open_link, send_many
+from sitl.fin_node import FinNode
+from sitl.sim_link import step_messages, usec
+from sitl.truth_log import TruthLog
+from sitl.world import World
+
+SIM_SYSTEM_ID = 1
+SIM_COMPONENT_ID = 220  # the vehicle's simulated sensors (the autopilot is component 1)
+
+
+@dataclass
+class SitlOptions:
+    sim_url: str = "udpin:127.0.0.1:14560"
+    can_profile: dict = field(default_factory=dict)
+    lockstep: bool = True
+    speedup: float = 1.0  # real-time mode: simulated seconds per wall second
+    command_timeout_s: float = 2.0  # lockstep: wall time to wait for a command before stepping without it
+    connect_timeout_s: float = 60.0  # wall time to wait for the autopilot to appear
+    out_dir: Path | None = None
+    progress: Callable[[str], None] | None = None
+
+
+class Stop(Exception):
+    pass
+
+
+def run(scenario: Scenario, opts: SitlOptions) -> dict:
+    """Run the scenario to the judge's decision (docked, failed or time limit); returns the result dict."""
+    world = World(scenario)
+    codec = FinCodec()
+    node = FinNode(codec, scenario.fin_node.command_timeout_s, scenario.fin_node.heartbeat_period_s)
+    log = TruthLog()
+    link = open_link(opts.sim_url, source_system=SIM_SYSTEM_ID, source_component=SIM_COMPONENT_ID)
+    bus = open_bus(opts.can_profile)
+    stopping = {"signal": None}
+
+    def on_signal(signum, _frame):
+        stopping["signal"] = signum
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    late = 0
+    wall0 = time.monotonic()
+    try:
+        _wait_for_peer(link, opts.connect_timeout_s, stopping)
+        wall0 = time.monotonic()
+        mav = link.mav
+        sound = scenario.lbl.sound_speed_m_s
+        dt = world.dt
+        next_status_t = 0.0
+        while world.result is None and stopping["signal"] is None:
+            t = world.t_s
+            sensed = world.sense()
+            msgs = step_messages(mav, sensed, sound)
+            if t + 1e-9 >= next_status_t:
+                wall = time.monotonic() - wall0
+                msgs.insert(-1, mav.auv_sim_status_encode(usec(t), world.step_index, late, 0,
+                                                          t / wall if wall > 0 else 0.0, int(opts.lockstep)))
+                next_status_t += 1.0
+            send_many(link, msgs)
+            if opts.lockstep:
+                if not _await_command(bus, node, t, opts.command_timeout_s):
+                    late += 1
+            else:
+                _pace(bus, node, t, wall0 + (world.step_index + 1) * dt / opts.speedup)
+            command = node.actuator_command(t)
+            log.add(world.truth_row(command), sensed.ranges)
+            world.advance(command)
+            bus.send(node.status_frame(world.x[12:17], world.t_s))
+            hb = node.heartbeat_frame(world.t_s)
+            if hb is not None:
+                bus.send(hb)
+            if world.step_index % 50 == 0:
+                drain(link)  # the autopilot's heartbeats: keep the socket buffer empty
+                if opts.progress is not None:
+                    opts.progress(f"t {world.t_s:7.1f} s  pos ({world.x[6]:7.1f}, {world.x[7]:7.1f}, "
+                                  f"{world.x[8]:5.1f}) m")
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        wall = time.monotonic() - wall0
+        bus.shutdown()
+        link.close()
+    r = world.result
+    result = {
+        "docked": bool(r.docked) if r is not None else False,
+        "reason": (r.reason if r is not None else f"stopped by signal {stopping['signal']}"),
+        "time_s": r.time_s if r is not None else world.t_s,
+        "entrance": None if r is None else {
+            "lateral_err_m": r.lateral_err_m, "vertical_err_m": r.vertical_err_m,
+            "heading_err_deg": r.heading_err_deg, "pitch_err_deg": r.pitch_err_deg, "speed_m_s": r.speed_m_s},
+        "detail": r.detail if r is not None else "",
+        "steps": world.step_index,
+        "sim_time_s": world.t_s,
+        "wall_s": wall,
+        "rtf": world.t_s / wall if wall > 0 else None,
+        "lockstep": opts.lockstep,
+        "late_commands": late,
+        "fin_node": {"accepted": node.counters.accepted, "rejected": node.counters.rejected,
+                     "timeouts": node.counters.timeouts},
+        "mavlink_bad_packets": int(getattr(link, "auv_bad_packets", 0)),
+        "seed": scenario.run.seed,
+        "scenario": scenario.path,
+        "truth_sha256": log.sha256(),
+    }
+    if opts.out_dir is not None:
+        out = Path(opts.out_dir)
+        log.write(out / "truth.npz")
+        tmp = out / "sitl_result.json.tmp"
+        tmp.write_text(json.dumps(result, indent=2, allow_nan=False, default=float))
+        tmp.replace(out / "sitl_result.json")
+    return result
+
+
+def _wait_for_peer(link, timeout_s: float, stopping: dict) -> None:
+    """Block until the autopilot has sent anything on the sim link (udpin then replies to its address)."""
+    deadline = time.monotonic() + timeout_s
+    while not drain(link):
+        if stopping["signal"] is not None:
+            raise Stop("stopped before the autopilot appeared")
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"no MAVLink traffic from the autopilot within {timeout_s} s")
+        time.sleep(0.01)
+
+
+SPIN_S = 0.002  # lockstep: poll without sleeping this long before blocking (a wake-up costs 20-50 us)
+
+
+def _await_command(bus, node: FinNode, t_s: float, timeout_s: float) -> bool:
+    """Lockstep: wait until a valid FIN_CMD arrives (True) or the wall-clock timeout passes (False). The
+    answer usually comes within a few hundred microseconds, so the first SPIN_S are spent polling."""
+    now = time.monotonic()
+    deadline, spin_until = now + timeout_s, now + SPIN_S
+    while True:
+        now = time.monotonic()
+        remaining = deadline - now
+        if remaining <= 0:
+            return False
+        msg = bus.recv(timeout=0.0 if now < spin_until else remaining)
+        if msg is not None and node.on_frame(msg, t_s) is not None:
+            return True
+
+
+def _pace(bus, node: FinNode, t_s: float, wall_deadline: float) -> None:
+    """Real time: take every frame that arrives until the step's wall deadline (monotonic, no drift)."""
+    while True:
+        remaining = wall_deadline - time.monotonic()
+        msg = bus.recv(timeout=max(0.0, remaining))
+        if msg is not None:
+            node.on_frame(msg, t_s)
+        elif remaining <= 0:
+            return

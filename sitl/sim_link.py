@@ -1,0 +1,62 @@
+"""The simulator's MAVLink messages to the autopilot, built from sensor samples (never from truth):
+ATTITUDE (AHRS), SCALED_PRESSURE (depth), AUV_DVL, AUV_LBL_RANGE, AUV_DOCK_BEACONS, AUV_DOCK_USBL, and last
+HIL_SENSOR, whose time_usec is the step's simulated time: in lockstep the autopilot runs one tick on it."""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from sitl.world import Sensed
+
+HIL_SENSOR_GYRO = 0b111 << 3  # fields_updated bits: xgyro, ygyro, zgyro
+HIL_SENSOR_ABS_PRESSURE = 1 << 9
+
+
+def usec(t_s: float) -> int:
+    return int(round(t_s * 1e6))
+
+
+def step_messages(mav: Any, s: Sensed, sound_speed_m_s: float, dock_id: int = 1) -> list:
+    """The messages of one step, HIL_SENSOR last."""
+    t_us = usec(s.t_s)
+    boot_ms = t_us // 1000
+    out = []
+    r = s.readings
+    gyro = (0.0, 0.0, 0.0)
+    fields = 0
+    pressure = 0.0
+    if r.ahrs is not None:
+        a = r.ahrs
+        out.append(mav.attitude_encode(boot_ms, a.roll_rad, a.pitch_rad, a.yaw_rad, a.p_rad_s, a.q_rad_s, a.r_rad_s))
+        gyro = (a.p_rad_s, a.q_rad_s, a.r_rad_s)
+        fields |= HIL_SENSOR_GYRO
+    if r.depth is not None:
+        pressure = r.depth.pressure_hpa
+        out.append(mav.scaled_pressure_encode(boot_ms, pressure, 0.0, 1000))
+        fields |= HIL_SENSOR_ABS_PRESSURE
+    if r.dvl is not None:
+        d = r.dvl
+        vx, vy, vz = d.velocity_body_m_s
+        out.append(mav.auv_dvl_encode(usec(d.time_s), vx, vy, vz, d.sigma_m_s, d.altitude_m, 0, int(d.valid)))
+    for rg in s.ranges:
+        n, e, dd = rg.beacon_pos_ned
+        out.append(mav.auv_lbl_range_encode(usec(rg.time_s), usec(rg.ping_time_s), rg.range_m, rg.sigma_m,
+                                            n, e, dd, sound_speed_m_s, rg.beacon_id, 0))
+    rep = s.dock.report
+    if rep is not None:
+        ids = [nid for nid, _ in rep.nodes][:4]
+        pos = [p for _, p in rep.nodes][:4]
+        pad = 4 - len(ids)
+        out.append(mav.auv_dock_beacons_encode(
+            usec(rep.measured_time_s),
+            [p[0] for p in pos] + [math.nan] * pad, [p[1] for p in pos] + [math.nan] * pad,
+            [p[2] for p in pos] + [math.nan] * pad,
+            rep.position_ned[0], rep.position_ned[1], rep.position_ned[2], rep.heading_rad,
+            rep.position_sigma_m, rep.heading_sigma_rad, ids + [0] * pad, len(ids), rep.docking_node_id, dock_id))
+    u = s.dock.usbl
+    if u is not None:
+        out.append(mav.auv_dock_usbl_encode(usec(u.time_s), u.range_m, u.bearing_rad, u.elevation_rad,
+                                            u.range_sigma_m, u.bearing_sigma_rad, u.elevation_sigma_rad, dock_id, 1))
+    out.append(mav.hil_sensor_encode(t_us, 0.0, 0.0, 0.0, gyro[0], gyro[1], gyro[2], 0.0, 0.0, 0.0, pressure, 0.0,
+                                     0.0, 10.0, fields, 0))
+    return out

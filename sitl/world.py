@@ -1,0 +1,86 @@
+"""Everything the simulator steps, without any I/O: the 6-DOF vehicle, the ocean current, the LBL network, the
+vehicle's sensors, the drifting dock (its nodes, reports and USBL) and the docking judge. One `sense(t)` and
+one `advance(command)` per step; deterministic for a scenario seed (each component its own random stream)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from configs.scenario import Scenario
+from sitl.dock import DockPlatform, DockStep
+from sitl.judge import DockingJudge, JudgeResult
+from sitl.lbl import LblNetwork, LblRange
+from sitl.ocean import OceanCurrent
+from sitl.sensors import SensorReadings, SensorSuite
+from sitl.vehicle.dynamics import N_STATE, Environment, SixDofModel
+
+
+@dataclass
+class Sensed:
+    """What the vehicle's sensors and the acoustic network deliver at one step (no truth)."""
+
+    t_s: float
+    readings: SensorReadings
+    ranges: list[LblRange]
+    dock: DockStep
+
+
+class World:
+    """The simulated sea and vehicle. `x` is the true 17-state (nu, eta, actuators)."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.dt = scenario.run.step_s
+        self.model = SixDofModel(scenario.vehicle.config)
+        self.ocean = OceanCurrent.from_scenario(scenario)
+        self.lbl = LblNetwork.from_scenario(scenario)
+        self.sensors = SensorSuite.from_scenario(scenario)
+        self.dock = DockPlatform.from_scenario(scenario)
+        self.judge = DockingJudge.from_scenario(scenario)
+        v = scenario.vehicle
+        self.x = self.model.trim_state(v.speed_m_s, depth_m=v.depth_m, psi_rad=v.heading_rad)
+        self.x[6], self.x[7] = v.north_m, v.east_m
+        self.x[16] = v.propeller_rpm
+        self.step_index = 0
+        self.current_ned = self.ocean.update(0.0)
+        self._env = Environment(self.current_ned, np.zeros(6))
+        self.result: JudgeResult | None = None
+        self.last_dock: DockStep | None = None
+
+    @property
+    def t_s(self) -> float:
+        return self.step_index * self.dt
+
+    def sense(self) -> Sensed:
+        """Advance the environment to the current step time and take the sensor samples due now."""
+        t = self.t_s
+        self.current_ned = self.ocean.update(t)
+        dock = self.dock.update(t, self.x[6:9])
+        self.last_dock = dock
+        self.lbl.set_beacon_positions(dock.beacons_ned)
+        ranges = self.lbl.update(t, self.x[6:9])
+        return Sensed(t, self.sensors.update(t, self.x), ranges, dock)
+
+    def advance(self, actuator_command: np.ndarray) -> JudgeResult | None:
+        """Integrate one step with the given actuator set-points, then let the judge look at the result."""
+        self._env.current_ned_m_s = self.current_ned
+        self.x = self.model.step(self.x, actuator_command, self._env, self.dt)
+        if not math.isfinite(sum(self.x.tolist())):
+            raise FloatingPointError(f"the vehicle state diverged at t = {self.t_s:.2f} s")
+        self.step_index += 1
+        if self.result is None and self.last_dock is not None:
+            self.result = self.judge.update(self.t_s, self.x, self.last_dock.pose)
+        return self.result
+
+    def truth_row(self, command: np.ndarray) -> list[float]:
+        """One truth-log row: t, x (17), command (5), current (3), dock pose (north, east, down, heading)."""
+        p = self.last_dock.pose if self.last_dock is not None else None
+        dock = [p.north_m, p.east_m, p.down_m, p.heading_rad] if p is not None else [math.nan] * 4
+        return [self.t_s, *self.x.tolist(), *command.tolist(), *self.current_ned.tolist(), *dock]
+
+
+TRUTH_COLUMNS = (["t_s"] + [f"x{i}" for i in range(N_STATE)] + ["cmd_rudder_rad", "cmd_stern_rad", "cmd_bow_port_rad",
+                 "cmd_bow_stbd_rad", "cmd_prop_rpm", "current_n", "current_e", "current_d", "dock_n", "dock_e",
+                 "dock_d", "dock_heading_rad"])
