@@ -651,6 +651,12 @@ def _judge(root: Table, path: Path, run: RunConfig, length_m: float, obstacles: 
     return cfg
 
 
+def load_chart_obstacles(path: Path | str) -> tuple[Obstacle, ...]:
+    """Only the [[obstacles]] of a scenario file: the chart of known obstacles an autopilot plans around."""
+    path = Path(path)
+    return _obstacles(Table(read_toml(path), path), path)
+
+
 def load_scenario(path: Path | str = DEFAULT_SCENARIO) -> Scenario:
     """Read and validate a scenario file; every problem raises ConfigError naming the key and the file."""
     path = Path(path)

@@ -53,6 +53,10 @@ class Table:
         self._used.add(name)
         return self.data[name]
 
+    def raw(self, name: str, default: Any = ...) -> Any:
+        """The value as parsed (for types without a helper, e.g. booleans), marked read."""
+        return self._get(name, default)
+
     def has(self, name: str) -> bool:
         return name in self.data
 

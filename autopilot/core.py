@@ -1,0 +1,209 @@
+"""One tick of the autopilot, in the house plan's fixed order, without I/O: inputs (a Snapshot of sensor
+messages and the fin status) -> navigation update -> mode and failsafe logic -> guidance -> heading and depth
+control -> the fin and propeller command. The process main does the I/O around it."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from autopilot.inputs import Snapshot
+from autopilot.mission import DockEstimate as MissionDock
+from autopilot.mission import Mission, MissionSettings, Phase
+from autopilot.nav.dock_estimator import DockEstimator, DockParams
+from autopilot.nav.ekf import EkfParams, LblEkf, body_to_ned, water_speed_from_rpm
+from autopilot.steering import Steering
+from autopilot.supervision import Failsafes, FinSupervisor
+from configs.autopilot import AutopilotConfig
+from configs.control import ControlConfig
+from configs.vehicle import VehicleConfig
+
+
+_USBL_MAX_AGE_S = 2.5  # a terminal-homing fix older than this is not used for terminal guidance
+
+
+class Mode(str, Enum):
+    MANUAL = "MANUAL"  # fins neutral, propeller stopped (or manual commands)
+    HOLD = "HOLD"  # heading and depth hold
+    AUTO = "AUTO"  # runs the mission: HOMING then DOCKING
+    HOMING = "HOMING"
+    DOCKING = "DOCKING"
+    SURFACE = "SURFACE"  # abort: rise with the stern plane, slow propeller
+
+
+@dataclass
+class TickOutput:
+    command: tuple[float, float, float, float, float]  # rudder, stern, bow port, bow stbd (rad), rpm
+    mode: Mode
+    events: list[str] = field(default_factory=list)
+    nav_ne: tuple[float, float] = (math.nan, math.nan)
+    psi_d_rad: float = math.nan
+    depth_d_m: float = math.nan
+
+
+class Autopilot:
+    def __init__(self, cfg: AutopilotConfig, vehicle: VehicleConfig, control: ControlConfig, mission: MissionSettings,
+                 obstacles: tuple, ekf_params: EkfParams, dock_params: DockParams, *, law: str | None = None) -> None:
+        self.cfg = cfg
+        self.vehicle = vehicle
+        self.steering = Steering(vehicle, control, law)
+        self.mission = Mission(mission, obstacles)
+        self.ekf = LblEkf(ekf_params)
+        self.dock = DockEstimator(dock_params)
+        f = cfg.failsafe
+        self.fins = FinSupervisor(f.fin_status_timeout_s, f.fin_mismatch_rad, f.fin_mismatch_s)
+        self.failsafes = Failsafes(f.nav_silence_s, f.nav_sigma_m, f.max_depth_m,
+                                   {"nav": f.action_nav, "fin": f.action_fin, "depth": f.action_depth})
+        self.armed = False
+        self.mode = Mode.MANUAL
+        self.started_s: float | None = None
+        self.last_command = (0.0, 0.0, 0.0, 0.0, 0.0)
+        self.hold_psi: float | None = None
+        self.hold_depth: float | None = None
+        self.last_dvl_body: np.ndarray | None = None
+        self.u_water: float | None = None  # speed through the water, m/s
+        self.usbl_rel: tuple[float, np.ndarray] | None = None  # (time, vehicle minus dock origin, NE)
+        self.t_prev: float | None = None
+        # surge model for the speed through the water: (m - X_udot) u_dot = r2 cd0 (|k n| k n - |u| u)
+        self._m11 = vehicle.mass_matrix()[0, 0]
+        self._surge_drag = vehicle.r(2) * vehicle.prop_cd0
+        self._hpa_per_m = cfg.water_density_kg_m3 * vehicle.g_m_s2 / 100.0
+
+    # -- commands from the operator (CLI now, the ground station later) --------------------------------------
+    def arm(self, armed: bool = True) -> str:
+        self.armed = armed
+        return "armed" if armed else "disarmed"
+
+    def set_mode(self, mode: Mode) -> str:
+        self.mode = Mode(mode)
+        self.hold_psi = self.hold_depth = None
+        return f"mode {self.mode.value}"
+
+    # -- one tick ------------------------------------------------------------------------------------------------
+    def tick(self, t: float, snap: Snapshot) -> TickOutput:
+        events: list[str] = []
+        if self.started_s is None:
+            self.started_s = t
+        att = snap.attitude
+        depth = None if snap.pressure_hpa is None else (snap.pressure_hpa - self.cfg.surface_pressure_hpa) / self._hpa_per_m
+        if att is None or depth is None:  # no AHRS or depth yet: nothing can be steered
+            return self._out(self._neutral(), events)
+
+        # navigation: the speed through the water from the propeller map through the surge dynamics (the DVL
+        # measures over ground and goes to the filter as its own measurement, which separates the current)
+        dt = 0.0 if self.t_prev is None else max(0.0, t - self.t_prev)
+        self.t_prev = t
+        u_map = water_speed_from_rpm(self.last_command[4], self.vehicle.prop_advance_k_m)
+        if snap.dvl_body is not None:
+            self.last_dvl_body = np.array(snap.dvl_body)
+        if self.u_water is None:  # start from the first speed log sample (the vehicle may already be moving)
+            if self.last_dvl_body is None:
+                return self._out(self._neutral() if not self.armed else self.last_command, events)
+            self.u_water = float(self.last_dvl_body[0])
+        else:  # (m - X_udot) u_dot = r2 cd0 (|k n| k n - |u| u)
+            u = self.u_water
+            self.u_water = u + dt * self._surge_drag * (abs(u_map) * u_map - abs(u) * u) / self._m11
+        u_w = self.u_water
+        self.ekf.predict(t, att.yaw_rad, u_w)
+        if snap.dvl_body is not None:
+            self.ekf.update_dvl(body_to_ned(snap.dvl_body, att.roll_rad, att.pitch_rad, att.yaw_rad))
+        for r in snap.ranges:
+            self.ekf.update_range(r.range_m, r.sigma_m, r.beacon_ned, depth, r.ping_time_s, r.rx_time_s,
+                                  beacon_id=r.beacon_id)
+        for rep in snap.dock_reports:
+            self.dock.update_report(rep.time_s, rep.position_ned, rep.heading_rad,
+                                    position_sigma_m=rep.position_sigma_m, heading_sigma_rad=rep.heading_sigma_rad,
+                                    nodes=dict(rep.nodes), docking_node_id=rep.docking_node_id)
+        for u in snap.usbl:
+            fix = self.dock.vehicle_from_usbl(u.time_s, u.range_m, u.bearing_rad, u.elevation_rad, u.sigma_range_m,
+                                              u.sigma_bearing_rad, u.sigma_elevation_rad)
+            if fix is not None:
+                self.usbl_rel = (fix.time_s, fix.relative_ned[:2].copy())
+                if self.ekf.initialised:
+                    self.ekf.update_position(fix.position_ned[:2], fix.covariance[:2, :2])
+        health = self.ekf.health(t)
+
+        # failsafes and mode
+        fin_fault = self.fins.check(t, self.started_s) if self.armed else None
+        for name, action, reason in self.failsafes.evaluate(
+                nav_initialised=health.initialised, since_range_s=health.time_since_range_s,
+                nav_sigma_m=health.position_sigma_m, depth_m=depth, fin_fault=fin_fault):
+            events.append(f"FAILSAFE {name}: {reason} -> {action}")
+            if action == "surface" and self.mode is not Mode.SURFACE:
+                events.append(self.set_mode(Mode.SURFACE))
+            elif action == "hold" and self.mode not in (Mode.SURFACE, Mode.HOLD):
+                events.append(self.set_mode(Mode.HOLD))
+        if not self.armed or self.mode is Mode.MANUAL:
+            return self._out(self._neutral(), events)
+
+        # guidance
+        pos = self.ekf.position if health.initialised else None
+        ground = self.ekf.ground_velocity if health.initialised else np.array([u_w * math.cos(att.yaw_rad),
+                                                                               u_w * math.sin(att.yaw_rad)])
+        speed = float(np.hypot(*ground))
+        rpm = self.cfg.mission.cruise_rpm
+        if self.mode is Mode.SURFACE:
+            psi_d, depth_d, rpm = self._hold(att.yaw_rad, 0.0)[0], 0.0, self.cfg.failsafe.surface_rpm
+        elif self.mode is Mode.HOLD or pos is None:
+            psi_d, depth_d = self._hold(att.yaw_rad, depth if self.mode is Mode.HOLD else self.cfg.mission.cruise_depth_m)
+        else:
+            est = self.dock.estimate(t)
+            mdock = None
+            if est is not None and est.docking_node_id is not None and len(est.nodes) >= 3:
+                ids = sorted(est.nodes)
+                ids.remove(est.docking_node_id)
+                ids.append(est.docking_node_id)  # the docking node last, as the weight sets expect
+                mdock = MissionDock(tuple(est.position_ned), est.heading_rad,
+                                    np.array([est.nodes[i][:2] for i in ids]), len(ids) - 1, est.time_s - est.age_s)
+            rel = None
+            if self.usbl_rel is not None and t - self.usbl_rel[0] <= _USBL_MAX_AGE_S and est is not None:
+                # the latest terminal-homing fix, carried forward with the velocity relative to the dock
+                rel = self.usbl_rel[1] + (ground - est.rate_ned[:2]) * (t - self.usbl_rel[0])
+            out = self.mission.step(t, pos, att.yaw_rad, speed, mdock, rel)
+            events.extend(out.events)
+            psi_d, depth_d, rpm = out.psi_d_rad, out.depth_d_m, out.rpm
+            if out.phase is Phase.FAILED:
+                events.append("mission failed -> SURFACE")
+                events.append(self.set_mode(Mode.SURFACE))
+            phase_mode = {Phase.HOMING: Mode.HOMING, Phase.DOCKING: Mode.DOCKING}.get(out.phase)
+            if phase_mode is not None and self.mode is not phase_mode and self.mode in (Mode.AUTO, Mode.HOMING,
+                                                                                          Mode.DOCKING):
+                self.mode = phase_mode
+        # control: velocities relative to the water for the design models
+        c_body = self._current_body(att.yaw_rad)
+        if self.last_dvl_body is not None:
+            u_r, v_r, w_r = (self.last_dvl_body - c_body).tolist()
+        else:
+            u_r, v_r, w_r = u_w, 0.0, 0.0
+        st = self.steering.step(t, psi_d, depth_d, psi=att.yaw_rad, r=att.r_rad_s, theta=att.pitch_rad, q=att.q_rad_s,
+                                depth=depth, v_r=v_r, w_r=w_r, u_r=max(u_r, 0.0))
+        cmd = (st.rudder_rad, st.stern_rad, 0.0, 0.0, rpm)
+        o = self._out(cmd, events)
+        o.psi_d_rad, o.depth_d_m = psi_d, depth_d
+        o.nav_ne = tuple(pos) if pos is not None else o.nav_ne
+        return o
+
+    def _current_body(self, yaw: float) -> np.ndarray:
+        """The estimated current in body axes (zero until the filter is initialised)."""
+        if not self.ekf.initialised:
+            return np.zeros(3)
+        cn, ce = self.ekf.current
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        return np.array([cy * cn + sy * ce, -sy * cn + cy * ce, 0.0])
+
+    def _hold(self, psi: float, depth: float) -> tuple[float, float]:
+        if self.hold_psi is None:
+            self.hold_psi, self.hold_depth = psi, depth
+        return self.hold_psi, self.hold_depth
+
+    def _neutral(self) -> tuple[float, float, float, float, float]:
+        return (0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def _out(self, cmd: tuple[float, float, float, float, float], events: list[str]) -> TickOutput:
+        self.last_command = cmd
+        return TickOutput(cmd, self.mode, events)
+
+    def on_fin_status(self, t: float, measured: tuple[float, float, float, float], faults: int) -> None:
+        self.fins.on_status(t, measured, self.last_command[:4], faults)

@@ -1,0 +1,292 @@
+"""The dock's pose from its acoustic reports, and the vehicle's position from a USBL fix. Pure, numpy only.
+
+Reports (AUV_DOCK_BEACONS): every ~10 s the dock sends its own noisy position fix (sigma ~0.3 m per axis),
+compass heading (sigma ~0.5 deg) and node positions, valid at the time it measured them (the message arrives
+about 1 s later). The dock wanders slowly (the simulator: +-1 m and +-20 deg, periods 150-600 s, i.e. up to
+~0.8 deg/s of heading change: 8 deg between two reports), so the estimator offers two modes:
+
+- "latest": the latest report as it is; its sigma grows with the age of the report as
+  sigma^2 = sigma_report^2 + (rate * age)^2 with rate = position_rate_m_s / heading_rate_rad_s (the assumed
+  bound of the dock's motion).
+- "filter": per channel (north, east, heading) a constant-velocity Kalman filter [value, rate] with a white
+  acceleration of density q (position_accel / heading_accel), updated at each report's time of validity and
+  extrapolated to the asked time. It follows the heading wander between reports with its estimated rate.
+
+The node positions reported with the latest report are moved by the estimated position change since that
+report (the nodes follow the dock's drift, not its yaw).
+
+USBL (AUV_DOCK_USBL): the vehicle seen from the dock's origin, range r, bearing b from north (towards east),
+elevation el positive when the vehicle is shallower than the dock:
+    vehicle = dock + r (cos el cos b, cos el sin b, -sin el)   (NED)
+with the covariance J diag(sigma_r^2, sigma_b^2, sigma_el^2) J^T of that map plus the dock position's
+covariance (the bearing is absolute, so the dock's heading does not enter). `vehicle_from_usbl` returns it
+for LblEkf.update_position; `usbl_relative` is the relative vector alone (what terminal homing needs: it is
+free of the dock's position error).
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+__all__ = ["DockParams", "DockEstimate", "UsblPosition", "DockEstimator", "usbl_relative", "wrap_pi"]
+
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+
+
+def wrap_pi(a: float) -> float:
+    """Wrap an angle to [-pi, pi)."""
+    return (a + _PI) % _TWO_PI - _PI
+
+
+@dataclass(frozen=True)
+class DockParams:
+    """configs/navigation.toml [dock] via configs.navigation.load_navigation().dock (the defaults are the
+    shipped file's values)."""
+
+    mode: str = "filter"  # "latest" or "filter"
+    position_accel_m_s2_sqrt_s: float = 0.003  # filter: white acceleration density of the drift
+    heading_accel_rad_s2_sqrt_s: float = math.radians(0.06)  # filter: of the heading wander
+    initial_position_rate_sigma_m_s: float = 0.02  # filter: rate sigma at the first report
+    initial_heading_rate_sigma_rad_s: float = math.radians(0.5)
+    position_rate_m_s: float = 0.03  # latest: assumed bound of the drift speed
+    heading_rate_rad_s: float = math.radians(0.5)  # latest: assumed bound of the heading rate
+    max_report_age_s: float = 60.0  # older: the estimate is reported as stale
+    depth_sigma_m: float = 0.1
+    default_position_sigma_m: float = 0.5  # when a report gives no usable sigma
+    default_heading_sigma_rad: float = math.radians(1.0)
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("latest", "filter"):
+            raise ValueError(f"DockParams.mode must be 'latest' or 'filter', got {self.mode!r}")
+        for f in fields(self):
+            if f.name == "mode":
+                continue
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise ValueError(f"DockParams.{f.name} must be a finite number >= 0, got {v!r}")
+
+
+@dataclass(frozen=True)
+class DockEstimate:
+    time_s: float
+    position_ned: np.ndarray  # (3,) dock origin (the entrance, on the axis)
+    heading_rad: float  # entry axis heading
+    position_cov: np.ndarray  # (3, 3)
+    heading_sigma_rad: float
+    rate_ned: np.ndarray  # (3,) estimated drift velocity (zeros in "latest" mode)
+    heading_rate_rad_s: float
+    age_s: float  # time since the latest report's time of validity
+    stale: bool  # age_s > max_report_age_s
+    nodes: dict[int, np.ndarray]  # node id -> NED position
+    docking_node_id: int | None
+    reports: int
+
+    @property
+    def position_sigma_m(self) -> float:
+        return float(math.sqrt(max(0.0, float(np.linalg.eigvalsh(self.position_cov[:2, :2])[-1]))))
+
+    def to_dock(self, ned: Sequence[float]) -> np.ndarray:
+        """A NED point in the dock frame (x along the axis, y starboard, z down, origin at the entrance)."""
+        d = np.asarray(ned, dtype=float).reshape(3) - self.position_ned
+        c, s = math.cos(self.heading_rad), math.sin(self.heading_rad)
+        return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]])
+
+    def to_ned(self, dock_xyz: Sequence[float]) -> np.ndarray:
+        p = np.asarray(dock_xyz, dtype=float).reshape(3)
+        c, s = math.cos(self.heading_rad), math.sin(self.heading_rad)
+        return self.position_ned + np.array([c * p[0] - s * p[1], s * p[0] + c * p[1], p[2]])
+
+
+@dataclass(frozen=True)
+class UsblPosition:
+    time_s: float
+    position_ned: np.ndarray  # (3,) vehicle
+    covariance: np.ndarray  # (3, 3)
+    relative_ned: np.ndarray  # (3,) vehicle minus dock origin
+    relative_cov: np.ndarray  # (3, 3) of the relative vector alone
+
+
+def usbl_relative(range_m: float, bearing_rad: float, elevation_rad: float, range_sigma_m: float,
+                  bearing_sigma_rad: float, elevation_sigma_rad: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """The vehicle relative to the dock origin in NED, r (cos el cos b, cos el sin b, -sin el), and its
+    first-order covariance; None for a non-finite or impossible fix (r < 0, |el| > pi/2, negative sigmas)."""
+    vals = (range_m, bearing_rad, elevation_rad, range_sigma_m, bearing_sigma_rad, elevation_sigma_rad)
+    try:
+        r, b, el, sr, sb, se = (float(v) for v in vals)
+    except (TypeError, ValueError):
+        return None
+    if not all(math.isfinite(v) for v in (r, b, el, sr, sb, se)):
+        return None
+    if r < 0.0 or abs(el) > 0.5 * _PI + 1e-9 or sr < 0.0 or sb < 0.0 or se < 0.0:
+        return None
+    ce, s_e, cb, s_b = math.cos(el), math.sin(el), math.cos(b), math.sin(b)
+    rel = np.array([r * ce * cb, r * ce * s_b, -r * s_e])
+    jac = np.array([
+        [ce * cb, -r * ce * s_b, -r * s_e * cb],
+        [ce * s_b, r * ce * cb, -r * s_e * s_b],
+        [-s_e, 0.0, -r * ce],
+    ])
+    cov = jac @ np.diag([sr * sr, sb * sb, se * se]) @ jac.T
+    return rel, 0.5 * (cov + cov.T)
+
+
+class _CvChannel:
+    """Constant-velocity Kalman filter of one scalar (value, rate); angle=True wraps innovations."""
+
+    __slots__ = ("x", "P", "t", "q", "angle")
+
+    def __init__(self, value: float, sigma: float, rate_sigma: float, t: float, q: float, angle: bool) -> None:
+        self.x = np.array([value, 0.0])
+        self.P = np.diag([sigma * sigma, rate_sigma * rate_sigma])
+        self.t = t
+        self.q = q
+        self.angle = angle
+
+    def predicted(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        dt = t - self.t
+        f = np.array([[1.0, dt], [0.0, 1.0]])
+        q2 = self.q * self.q
+        adt = abs(dt)
+        qm = q2 * np.array([[adt ** 3 / 3.0, dt * adt / 2.0], [dt * adt / 2.0, adt]])
+        return f @ self.x, f @ self.P @ f.T + qm
+
+    def update(self, t: float, z: float, sigma: float) -> None:
+        x, P = self.predicted(t)
+        y = z - x[0]
+        if self.angle:
+            y = wrap_pi(y)
+        s = P[0, 0] + sigma * sigma
+        k = P[:, 0] / s
+        x = x + k * y
+        P = P - np.outer(k, P[0, :])
+        if self.angle:
+            x[0] = wrap_pi(x[0])
+        self.x, self.P, self.t = x, 0.5 * (P + P.T), t
+
+
+@dataclass
+class _Report:
+    t_valid: float
+    position: np.ndarray
+    heading: float
+    position_sigma: float
+    heading_sigma: float
+    nodes: dict[int, np.ndarray]
+    docking_node_id: int | None
+
+
+class DockEstimator:
+    """Feed `update_report` with each dock report; ask `estimate(t)` for the pose at t (None before the first
+    report); `vehicle_from_usbl(...)` turns a USBL fix into a vehicle position for LblEkf.update_position."""
+
+    def __init__(self, params: DockParams | None = None, **overrides: object) -> None:
+        if params is None:
+            params = DockParams(**overrides)  # type: ignore[arg-type]
+        elif overrides:
+            params = DockParams(**{**{f.name: getattr(params, f.name) for f in fields(params)}, **overrides})
+        self.params = params
+        self._latest: _Report | None = None
+        self._ch: list[_CvChannel] | None = None
+        self.reports = 0
+        self.rejected = 0
+
+    def update_report(
+        self,
+        measured_time_s: float,
+        position_ned: Sequence[float],
+        heading_rad: float,
+        position_sigma_m: float | None = None,
+        heading_sigma_rad: float | None = None,
+        nodes: Iterable[tuple[int, Sequence[float]]] | dict[int, Sequence[float]] | None = None,
+        docking_node_id: int | None = None,
+    ) -> bool:
+        """One dock report, valid at measured_time_s (the dock's time of validity, not the reception time).
+        Non-finite data, or a report older than the latest one, is rejected and counted (returns False)."""
+        p = self.params
+        try:
+            t = float(measured_time_s)
+            pos = np.asarray(position_ned, dtype=float).reshape(3)
+            h = float(heading_rad)
+            sp = float(position_sigma_m) if position_sigma_m is not None else math.nan
+            sh = float(heading_sigma_rad) if heading_sigma_rad is not None else math.nan
+            items = nodes.items() if isinstance(nodes, dict) else (nodes or ())
+            node_map = {int(i): np.asarray(v, dtype=float).reshape(3) for i, v in items}
+        except (TypeError, ValueError):
+            self.rejected += 1
+            return False
+        if not (math.isfinite(t) and np.all(np.isfinite(pos)) and math.isfinite(h)):
+            self.rejected += 1
+            return False
+        if self._latest is not None and t <= self._latest.t_valid:
+            self.rejected += 1
+            return False
+        node_map = {i: v for i, v in node_map.items() if np.all(np.isfinite(v))}
+        sp = sp if math.isfinite(sp) and sp > 0.0 else p.default_position_sigma_m
+        sh = sh if math.isfinite(sh) and sh > 0.0 else p.default_heading_sigma_rad
+        h = wrap_pi(h)
+        self._latest = _Report(t, pos, h, sp, sh, node_map, docking_node_id)
+        if self._ch is None:
+            self._ch = [
+                _CvChannel(pos[0], sp, p.initial_position_rate_sigma_m_s, t, p.position_accel_m_s2_sqrt_s, False),
+                _CvChannel(pos[1], sp, p.initial_position_rate_sigma_m_s, t, p.position_accel_m_s2_sqrt_s, False),
+                _CvChannel(h, sh, p.initial_heading_rate_sigma_rad_s, t, p.heading_accel_rad_s2_sqrt_s, True),
+            ]
+        else:
+            self._ch[0].update(t, pos[0], sp)
+            self._ch[1].update(t, pos[1], sp)
+            self._ch[2].update(t, h, sh)
+        self.reports += 1
+        return True
+
+    def estimate(self, t: float) -> DockEstimate | None:
+        """The dock's pose at time t (None before the first report)."""
+        rep = self._latest
+        if rep is None or self._ch is None:
+            return None
+        p = self.params
+        t = float(t)
+        age = t - rep.t_valid
+        if p.mode == "latest":
+            a = max(0.0, age)
+            pos = rep.position.copy()
+            var = rep.position_sigma ** 2 + (p.position_rate_m_s * a) ** 2
+            cov2 = var * np.eye(2)
+            heading = rep.heading
+            hs = math.sqrt(rep.heading_sigma ** 2 + (p.heading_rate_rad_s * a) ** 2)
+            rate = np.zeros(3)
+            hrate = 0.0
+        else:
+            (xn, pn), (xe, pe), (xh, ph) = (c.predicted(t) for c in self._ch)
+            pos = np.array([xn[0], xe[0], rep.position[2]])
+            cov2 = np.diag([pn[0, 0], pe[0, 0]])
+            heading = wrap_pi(float(xh[0]))
+            hs = math.sqrt(max(0.0, float(ph[0, 0])))
+            rate = np.array([xn[1], xe[1], 0.0])
+            hrate = float(xh[1])
+        cov = np.zeros((3, 3))
+        cov[:2, :2] = cov2
+        cov[2, 2] = p.depth_sigma_m ** 2
+        shift = pos - rep.position
+        nodes = {i: v + shift for i, v in rep.nodes.items()}
+        return DockEstimate(t, pos, heading, cov, hs, rate, hrate, age, age > p.max_report_age_s, nodes,
+                            rep.docking_node_id, self.reports)
+
+    def vehicle_from_usbl(self, time_s: float, range_m: float, bearing_rad: float, elevation_rad: float,
+                          range_sigma_m: float, bearing_sigma_rad: float,
+                          elevation_sigma_rad: float) -> UsblPosition | None:
+        """The vehicle's NED position from a USBL fix valid at time_s and the dock's estimated pose then:
+        dock + r (cos el cos b, cos el sin b, -sin el), covariance from the fix's sigmas plus the dock's
+        position covariance. None without a dock estimate, with a stale one, or for an invalid fix."""
+        est = self.estimate(time_s)
+        if est is None or est.stale:
+            return None
+        rel = usbl_relative(range_m, bearing_rad, elevation_rad, range_sigma_m, bearing_sigma_rad,
+                            elevation_sigma_rad)
+        if rel is None:
+            return None
+        v, c = rel
+        return UsblPosition(float(time_s), est.position_ned + v, c + est.position_cov, v, c)
