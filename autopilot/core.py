@@ -4,6 +4,7 @@ control -> the fin and propeller command. The process main does the I/O around i
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -65,6 +66,7 @@ class Autopilot:
         self.last_dvl_body: np.ndarray | None = None
         self.u_water: float | None = None  # speed through the water, m/s
         self.usbl_rel: tuple[float, np.ndarray] | None = None  # (time, vehicle minus dock origin, NE)
+        self.stage_ns = [0, 0, 0]  # bookkeeping of the last tick: navigation, guidance (with modes), control
         self.t_prev: float | None = None
         # surge model for the speed through the water: (m - X_udot) u_dot = r2 cd0 (|k n| k n - |u| u)
         self._m11 = vehicle.mass_matrix()[0, 0]
@@ -83,6 +85,9 @@ class Autopilot:
 
     # -- one tick ------------------------------------------------------------------------------------------------
     def tick(self, t: float, snap: Snapshot) -> TickOutput:
+        clock = time.perf_counter_ns
+        c0 = clock()
+        self.stage_ns = [0, 0, 0]
         events: list[str] = []
         if self.started_s is None:
             self.started_s = t
@@ -124,6 +129,8 @@ class Autopilot:
                 if self.ekf.initialised:
                     self.ekf.update_position(fix.position_ned[:2], fix.covariance[:2, :2])
         health = self.ekf.health(t)
+        c1 = clock()
+        self.stage_ns[0] = c1 - c0
 
         # failsafes and mode
         fin_fault = self.fins.check(t, self.started_s) if self.armed else None
@@ -171,6 +178,8 @@ class Autopilot:
             if phase_mode is not None and self.mode is not phase_mode and self.mode in (Mode.AUTO, Mode.HOMING,
                                                                                           Mode.DOCKING):
                 self.mode = phase_mode
+        c2 = clock()
+        self.stage_ns[1] = c2 - c1
         # control: velocities relative to the water for the design models
         c_body = self._current_body(att.yaw_rad)
         if self.last_dvl_body is not None:
@@ -180,6 +189,7 @@ class Autopilot:
         st = self.steering.step(t, psi_d, depth_d, psi=att.yaw_rad, r=att.r_rad_s, theta=att.pitch_rad, q=att.q_rad_s,
                                 depth=depth, v_r=v_r, w_r=w_r, u_r=max(u_r, 0.0))
         cmd = (st.rudder_rad, st.stern_rad, 0.0, 0.0, rpm)
+        self.stage_ns[2] = clock() - c2
         o = self._out(cmd, events)
         o.psi_d_rad, o.depth_d_m = psi_d, depth_d
         o.nav_ne = tuple(pos) if pos is not None else o.nav_ne

@@ -28,6 +28,9 @@ class LoopStats:
     events: list[tuple[float, str]] = field(default_factory=list)
     modes: list[tuple[float, str]] = field(default_factory=list)
     bad_frames: int = 0
+    late_ms: list[float] = field(default_factory=list)  # real time: how late each tick started
+    stage_us: dict[str, list[float]] = field(default_factory=lambda: {k: [] for k in ("nav", "guidance", "control",
+                                                                                       "io", "tick")})
 
 
 def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float, idle_timeout_s: float = 10.0,
@@ -63,8 +66,9 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
         counter = next_counter(counter)
         can_bus.send(codec.encode_command(FinCommand(cmd[0], cmd[1], cmd[2], cmd[3], cmd[4], counter)))
 
-    def do_tick(t_wall: float | None) -> None:
+    def do_tick(t_wall: float | None, io_ns: int) -> None:
         nonlocal last_mode
+        c0 = time.perf_counter_ns()
         snap = inputs.take()
         t = snap.t_s if t_wall is None else t_wall
         while (f := can_bus.recv(timeout=0)) is not None:
@@ -75,9 +79,19 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
                     stats.bad_frames += 1
                     continue
                 ap.on_fin_status(t, (st.rudder_rad, st.stern_rad, st.bow_port_rad, st.bow_stbd_rad), st.faults)
+        c1 = time.perf_counter_ns()
         out = ap.tick(t, snap)
+        c2 = time.perf_counter_ns()
         send_command(out.command)
+        c3 = time.perf_counter_ns()
         stats.ticks += 1
+        su = stats.stage_us
+        nav_ns, gd_ns, ctl_ns = ap.stage_ns
+        su["nav"].append(nav_ns / 1e3)
+        su["guidance"].append(gd_ns / 1e3)
+        su["control"].append(ctl_ns / 1e3)
+        su["io"].append((io_ns + (c1 - c0) + (c3 - c2)) / 1e3)
+        su["tick"].append((io_ns + c3 - c0) / 1e3)
         for e in out.events:
             stats.events.append((t, e))
             log(f"[{t:8.2f}] {e}")
@@ -89,7 +103,9 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
         while stop["sig"] is None and (max_ticks is None or stats.ticks < max_ticks):
             heartbeat()
             if lockstep:
+                r0 = time.perf_counter_ns()
                 msgs = drain(link, post=False)
+                io_ns = time.perf_counter_ns() - r0
                 if not msgs:
                     if started and time.monotonic() - last_input > idle_timeout_s:
                         log("simulator silent: stopping")
@@ -99,9 +115,12 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
                 last_input = time.monotonic()
                 started = True
                 for m in msgs:
+                    f0 = time.perf_counter_ns()
                     inputs.feed(m)
+                    io_ns += time.perf_counter_ns() - f0
                     if inputs.tick_ready:
-                        do_tick(None)
+                        do_tick(None, io_ns)
+                        io_ns = 0
             else:
                 deadline = t0_wall + (k + 1) * period
                 while True:
@@ -115,8 +134,12 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
                 if late > period:
                     stats.overruns += 1
                 stats.late_s_max = max(stats.late_s_max, late)
+                stats.late_ms.append(late * 1e3)
                 inputs.tick_ready = False
-                do_tick(k * period)
+                # real time: tick on the wall clock, stamped on the sensors' clock (the ranges and reports carry
+                # the sensors' time stamps, so navigation must run on the same clock)
+                t_tick = inputs.last_sensor_t if inputs.last_sensor_t is not None else k * period
+                do_tick(t_tick, 0)
                 k += 1
     finally:
         for s, h in old.items():
@@ -128,7 +151,13 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
         link.close()
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
-        summary = {"ticks": stats.ticks, "overruns": stats.overruns, "modes": stats.modes,
+        import numpy as np
+
+        timing = {f"{k}_us": {"median": float(np.median(v)), "p99": float(np.percentile(v, 99))}
+                  for k, v in stats.stage_us.items() if v}
+        summary = {"ticks": stats.ticks, "overruns": stats.overruns, "late_max_ms": stats.late_s_max * 1e3,
+                   "jitter_p99_ms": float(np.percentile(stats.late_ms, 99)) if stats.late_ms else None,
+                   "timing": timing, "modes": stats.modes,
                    "events": stats.events, "bad_fin_frames": stats.bad_frames, "armed": ap.armed,
                    "final_mode": ap.mode.value, "failsafes": ap.failsafes.active,
                    "nav": {"initialised": ap.ekf.initialised}}

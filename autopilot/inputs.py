@@ -70,6 +70,7 @@ class InputCollector:
         self.tick_ready = False
         self.last_attitude: Attitude | None = None
         self.last_pressure_hpa: float | None = None
+        self.last_sensor_t: float | None = None  # the sensors' clock (HIL_SENSOR time_usec)
 
     def feed(self, m: Any) -> None:
         t = m.get_type()
@@ -109,7 +110,7 @@ class InputCollector:
                 s.usbl.append(UsblMsg(m.time_usec * 1e-6, m.range_m, m.bearing_rad, m.elevation_rad, m.sigma_range_m,
                                       m.sigma_bearing_rad, m.sigma_elevation_rad))
         elif t == "HIL_SENSOR":
-            s.t_s = m.time_usec * 1e-6
+            s.t_s = self.last_sensor_t = m.time_usec * 1e-6
             self.tick_ready = True
 
     def take(self) -> Snapshot:

@@ -31,10 +31,11 @@ import socket
 import struct
 import sys
 import time
-from typing import Any
+from typing import Any, Callable
 
 import can
 from can import BusABC, CanProtocol, Message
+from can.bus import LOG as _BUS_LOG
 from can.interfaces.udp_multicast.utils import is_msgpack_installed, pack_message
 
 try:
@@ -49,6 +50,8 @@ LOOPBACK = "127.0.0.1"
 IP_MULTICAST_ALL = getattr(socket, "IP_MULTICAST_ALL", 49)  # Linux, not exported by Python 3.11
 SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)
 _TIMESPEC = struct.Struct("@ll")
+# plain ints: socket's IntFlag members make every `flags & MSG_TRUNC` an enum operation (about 1 us)
+_MSG_TRUNC, _MSG_DONTWAIT, _SOL_SOCKET = int(socket.MSG_TRUNC), int(socket.MSG_DONTWAIT), int(socket.SOL_SOCKET)
 MAX_DATAGRAM = 4096
 RCVBUF_BYTES = 1 << 20  # room for bursts (replayed logs, a slow reader) before the kernel drops datagrams
 
@@ -57,6 +60,94 @@ _WIRE_KEYS = frozenset(
     "timestamp arbitration_id is_extended_id is_remote_frame is_error_frame channel dlc data is_fd "
     "bitrate_switch error_state_indicator".split()
 )
+
+
+def _timestamp(anc: list) -> float:
+    """The kernel's receive time (SO_TIMESTAMPNS) from recvmsg's ancillary data, else now."""
+    for level, kind, value in anc:
+        if level == _SOL_SOCKET and kind == SO_TIMESTAMPNS and len(value) == _TIMESPEC.size:
+            sec, nsec = _TIMESPEC.unpack(value)
+            return sec + nsec * 1e-9
+    return time.time()
+
+
+# python-can's pack_message of a classical data frame (float64 timestamp, no channel, not remote, error or FD):
+# the fixed bytes around the variable ones (timestamp, id, extended flag, dlc, data)
+_FP_HEAD = b"\x8b\xa9timestamp\xcb"  # map of 11; + 8 bytes of timestamp
+_FP_ARB = b"\xaearbitration_id"  # + a msgpack unsigned integer
+_FP_EXT = b"\xaeis_extended_id"  # + false / true
+_FP_MID = b"\xafis_remote_frame\xc2\xaeis_error_frame\xc2\xa7channel\xc0\xa3dlc"  # + fixint dlc
+_FP_DATA = b"\xa4data\xc4"  # + bin 8 length and the data
+_FP_TAIL = b"\xa5is_fd\xc2\xaebitrate_switch\xc2\xb5error_state_indicator\xc2"
+_O_ARB = len(_FP_HEAD) + 8
+_O_ARB_VALUE = _O_ARB + len(_FP_ARB)
+
+
+def _classical_frame(data: bytes) -> tuple[int, bool, bytes] | None:
+    """(arbitration id, extended, data) when the datagram is exactly python-can's encoding of a classical data
+    frame that Message(check=True) accepts; None for anything else (the msgpack path then decides)."""
+    if not data.startswith(_FP_HEAD) or not data.startswith(_FP_ARB, _O_ARB):
+        return None
+    try:
+        o = _O_ARB_VALUE
+        b = data[o]
+        if b < 0x80:
+            arb, o = b, o + 1
+        elif b == 0xCD:
+            arb, o = (data[o + 1] << 8) | data[o + 2], o + 3
+        elif b == 0xCE:
+            arb, o = int.from_bytes(data[o + 1:o + 5], "big"), o + 5
+        elif b == 0xCC:
+            arb, o = data[o + 1], o + 2
+        else:
+            return None
+        if not data.startswith(_FP_EXT, o):
+            return None
+        o += len(_FP_EXT)
+        e = data[o]
+        if e == 0xC2:
+            if arb >= 0x800:
+                return None
+            ext = False
+        elif e == 0xC3:
+            if arb >= 0x20000000:
+                return None
+            ext = True
+        else:
+            return None
+        o += 1
+        if not data.startswith(_FP_MID, o):
+            return None
+        o += len(_FP_MID)
+        dlc = data[o]
+        o += 1
+        if dlc > 8 or not data.startswith(_FP_DATA, o) or data[o + len(_FP_DATA)] != dlc:
+            return None
+        o += len(_FP_DATA) + 1
+        end = o + dlc
+        if len(data) != end + len(_FP_TAIL) or not data.startswith(_FP_TAIL, end):
+            return None
+        return arb, ext, data[o:end]
+    except IndexError:
+        return None
+
+
+def _fast_wire_ok() -> bool:
+    """The fast parse agrees with python-can's pack_message here (else only the msgpack path is used)."""
+    try:
+        for arb, ext, payload in ((0x121, False, bytes(range(8))), (5, False, b""), (0x7F, False, b"\x01"),
+                                  (0xFF, False, b"ab"), (0x7FF, False, bytes(8)), (0x1ABCDEF, True, b"xyz"),
+                                  (0x1FFFFFFF, True, bytes(8))):
+            m = Message(arbitration_id=arb, is_extended_id=ext, data=payload, dlc=len(payload))
+            if _classical_frame(pack_message(m)) != (arb, ext, payload):
+                return False
+        m = Message(arbitration_id=0x121, is_extended_id=False, is_remote_frame=True, dlc=4)
+        return _classical_frame(pack_message(m)) is None
+    except Exception:  # pragma: no cover
+        return False
+
+
+_FAST_WIRE = msgpack is not None and _fast_wire_ok()
 
 
 def free_port() -> int:
@@ -164,12 +255,23 @@ class LoopbackMulticastBus(BusABC):
         super().__init__(channel=group, can_filters=can_filters, **kwargs)
 
     # -- receive ------------------------------------------------------------------------------------------
+    def recv(self, timeout: float | None = None) -> Message | None:
+        """As BusABC.recv. Without filters it is one _recv_internal call (which itself waits out the timeout
+        and skips own and malformed datagrams), without BusABC's loop and clock reads: the simulator polls
+        this with timeout=0 while it waits for a command."""
+        if self._filters is not None:
+            return super().recv(timeout)
+        msg = self._recv_internal(timeout)[0]
+        if msg is not None:
+            _BUS_LOG.log(self.RECV_LOGGING_LEVEL, "Received: %s", msg)
+        return msg
+
     def _recv_internal(self, timeout: float | None) -> tuple[Message | None, bool]:
         deadline = None if timeout is None else time.monotonic() + max(timeout, 0.0)
         rx = self.rx_socket
         while True:
             try:
-                data, anc, flags, addr = rx.recvmsg(MAX_DATAGRAM, self._anc_size, socket.MSG_DONTWAIT)
+                data, anc, flags, addr = rx.recvmsg(MAX_DATAGRAM, self._anc_size, _MSG_DONTWAIT)
             except BlockingIOError:
                 if deadline is None:
                     wait_ms = None
@@ -202,8 +304,13 @@ class LoopbackMulticastBus(BusABC):
     def _unpack(self, data: bytes, anc: list, flags: int) -> Message | None:
         """The frame in a datagram, or None for anything malformed (truncated, not msgpack, wrong keys or types,
         an invalid frame, or an FD frame on a classical bus)."""
-        if flags & socket.MSG_TRUNC:
+        if flags & _MSG_TRUNC:
             return None
+        frame = _classical_frame(data) if _FAST_WIRE else None
+        if frame is not None:  # python-can's own encoding of a valid classical data frame: no msgpack map
+            arb, ext, payload = frame
+            return Message(timestamp=_timestamp(anc), arbitration_id=arb, is_extended_id=ext, channel=self.channel,
+                           dlc=len(payload), data=payload)  # what check=True would accept, checked by the parse
         try:
             fields = msgpack.unpackb(data, raw=False)
         except Exception:  # msgpack raises several unrelated types on garbage
@@ -214,12 +321,7 @@ class LoopbackMulticastBus(BusABC):
         arb = fields.get("arbitration_id")
         if not isinstance(payload, (bytes, bytearray)) or type(arb) is not int:
             return None
-        timestamp = time.time()
-        for level, kind, value in anc:
-            if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(value) == _TIMESPEC.size:
-                sec, nsec = _TIMESPEC.unpack(value)
-                timestamp = sec + nsec * 1e-9
-        fields["timestamp"] = timestamp
+        fields["timestamp"] = _timestamp(anc)
         fields["channel"] = self.channel
         try:
             msg = Message(check=True, **fields)
@@ -245,6 +347,43 @@ class LoopbackMulticastBus(BusABC):
             raise can.CanOperationError(f"auv_loopback: send failed: {exc}") from exc
         if sent != len(data):
             raise can.CanOperationError("auv_loopback: datagram sent partially")
+
+    def data_frame_sender(self, arbitration_id: int, dlc: int = 8, *, is_extended_id: bool = False) -> Callable[[bytes], None]:
+        """A function ``send(data)`` that sends a classical data frame with this id and ``dlc`` bytes of data:
+        the datagram is byte for byte the one ``send(Message(arbitration_id=..., is_extended_id=..., dlc=dlc,
+        data=data))`` sends (python-can's msgpack wire format, timestamp 0.0, no channel), built from a packed
+        prefix and suffix instead of a Message and a msgpack map per frame. For a node's periodic frames."""
+        template = Message(arbitration_id=arbitration_id, is_extended_id=is_extended_id, dlc=dlc,
+                           data=bytes(dlc), check=True)
+        if template.is_fd or dlc > 8:
+            raise ValueError("data_frame_sender: classical frames only (dlc 0..8)")
+        marker = bytes(range(0xF0, 0xF0 + dlc))
+        template.data = bytearray(marker)
+        packed = pack_message(template)
+        head = bytes((0xC4, dlc)) + marker  # msgpack bin 8 holding the data
+        at = packed.find(head)
+        if at < 0 or packed.find(head, at + 1) >= 0:  # pragma: no cover - the wire format is fixed
+            raise RuntimeError("data_frame_sender: unexpected python-can wire format")
+        prefix, suffix = packed[: at + 2], packed[at + 2 + dlc:]
+        sock, dest = self.tx_socket, self._destination
+
+        def send(data: bytes) -> None:
+            if len(data) != dlc:
+                raise ValueError(f"data_frame_sender: {len(data)} data bytes, expected {dlc}")
+            if self._send_timeout is not None:  # as send(msg) with its default timeout=None
+                self._send_timeout = None
+                sock.settimeout(None)
+            buf = prefix + data + suffix
+            try:
+                sent = sock.sendto(buf, dest)
+            except TimeoutError:  # pragma: no cover - blocking socket
+                raise can.CanTimeoutError("auv_loopback: send timed out") from None
+            except OSError as exc:
+                raise can.CanOperationError(f"auv_loopback: send failed: {exc}") from exc
+            if sent != len(buf):  # pragma: no cover
+                raise can.CanOperationError("auv_loopback: datagram sent partially")
+
+        return send
 
     # -- misc ---------------------------------------------------------------------------------------------
     def fileno(self) -> int:

@@ -20,6 +20,7 @@ Policy
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from enum import IntEnum
@@ -80,6 +81,25 @@ class FrameError(ValueError):
         super().__init__(f"{kind}: {detail}" if detail else kind)
 
 
+def _fast_slots_init(cls: type) -> type:
+    """Class decorator (above @dataclass(frozen=True, slots=True)): an __init__ that sets each slot through
+    its member descriptor, as dataclasses' frozen __init__ does through object.__setattr__, at about half the
+    cost (one of these is made per frame). Same signature, equality, hash, repr and immutability."""
+    fields = dataclasses.fields(cls)
+    if any(f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING or not f.init
+           for f in fields):  # pragma: no cover - guarded for future fields
+        raise TypeError(f"{cls.__name__}: _fast_slots_init supports plain fields without defaults")
+    names = [f.name for f in fields]
+    ns = {f"_set_{n}": cls.__dict__[n].__set__ for n in names}
+    src = f"def __init__(self, {', '.join(names)}):\n" + "".join(f"    _set_{n}(self, {n})\n" for n in names)
+    exec(src, ns)  # noqa: S102 - generated from the dataclass' own field names
+    init = ns["__init__"]
+    init.__qualname__ = f"{cls.__qualname__}.__init__"
+    cls.__init__ = init
+    return cls
+
+
+@_fast_slots_init
 @dataclass(frozen=True, slots=True)
 class FinCommand:
     """Set-points (rad, rpm) and the rolling counter 0..15."""
@@ -92,6 +112,7 @@ class FinCommand:
     counter: int
 
 
+@_fast_slots_init
 @dataclass(frozen=True, slots=True)
 class FinStatus:
     """Measured fin positions (rad) and propeller speed (rpm), fault flags (FAULT_*), the echoed counter."""
@@ -105,6 +126,7 @@ class FinStatus:
     counter: int
 
 
+@_fast_slots_init
 @dataclass(frozen=True, slots=True)
 class FinHeartbeat:
     """Fin node liveness: state, uptime (s), saturating counts of rejected commands, rolling counter."""
@@ -365,19 +387,26 @@ class FinCodec:
         return can.Message(arbitration_id=FIN_CMD_ID, is_extended_id=False, dlc=8, data=data, check=False)
 
     def decode_command(self, msg: can.Message) -> FinCommand:
-        _check_id(msg, FIN_CMD_ID, "FIN_CMD")
+        if (msg.arbitration_id != FIN_CMD_ID or msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame
+                or msg.is_fd):
+            _check_id(msg, FIN_CMD_ID, "FIN_CMD")  # raises
         r, s, bp, bs, rpm, counter = self._unpack_cmd(msg.data)
         return FinCommand(r * _D2R, s * _D2R, bp * _D2R, bs * _D2R, float(rpm), counter)
 
     # FIN_STATUS
     def encode_status(self, st: FinStatus) -> can.Message:
-        f = st.faults
+        data = self.status_data(st.rudder_rad, st.stern_rad, st.bow_port_rad, st.bow_stbd_rad, st.prop_rpm,
+                                st.faults, st.counter)
+        return can.Message(arbitration_id=FIN_STATUS_ID, is_extended_id=False, dlc=8, data=data, check=False)
+
+    def status_data(self, rudder_rad: float, stern_rad: float, bow_port_rad: float, bow_stbd_rad: float,
+                    prop_rpm: float, faults: int, counter: int) -> bytes:
+        """The 8 data bytes of FIN_STATUS (what encode_status puts in its frame), without the dataclass."""
+        f = faults
         if f != f & ALL_FAULTS:
             raise FrameError("range", f"FIN_STATUS: unknown fault bits {f & ~ALL_FAULTS:#x}")
-        data = self._pack_status(st.rudder_rad * _R2D, st.stern_rad * _R2D, st.bow_port_rad * _R2D,
-                                 st.bow_stbd_rad * _R2D, st.prop_rpm,
-                                 f & 1, (f >> 1) & 1, (f >> 2) & 1, (f >> 3) & 1, st.counter)
-        return can.Message(arbitration_id=FIN_STATUS_ID, is_extended_id=False, dlc=8, data=data, check=False)
+        return self._pack_status(rudder_rad * _R2D, stern_rad * _R2D, bow_port_rad * _R2D, bow_stbd_rad * _R2D,
+                                 prop_rpm, f & 1, (f >> 1) & 1, (f >> 2) & 1, (f >> 3) & 1, counter)
 
     def decode_status(self, msg: can.Message) -> FinStatus:
         _check_id(msg, FIN_STATUS_ID, "FIN_STATUS")

@@ -10,10 +10,15 @@
 - `send(link, msg)` is pymavlink's own path (`link.mav.send`); `send_fast(link, msg)` packs with a cached
   per-type header and writes straight to the socket; `send_many(link, msgs)` packs several messages into one
   datagram (one system call per simulation step). All three produce byte-identical packets (same seq numbering).
+- `packet_encoder(link)` has the `<name>_encode` methods of `link.mav` with the same arguments, but each returns
+  the finished MAVLink 2 packet (bytes, seq advanced) without creating a pymavlink message object: one struct
+  pack, the header and the CRC with the type's crc_extra, generated once per message type from the dialect's
+  classes; byte-identical to pymavlink's pack. `write(link, buf)` sends such bytes (one datagram).
 """
 from __future__ import annotations
 
 import collections
+import inspect
 import ipaddress
 import os
 import socket
@@ -369,13 +374,28 @@ def pack_fast(link: mavutil.mavfile, msg: Any) -> bytes:
 
 
 def _write(link: mavutil.mavfile, buf: bytes) -> None:
-    if isinstance(link, mavutil.mavudp) and not link.udp_server and not link.broadcast:
-        try:
-            link.port.sendto(buf, link.destination_addr)
-        except OSError:
-            pass  # as pymavlink: a full socket buffer or an absent peer loses the datagram silently
-    else:
-        link.write(buf)
+    if isinstance(link, mavutil.mavudp):
+        if not link.udp_server:
+            if not link.broadcast:
+                try:
+                    link.port.sendto(buf, link.destination_addr)
+                except OSError:
+                    pass  # as pymavlink: a full socket buffer or an absent peer loses the datagram silently
+                return
+        elif link.timeout <= 0:  # udpin without client timeout: pymavlink's write sends to every client
+            try:
+                for address in link.clients:
+                    link.port.sendto(buf, address)
+            except OSError:
+                pass
+            return
+    link.write(buf)
+
+
+def write(link: mavutil.mavfile, buf: bytes) -> None:
+    """Send already packed bytes (for example from packet_encoder) as one datagram / one write, the way
+    send_many sends its joined packets. No send callback is called: there are no message objects."""
+    _write(link, buf)
 
 
 def _callback(link: mavutil.mavfile, msgs: Iterable[Any]) -> None:
@@ -403,3 +423,116 @@ def send_many(link: mavutil.mavfile, msgs: Iterable[Any]) -> None:
     _write(link, b"".join([pack_fast(link, m) for m in msgs]))
     if link.mav.send_callback is not None:
         _callback(link, msgs)
+
+
+# ------------------------------------------------------------------------------------ packets without objects
+
+_encoder_makers: dict[type, Any] = {}
+
+
+def _encoder_maker(cls: type, encode_fn: Any) -> Any:
+    """Per message class: make(mav, slow) -> encode(<the _encode method's arguments>) -> packet bytes.
+
+    The generated function packs the payload with the class's own struct in pymavlink's argument order (wire
+    order, arrays element by element, char fields as passed), truncates trailing zeros as MAVLink 2 does
+    (keeping one byte), prepends the header with the link's seq and ids and appends the CRC-16/MCRF4XX of
+    header and payload accumulated with crc_extra; then advances seq and the sent counters like mav.send.
+    A link that signs its packets goes through slow(message object) instead (pymavlink's own pack)."""
+    make = _encoder_makers.get(cls)
+    if make is not None:
+        return make
+    params = []
+    ns: dict[str, Any] = {}
+    sig = inspect.signature(encode_fn)
+    names = [n for n in sig.parameters if n != "self"]
+    if sorted(names) != sorted(cls.fieldnames):  # pragma: no cover - mavgen keeps these in step
+        raise ValueError(f"{cls.__name__}: encode arguments {names} do not match the fields {cls.fieldnames}")
+    for name in names:
+        if not name.isidentifier() or name.startswith("_"):  # pragma: no cover - mavgen names are identifiers
+            raise ValueError(f"{cls.__name__}: field name {name!r}")
+        default = sig.parameters[name].default
+        if default is inspect.Parameter.empty:
+            params.append(name)
+        else:
+            ns[f"_d_{name}"] = default
+            params.append(f"{name}=_d_{name}")
+    wire = []
+    for name, n in zip(cls.ordered_fieldnames, cls.lengths):
+        if n > 1:
+            wire.extend(f"{name}[{i}]" for i in range(n))
+        else:
+            wire.append(name)  # a char field goes in as given, as pymavlink packs its _raw value
+    args = ", ".join(params)
+    src = (
+        f"def _make(_mav, _slow):\n"
+        f"    def encode({args}):\n"
+        f"        if _mav.signing.sign_outgoing:\n"
+        f"            return _slow(_cls({', '.join(f'{n}={n}' for n in names)}))\n"
+        f"        _p = _pk({', '.join(wire)}).rstrip(b'\\x00') or b'\\x00'\n"
+        f"        _s = _mav.seq\n"
+        f"        _b = _hd(_len(_p), _s, _mav.srcSystem, _mav.srcComponent) + _id + _p\n"
+        f"        _buf = b'\\xfd' + _b + _crc(_b + _x, 0xFFFF).to_bytes(2, 'little')\n"
+        f"        _mav.seq = (_s + 1) % 256\n"
+        f"        _mav.total_packets_sent += 1\n"
+        f"        _mav.total_bytes_sent += _len(_buf)\n"
+        f"        return _buf\n"
+        f"    encode.__name__ = {cls.msgname.lower() + '_encode'!r}\n"
+        f"    return encode\n"
+    )
+    ns.update(_cls=cls, _pk=cls.unpacker.pack, _hd=_PKT_HDR.pack, _crc=_mcrf4xx, _len=len,  # fields may be "len"
+              _id=bytes((cls.id & 0xFF, (cls.id >> 8) & 0xFF, cls.id >> 16)), _x=bytes((cls.crc_extra,)))
+    exec(compile(src, f"<mavlink encoder {cls.msgname}>", "exec"), ns)  # noqa: S102 - built from the class
+    make = ns["_make"]
+    make.source = src
+    _encoder_makers[cls] = make
+    return make
+
+
+_PKT_HDR = struct.Struct("<BxxBBB")  # payload length, incompat 0, compat 0, seq, system, component
+
+
+class PacketEncoder:
+    """`link.mav`'s `<name>_encode(...)` methods, returning the packed MAVLink 2 packet instead of a message
+    object: `enc.attitude_encode(t_ms, roll, ...)` == `pack_fast(link, link.mav.attitude_encode(t_ms, roll, ...))`
+    byte for byte, seq included. Methods are generated on first use and cached. Without fastcrc every method
+    takes the message-object path (pack_fast)."""
+
+    def __init__(self, link: mavutil.mavfile) -> None:
+        self._link = link
+        self._mav = link.mav
+        self._by_name = {cls.msgname.lower(): cls for cls in _dialect_of(link).mavlink_map.values()}
+
+    def __getattr__(self, attr: str) -> Any:
+        if not attr.endswith("_encode"):
+            raise AttributeError(attr)
+        name = attr[: -len("_encode")]
+        cls = self._by_name.get(name)
+        if cls is None:
+            raise AttributeError(f"no MAVLink message {name.upper()} in this link's dialect")
+        link = self._link
+
+        def slow(msg: Any) -> bytes:
+            return pack_fast(link, msg)
+
+        if _mcrf4xx is None:  # pragma: no cover - fastcrc is a pymavlink dependency
+            cls_ = cls
+
+            def fn(*a: Any, **kw: Any) -> bytes:
+                return slow(cls_(*a, **kw))
+        else:
+            fn = _encoder_maker(cls, getattr(type(self._mav), attr))(self._mav, slow)
+        setattr(self, attr, fn)
+        return fn
+
+
+def _dialect_of(link: mavutil.mavfile) -> Any:
+    mod = getattr(link, "auv_dialect", None)
+    return mod if mod is not None else mavutil.mavlink
+
+
+def packet_encoder(link: mavutil.mavfile) -> PacketEncoder:
+    """The link's PacketEncoder (one per link, created on first use)."""
+    enc = getattr(link, "auv_packet_encoder", None)
+    if enc is None or enc._mav is not link.mav:
+        enc = link.auv_packet_encoder = PacketEncoder(link)
+    return enc

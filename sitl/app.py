@@ -10,7 +10,9 @@ takes over). Start-up: the simulator listens on the sim link and starts once the
 """
 from __future__ import annotations
 
+import gc
 import json
+import os
 import signal
 import time
 from dataclasses import dataclass, field
@@ -21,9 +23,10 @@ import numpy as np
 
 from configs.scenario import Scenario
 from drivers.can_bus import open_bus
-from drivers.fin_codec import FinCodec
-from drivers.mavlink_link import drain, open_link, send_many
+from drivers.fin_codec import FIN_STATUS_ID, FinCodec
+from drivers.mavlink_link import drain, open_link, send_many, write
 from sitl.fin_node import FinNode
+from sitl.sim_link import prepare as prepare_packets
 from sitl.sim_link import step_messages, usec
 from sitl.truth_log import TruthLog
 from sitl.world import World
@@ -64,33 +67,51 @@ def run(scenario: Scenario, opts: SitlOptions) -> dict:
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     late = 0
     wall0 = time.monotonic()
+    frozen = False
     try:
+        enc = prepare_packets(link)
+        send_status = _status_sender(bus)
         _wait_for_peer(link, opts.connect_timeout_s, stopping)
+        # what exists now (modules, the dialect, the world) lives on: keep it out of the collector's scans,
+        # which otherwise cost a millisecond or so each in the middle of a step
+        gc.collect()
+        gc.freeze()
+        frozen = True
         wall0 = time.monotonic()
         mav = link.mav
         sound = scenario.lbl.sound_speed_m_s
         dt = world.dt
         next_status_t = 0.0
+        pending = None  # the last step's truth (parts) and LBL replies: logged while the autopilot works
         while world.result is None and stopping["signal"] is None:
             t = world.t_s
             sensed = world.sense()
-            msgs = step_messages(mav, sensed, sound)
+            status = None
             if t + 1e-9 >= next_status_t:
                 wall = time.monotonic() - wall0
-                msgs.insert(-1, mav.auv_sim_status_encode(usec(t), world.step_index, late, 0,
-                                                          t / wall if wall > 0 else 0.0, int(opts.lockstep)))
+                status = (usec(t), world.step_index, late, 0, t / wall if wall > 0 else 0.0, int(opts.lockstep))
                 next_status_t += 1.0
-            send_many(link, msgs)
+            if mav.send_callback is None:  # packed without message objects, one datagram
+                write(link, b"".join(step_messages(enc, sensed, sound, status=status)))
+            else:  # a tlog writer or the like wants the message objects
+                send_many(link, step_messages(mav, sensed, sound, status=status))
+            if pending is not None:
+                log.add_parts(*pending)
+                pending = None
             if opts.lockstep:
                 if not _await_command(bus, node, t, opts.command_timeout_s):
                     late += 1
             else:
                 _pace(bus, node, t, wall0 + (world.step_index + 1) * dt / opts.speedup)
             command = node.actuator_command(t)
-            log.add(world.truth_row(command), sensed.ranges)
+            pending = (world.truth_parts(command), sensed.ranges)
             world.advance(command)
-            bus.send(node.status_frame(world.x[12:17], world.t_s))
-            hb = node.heartbeat_frame(world.t_s)
+            t_next = world.t_s
+            if send_status is not None:
+                send_status(node.status_data(world.x[12:17], t_next))
+            else:
+                bus.send(node.status_frame(world.x[12:17], t_next))
+            hb = node.heartbeat_frame(t_next)
             if hb is not None:
                 bus.send(hb)
             if world.step_index % 50 == 0:
@@ -98,7 +119,11 @@ def run(scenario: Scenario, opts: SitlOptions) -> dict:
                 if opts.progress is not None:
                     opts.progress(f"t {world.t_s:7.1f} s  pos ({world.x[6]:7.1f}, {world.x[7]:7.1f}, "
                                   f"{world.x[8]:5.1f}) m")
+        if pending is not None:
+            log.add_parts(*pending)
     finally:
+        if frozen:
+            gc.unfreeze()
         for s, h in old.items():
             signal.signal(s, h)
         wall = time.monotonic() - wall0
@@ -146,20 +171,38 @@ def _wait_for_peer(link, timeout_s: float, stopping: dict) -> None:
         time.sleep(0.01)
 
 
+def _status_sender(bus) -> Callable[[bytes], None] | None:
+    """The bus's own sender of FIN_STATUS data frames when it has one (the loopback bus: same datagram as
+    bus.send(node.status_frame(...)), without a can.Message per step), else None."""
+    make = getattr(bus, "data_frame_sender", None)
+    return make(FIN_STATUS_ID, 8) if make is not None else None
+
+
 SPIN_S = 0.002  # lockstep: poll without sleeping this long before blocking (a wake-up costs 20-50 us)
+_yield = getattr(os, "sched_yield", lambda: None)
 
 
 def _await_command(bus, node: FinNode, t_s: float, timeout_s: float) -> bool:
     """Lockstep: wait until a valid FIN_CMD arrives (True) or the wall-clock timeout passes (False). The
-    answer usually comes within a few hundred microseconds, so the first SPIN_S are spent polling."""
-    now = time.monotonic()
+    answer usually comes within a few hundred microseconds, so the first SPIN_S are spent polling; each empty
+    poll yields the CPU, so that an autopilot which has to share this core (a busy 2-core machine) runs at
+    once instead of after the spin (sched_yield costs well under a microsecond when nothing else is ready)."""
+    recv, monotonic = bus.recv, time.monotonic
+    now = monotonic()
     deadline, spin_until = now + timeout_s, now + SPIN_S
     while True:
-        now = time.monotonic()
+        msg = recv(timeout=0.0)
+        if msg is not None and node.on_frame(msg, t_s) is not None:
+            return True
+        now = monotonic()
+        if now < spin_until:
+            if msg is None:
+                _yield()
+            continue
         remaining = deadline - now
         if remaining <= 0:
             return False
-        msg = bus.recv(timeout=0.0 if now < spin_until else remaining)
+        msg = recv(timeout=remaining)
         if msg is not None and node.on_frame(msg, t_s) is not None:
             return True
 

@@ -15,14 +15,16 @@ from drivers.fin_codec import (
     FAULT_STALE_COUNTER,
     FAULT_TIMEOUT_NEUTRAL,
     FIN_CMD_ID,
+    FIN_STATUS_ID,
     CounterTracker,
     FinCodec,
     FinCommand,
     FinHeartbeat,
-    FinStatus,
     FrameError,
     NodeState,
 )
+
+_F64 = np.dtype(np.float64)
 
 
 @dataclass
@@ -50,6 +52,7 @@ class FinNode:
         self._next_heartbeat_t = 0.0
         self._hb_counter = 0
         self._vector_of: FinCommand | None = None
+        self._values: tuple | None = None
         self._vector = np.zeros(5)
 
     def on_frame(self, msg: can.Message, t_s: float) -> FinCommand | None:
@@ -81,18 +84,28 @@ class FinNode:
         self._in_timeout = False
         c = self.last_command
         if c is not self._vector_of:
-            self._vector = np.array([c.rudder_rad, c.stern_rad, c.bow_port_rad, c.bow_stbd_rad, c.prop_rpm])
+            v = (c.rudder_rad, c.stern_rad, c.bow_port_rad, c.bow_stbd_rad, c.prop_rpm)
+            if v != self._values:  # a new command with the same set-points keeps the (never changed) vector
+                self._vector = np.array(v)
+                self._values = v
             self._vector_of = c
         return self._vector
 
     def status_frame(self, actuators: np.ndarray, t_s: float) -> can.Message:
         """FIN_STATUS for the executed step: measured positions, faults since the last status, echoed counter."""
+        return can.Message(arbitration_id=FIN_STATUS_ID, is_extended_id=False, dlc=8,
+                           data=self.status_data(actuators, t_s), check=False)
+
+    def status_data(self, actuators: np.ndarray, t_s: float) -> bytes:
+        """The data bytes of status_frame (same state change: the pending faults are reported and cleared)."""
         faults = self._faults_pending | (FAULT_TIMEOUT_NEUTRAL if self.timed_out(t_s) else 0)
         self._faults_pending = 0
         counter = self.last_command.counter if self.last_command is not None else 0
-        a = actuators
-        return self.codec.encode_status(FinStatus(float(a[0]), float(a[1]), float(a[2]), float(a[3]),
-                                                  float(a[4]), faults, counter))
+        if type(actuators) is np.ndarray and actuators.dtype is _F64:
+            a = actuators.tolist()  # Python floats, as float() of each element
+        else:
+            a = [float(actuators[i]) for i in range(5)]
+        return self.codec.status_data(a[0], a[1], a[2], a[3], a[4], faults, counter)
 
     def heartbeat_frame(self, t_s: float) -> can.Message | None:
         """FIN_HEARTBEAT when due (1 Hz by default)."""

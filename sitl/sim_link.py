@@ -1,23 +1,44 @@
 """The simulator's MAVLink messages to the autopilot, built from sensor samples (never from truth):
 ATTITUDE (AHRS), SCALED_PRESSURE (depth), AUV_DVL, AUV_LBL_RANGE, AUV_DOCK_BEACONS, AUV_DOCK_USBL, and last
-HIL_SENSOR, whose time_usec is the step's simulated time: in lockstep the autopilot runs one tick on it."""
+HIL_SENSOR, whose time_usec is the step's simulated time: in lockstep the autopilot runs one tick on it.
+
+`step_messages(mav, ...)` builds pymavlink message objects; `step_packets(link, ...)` the same messages as
+finished packets (drivers.mavlink_link.packet_encoder: no message objects), one datagram's worth, byte for byte
+what send_many(link, step_messages(link.mav, ...)) sends."""
 from __future__ import annotations
 
 import math
 from typing import Any
 
+from drivers.mavlink_link import packet_encoder
 from sitl.world import Sensed
 
 HIL_SENSOR_GYRO = 0b111 << 3  # fields_updated bits: xgyro, ygyro, zgyro
 HIL_SENSOR_ABS_PRESSURE = 1 << 9
 
 
+# the messages step_messages sends (their encoders are made before the first step: see prepare)
+STEP_MESSAGES = ("attitude", "scaled_pressure", "auv_dvl", "auv_lbl_range", "auv_dock_beacons", "auv_dock_usbl",
+                 "auv_sim_status", "hil_sensor")
+
+
+def prepare(link: Any) -> Any:
+    """The link's packet encoder with the step messages' encoders generated now (not in the first steps)."""
+    enc = packet_encoder(link)
+    for name in STEP_MESSAGES:
+        getattr(enc, f"{name}_encode")
+    return enc
+
+
 def usec(t_s: float) -> int:
     return int(round(t_s * 1e6))
 
 
-def step_messages(mav: Any, s: Sensed, sound_speed_m_s: float, dock_id: int = 1) -> list:
-    """The messages of one step, HIL_SENSOR last."""
+def step_messages(mav: Any, s: Sensed, sound_speed_m_s: float, dock_id: int = 1,
+                  status: tuple | None = None) -> list:
+    """The messages of one step, HIL_SENSOR last; with status (the AUV_SIM_STATUS arguments) that message just
+    before HIL_SENSOR. `mav` is anything with pymavlink's `<name>_encode` methods: link.mav gives message
+    objects, a drivers.mavlink_link.PacketEncoder gives packed bytes."""
     t_us = usec(s.t_s)
     boot_ms = t_us // 1000
     out = []
@@ -57,6 +78,13 @@ def step_messages(mav: Any, s: Sensed, sound_speed_m_s: float, dock_id: int = 1)
     if u is not None:
         out.append(mav.auv_dock_usbl_encode(usec(u.time_s), u.range_m, u.bearing_rad, u.elevation_rad,
                                             u.range_sigma_m, u.bearing_sigma_rad, u.elevation_sigma_rad, dock_id, 1))
+    if status is not None:
+        out.append(mav.auv_sim_status_encode(*status))
     out.append(mav.hil_sensor_encode(t_us, 0.0, 0.0, 0.0, gyro[0], gyro[1], gyro[2], 0.0, 0.0, 0.0, pressure, 0.0,
                                      0.0, 10.0, fields, 0))
     return out
+
+
+def step_packets(link: Any, s: Sensed, sound_speed_m_s: float, dock_id: int = 1, status: tuple | None = None) -> bytes:
+    """The step's messages packed back to back (one datagram), without pymavlink message objects."""
+    return b"".join(step_messages(packet_encoder(link), s, sound_speed_m_s, dock_id, status))

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from sitl.lbl import LblRange
-from sitl.world import TRUTH_COLUMNS
+from sitl.world import TRUTH_COLUMNS, truth_row
 
 LBL_COLUMNS = ("t_s", "beacon_id", "range_m", "truth_range_m", "truth_outlier", "ping_time_s")
 
@@ -23,6 +23,10 @@ class TruthLog:
         self.rows.append(row)
         for r in ranges:
             self.lbl.append((r.time_s, r.beacon_id, r.range_m, r.truth_range_m, float(r.truth_outlier), r.ping_time_s))
+
+    def add_parts(self, parts: tuple, ranges: list[LblRange]) -> None:
+        """add(truth_row(*parts), ranges), with parts from World.truth_parts."""
+        self.add(truth_row(*parts), ranges)
 
     def arrays(self) -> dict[str, np.ndarray]:
         truth = np.array(self.rows, dtype=np.float64).reshape(-1, len(TRUTH_COLUMNS))

@@ -17,7 +17,7 @@ from sitl.sensors import SensorReadings, SensorSuite
 from sitl.vehicle.dynamics import N_STATE, Environment, SixDofModel
 
 
-@dataclass
+@dataclass(slots=True)
 class Sensed:
     """What the vehicle's sensors and the acoustic network deliver at one step (no truth)."""
 
@@ -55,13 +55,15 @@ class World:
 
     def sense(self) -> Sensed:
         """Advance the environment to the current step time and take the sensor samples due now."""
-        t = self.t_s
+        t = self.step_index * self.dt
+        x = self.x
+        pos = x[6:9]
         self.current_ned = self.ocean.update(t)
-        dock = self.dock.update(t, self.x[6:9])
+        dock = self.dock.update(t, pos)
         self.last_dock = dock
         self.lbl.set_beacon_positions(dock.beacons_ned)
-        ranges = self.lbl.update(t, self.x[6:9])
-        return Sensed(t, self.sensors.update(t, self.x), ranges, dock)
+        ranges = self.lbl.update(t, pos)
+        return Sensed(t, self.sensors.update(t, x), ranges, dock)
 
     def advance(self, actuator_command: np.ndarray) -> JudgeResult | None:
         """Integrate one step with the given actuator set-points, then let the judge look at the result."""
@@ -76,11 +78,24 @@ class World:
 
     def truth_row(self, command: np.ndarray) -> list[float]:
         """One truth-log row: t, x (17), command (5), current (3), dock pose (north, east, down, heading)."""
-        p = self.last_dock.pose if self.last_dock is not None else None
-        dock = [p.north_m, p.east_m, p.down_m, p.heading_rad] if p is not None else [math.nan] * 4
-        return [self.t_s, *self.x.tolist(), *command.tolist(), *self.current_ned.tolist(), *dock]
+        return truth_row(*self.truth_parts(command))
+
+    def truth_parts(self, command: np.ndarray) -> tuple:
+        """What truth_row is made of, taken now and turned into the row later (`truth_row(*parts)`), so that the
+        conversion can wait until the process is idle: the time, a copy of the state, the command and current
+        arrays and the (immutable) dock pose. The current is not copied: sense() replaces the array, never
+        changes it; neither may the caller change `command` in place before the row is made."""
+        d = self.last_dock
+        return (self.step_index * self.dt, self.x.copy(), command, self.current_ned,
+                d.pose if d is not None else None)
 
 
 TRUTH_COLUMNS = (["t_s"] + [f"x{i}" for i in range(N_STATE)] + ["cmd_rudder_rad", "cmd_stern_rad", "cmd_bow_port_rad",
                  "cmd_bow_stbd_rad", "cmd_prop_rpm", "current_n", "current_e", "current_d", "dock_n", "dock_e",
                  "dock_d", "dock_heading_rad"])
+
+
+def truth_row(t_s: float, x: np.ndarray, command: np.ndarray, current_ned: np.ndarray, pose) -> list[float]:
+    """World.truth_row from World.truth_parts."""
+    dock = [pose.north_m, pose.east_m, pose.down_m, pose.heading_rad] if pose is not None else [math.nan] * 4
+    return [t_s, *x.tolist(), *command.tolist(), *current_ned.tolist(), *dock]

@@ -1,0 +1,66 @@
+"""End to end: auv-sitl and auv-autopilot as separate processes in lockstep over real loopback sockets (MAVLink
+UDP and the loopback CAN bus), the default scenario. Processes are ended by pid."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from drivers.can_loopback import free_port as free_can_port
+from drivers.mavlink_link import free_udp_port
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def mission(out: Path, *, seed: int | None = None, time_limit: float | None = None,
+            sitl_extra: list[str] | None = None, ap_extra: list[str] | None = None) -> tuple[dict, dict]:
+    sim_port, can_port = free_udp_port(), free_can_port()
+    sitl_cmd = [sys.executable, "-m", "sitl", "--sim-url", f"udpin:127.0.0.1:{sim_port}", "--can-port", str(can_port),
+                "--out", str(out), "--quiet", "--connect-timeout", "30"] + (sitl_extra or [])
+    if seed is not None:
+        sitl_cmd += ["--seed", str(seed)]
+    if time_limit is not None:
+        sitl_cmd += ["--time-limit", str(time_limit)]
+    ap_cmd = [sys.executable, "-m", "autopilot", "--sim-url", f"udpout:127.0.0.1:{sim_port}", "--can-port",
+              str(can_port), "--arm", "--mode", "AUTO", "--out", str(out), "--quiet", "--idle-timeout", "2"] + (ap_extra or [])
+    sitl = subprocess.Popen(sitl_cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    ap = subprocess.Popen(ap_cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        _, sitl_err = sitl.communicate(timeout=600)
+        _, ap_err = ap.communicate(timeout=60)
+    finally:
+        for p in (sitl, ap):
+            if p.poll() is None:
+                os.kill(p.pid, signal.SIGKILL)
+                p.wait()
+    assert sitl.returncode == 0, sitl_err
+    assert ap.returncode == 0, ap_err
+    return (json.loads((out / "sitl_result.json").read_text()), json.loads((out / "autopilot.json").read_text()))
+
+
+@pytest.fixture(scope="module")
+def default_run(tmp_path_factory):
+    return mission(tmp_path_factory.mktemp("e2e"))
+
+
+def test_default_scenario_homes_then_docks(default_run):
+    res, ap = default_run
+    modes = [m for _, m in ap["modes"]]
+    assert modes[:3] == ["AUTO", "HOMING", "DOCKING"], modes
+    assert res["docked"], res
+    e = res["entrance"]
+    assert abs(e["lateral_err_m"]) <= 0.5 and abs(e["vertical_err_m"]) <= 0.5 and abs(e["heading_err_deg"]) <= 10
+    assert 0.3 <= e["speed_m_s"] <= 2.0
+    assert res["late_commands"] == 0 and ap["failsafes"] == {}
+
+
+def test_same_seed_same_result_and_truth(default_run, tmp_path):
+    res, _ = default_run
+    again, _ = mission(tmp_path)
+    assert again["truth_sha256"] == res["truth_sha256"] and again["time_s"] == res["time_s"]
