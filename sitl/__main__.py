@@ -31,6 +31,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="lockstep: wall seconds to wait for a command before stepping without it")
     ap.add_argument("--connect-timeout", type=float, default=60.0, help="wall seconds to wait for the autopilot")
     ap.add_argument("--out", type=Path, default=None, help="write truth.npz and sitl_result.json here")
+    ap.add_argument("--lbl-off-after", type=float, default=None, metavar="S",
+                    help="fault injection: the LBL network stops answering after S simulated seconds")
+    ap.add_argument("--fin-silent-after", type=float, default=None, metavar="S",
+                    help="fault injection: the fin node stops sending status frames after S simulated seconds")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
     from sitl.app import SitlOptions, Stop, run
@@ -53,7 +57,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     opts = SitlOptions(sim_url=args.sim_url, can_profile=profile, lockstep=not args.realtime, speedup=args.speedup,
                        command_timeout_s=args.command_timeout, connect_timeout_s=args.connect_timeout,
-                       out_dir=args.out, progress=None if args.quiet else (lambda s: print(s, flush=True)))
+                       out_dir=args.out, progress=None if args.quiet else (lambda s: print(s, flush=True)),
+                       lbl_off_after_s=args.lbl_off_after, fin_silent_after_s=args.fin_silent_after)
     try:
         result = run(scenario, opts)
     except (Stop, TimeoutError) as exc:

@@ -45,6 +45,8 @@ class SitlOptions:
     connect_timeout_s: float = 60.0  # wall time to wait for the autopilot to appear
     out_dir: Path | None = None
     progress: Callable[[str], None] | None = None
+    lbl_off_after_s: float | None = None  # fault injection: the LBL network stops answering after this time
+    fin_silent_after_s: float | None = None  # fault injection: the fin node stops sending status frames
 
 
 class Stop(Exception):
@@ -86,6 +88,8 @@ def run(scenario: Scenario, opts: SitlOptions) -> dict:
         while world.result is None and stopping["signal"] is None:
             t = world.t_s
             sensed = world.sense()
+            if opts.lbl_off_after_s is not None and t >= opts.lbl_off_after_s:
+                sensed.ranges = []
             status = None
             if t + 1e-9 >= next_status_t:
                 wall = time.monotonic() - wall0
@@ -107,11 +111,14 @@ def run(scenario: Scenario, opts: SitlOptions) -> dict:
             pending = (world.truth_parts(command), sensed.ranges)
             world.advance(command)
             t_next = world.t_s
-            if send_status is not None:
+            silent = opts.fin_silent_after_s is not None and t_next >= opts.fin_silent_after_s
+            if silent:
+                pass  # fault injection: the fin node still drives the fins but no longer answers
+            elif send_status is not None:
                 send_status(node.status_data(world.x[12:17], t_next))
             else:
                 bus.send(node.status_frame(world.x[12:17], t_next))
-            hb = node.heartbeat_frame(t_next)
+            hb = None if silent else node.heartbeat_frame(t_next)
             if hb is not None:
                 bus.send(hb)
             if world.step_index % 50 == 0:

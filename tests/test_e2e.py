@@ -64,3 +64,34 @@ def test_same_seed_same_result_and_truth(default_run, tmp_path):
     res, _ = default_run
     again, _ = mission(tmp_path)
     assert again["truth_sha256"] == res["truth_sha256"] and again["time_s"] == res["time_s"]
+
+
+def _truth(out: Path):
+    import numpy as np
+
+    with np.load(out / "truth.npz") as z:
+        cols = list(z["truth_columns"])
+        return z["truth"], cols
+
+
+def _failsafe_time(ap: dict, name: str) -> float:
+    return next(t for t, e in ap["events"] if e.startswith(f"FAILSAFE {name}"))
+
+
+def test_lbl_silence_trips_the_navigation_failsafe_and_surfaces(tmp_path):
+    res, ap = mission(tmp_path, time_limit=160.0, sitl_extra=["--lbl-off-after", "60"])
+    assert "nav" in ap["failsafes"] and ap["final_mode"] == "SURFACE"
+    t_fs = _failsafe_time(ap, "nav")
+    # nav_silence_s = 30 after the last accepted range, which came in the last 2 s ping cycle before 60 s
+    assert 60.0 - 2.0 + 30.0 <= t_fs <= 60.0 + 30.0 + 0.1
+    truth, cols = _truth(tmp_path)
+    t, depth = truth[:, cols.index("t_s")], truth[:, cols.index("x8")]
+    assert depth[t < t_fs].min() > 5.0  # it was cruising at depth ...
+    assert depth[-1] < depth[t >= t_fs][0] - 3.0  # ... and rises once the failsafe is active
+
+
+def test_fin_node_silence_trips_the_fin_failsafe(tmp_path):
+    res, ap = mission(tmp_path, time_limit=60.0, sitl_extra=["--fin-silent-after", "30"])
+    assert "fin" in ap["failsafes"] and ap["final_mode"] == "SURFACE"
+    t_fs = _failsafe_time(ap, "fin")
+    assert 30.0 < t_fs <= 30.0 + 0.5 + 0.1  # fin_status_timeout_s = 0.5
