@@ -13,9 +13,9 @@ import math
 
 import numpy as np
 
-from autopilot.control.base import LawOutput, LawState, SpeedScheduled, elapsed, tracking_error
+from autopilot.control.base import LawOutput, LawState, elapsed, tracking_error
 from autopilot.control.design_model import DesignModel
-from autopilot.control.sliding import Surface, design_surface
+from autopilot.control.sliding import ScheduledSurfaceLaw
 
 
 def super_twisting_step(sigma: float, nu: float, dt: float, k1: float, k2: float) -> tuple[float, float]:
@@ -25,25 +25,16 @@ def super_twisting_step(sigma: float, nu: float, dt: float, k1: float, k2: float
     return v, nu - k2 * sgn * dt
 
 
-class SuperTwistingControl:
+class SuperTwistingControl(ScheduledSurfaceLaw):
     """Super-twisting HOSMC of one subsystem; the integrator nu is its explicit state."""
 
     name = "hosmc"
 
     def __init__(self, model: DesignModel, poles: tuple[float, ...], k1: float, k2: float,
                  fin_max_rad: float, min_speed_m_s: float, speed_bin_m_s: float) -> None:
-        self.model = model
-        self.poles = tuple(poles)
+        super().__init__(model, poles, fin_max_rad, min_speed_m_s, speed_bin_m_s)
         self.k1 = k1
         self.k2 = k2
-        self.fin_max = fin_max_rad
-        self._designs: SpeedScheduled[Surface] = SpeedScheduled(model, min_speed_m_s, speed_bin_m_s)
-
-    def surface(self, speed_m_s: float) -> Surface:
-        return self._designs.get(speed_m_s, lambda a, b: design_surface(a, b, self.poles, self.model.output))
-
-    def initial_state(self) -> LawState:
-        return LawState()
 
     def update(self, state: LawState, t_s: float, x: np.ndarray, x_d: np.ndarray, speed_m_s: float,
                x_d_dot: np.ndarray | None = None) -> tuple[LawOutput, LawState]:

@@ -13,6 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal
 
+from autopilot.control.base import LawState, SpeedScheduled
+from autopilot.control.design_model import DesignModel
+
 
 @dataclass(frozen=True)
 class Surface:
@@ -52,3 +55,21 @@ def switch_tanh(s: float, phi: float) -> float:
 
 
 SWITCHES = {"sign": switch_sign, "sat": switch_sat, "tanh": switch_tanh}
+
+
+class ScheduledSurfaceLaw:
+    """Shared part of the laws on the Healey & Lienard surface: the speed-scheduled design (k, h) of one
+    subsystem and the fin limit. Subclasses add their switching term."""
+
+    def __init__(self, model: DesignModel, poles: tuple[float, ...], fin_max_rad: float, min_speed_m_s: float,
+                 speed_bin_m_s: float) -> None:
+        self.model = model
+        self.poles = tuple(poles)
+        self.fin_max = fin_max_rad
+        self._designs: SpeedScheduled[Surface] = SpeedScheduled(model, min_speed_m_s, speed_bin_m_s)
+
+    def surface(self, speed_m_s: float) -> Surface:
+        return self._designs.get(speed_m_s, lambda a, b: design_surface(a, b, self.poles, self.model.output))
+
+    def initial_state(self) -> LawState:
+        return LawState()

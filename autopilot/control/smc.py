@@ -12,30 +12,21 @@ from dataclasses import replace
 
 import numpy as np
 
-from autopilot.control.base import LawOutput, LawState, SpeedScheduled, elapsed, tracking_error
+from autopilot.control.base import LawOutput, LawState, tracking_error
 from autopilot.control.design_model import DesignModel
-from autopilot.control.sliding import SWITCHES, Surface, design_surface
+from autopilot.control.sliding import SWITCHES, ScheduledSurfaceLaw
 
 
-class SlidingModeControl:
+class SlidingModeControl(ScheduledSurfaceLaw):
     """Healey & Lienard SMC of one subsystem (no internal state besides the time stamp)."""
 
     def __init__(self, model: DesignModel, poles: tuple[float, ...], k_sigma_rad: float, phi: float, switch: str,
                  fin_max_rad: float, min_speed_m_s: float, speed_bin_m_s: float) -> None:
-        self.model = model
+        super().__init__(model, poles, fin_max_rad, min_speed_m_s, speed_bin_m_s)
         self.name = f"smc_{switch}"
-        self.poles = tuple(poles)
         self.k_sigma = k_sigma_rad
         self.phi = phi
         self.switch = SWITCHES[switch]
-        self.fin_max = fin_max_rad
-        self._designs: SpeedScheduled[Surface] = SpeedScheduled(model, min_speed_m_s, speed_bin_m_s)
-
-    def surface(self, speed_m_s: float) -> Surface:
-        return self._designs.get(speed_m_s, lambda a, b: design_surface(a, b, self.poles, self.model.output))
-
-    def initial_state(self) -> LawState:
-        return LawState()
 
     def update(self, state: LawState, t_s: float, x: np.ndarray, x_d: np.ndarray, speed_m_s: float,
                x_d_dot: np.ndarray | None = None) -> tuple[LawOutput, LawState]:
