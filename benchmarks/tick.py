@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -33,6 +35,8 @@ def pair(out: Path, sitl_extra: list[str], ap_extra: list[str], timeout_s: float
                           stderr=subprocess.PIPE, text=True)
     try:
         sitl.communicate(timeout=timeout_s)
+        if "--realtime" in ap_extra:  # a real-time daemon runs until told to stop
+            os.kill(ap.pid, signal.SIGTERM)
         ap.communicate(timeout=60)
     finally:
         for p in (sitl, ap):
