@@ -30,15 +30,11 @@ def build(args: argparse.Namespace):
     control = load_control()
     hom, dock, m = load_homing(), load_docking(), cfg.mission
     settings = MissionSettings(
-        cruise_rpm=m.cruise_rpm, docking_rpm=m.docking_rpm, slow_down_distance_m=m.slow_down_distance_m,
-        approach_distance_m=m.approach_distance_m, approach_radius_m=m.approach_radius_m,
-        cruise_depth_m=m.cruise_depth_m, planning_margin_m=m.planning_margin_m, replan_period_s=m.replan_period_s,
-        homing_resolution_m=hom.resolution_m, safety_radius_m=hom.safety_radius_m,
+        mission=m, homing_resolution_m=hom.resolution_m, safety_radius_m=hom.safety_radius_m,
         potential=PotentialParams(**hom.potential_kwargs()), schedule=WeightSchedule(**dock.schedule_args()),
         turn_radius_m=dock.turn_radius_m, path_step_s=dock.step_s, arrive_radius_m=dock.arrive_radius_m,
         path_max_time_s=dock.max_time_s, capture_radius_m=dock.capture_radius_m,
-        waypoint_spacing_m=dock.waypoint_spacing_m, los=LosParams(**load_los()),
-        terminal_distance_m=m.terminal_distance_m)
+        waypoint_spacing_m=dock.waypoint_spacing_m, los=LosParams(**load_los()))
     ekf_params, dock_params = _navigation_params()
     ap = Autopilot(cfg, vehicle, control, settings, load_chart_obstacles(cfg.chart_file), ekf_params, dock_params,
                    law=args.law)

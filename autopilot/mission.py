@@ -12,6 +12,7 @@ from enum import Enum
 
 import numpy as np
 
+from configs.autopilot import MissionConfig
 from guidance.homing import Circle, Polygon, PotentialParams, Workspace, plan_home
 from guidance.los import LosParams, LosState, los_step
 from guidance.vector_field import WeightSchedule, decimate, generate_docking_path
@@ -39,14 +40,9 @@ class DockEstimate:
 
 @dataclass(frozen=True)
 class MissionSettings:
-    cruise_rpm: float
-    docking_rpm: float
-    slow_down_distance_m: float
-    approach_distance_m: float
-    approach_radius_m: float
-    cruise_depth_m: float
-    planning_margin_m: float
-    replan_period_s: float
+    """The mission's own settings (configs/autopilot.toml [mission]) and the guidance settings it plans with."""
+
+    mission: MissionConfig
     homing_resolution_m: float
     safety_radius_m: float
     potential: PotentialParams
@@ -58,7 +54,6 @@ class MissionSettings:
     capture_radius_m: float
     waypoint_spacing_m: float
     los: LosParams
-    terminal_distance_m: float
 
 
 @dataclass
@@ -89,12 +84,12 @@ class Mission:
 
     def approach_point(self, dock: DockEstimate) -> np.ndarray:
         ax = np.array([math.cos(dock.heading_rad), math.sin(dock.heading_rad)])
-        return np.array(dock.position_ned[:2]) - self.s.approach_distance_m * ax
+        return np.array(dock.position_ned[:2]) - self.s.mission.approach_distance_m * ax
 
     def _plan_homing(self, pos: np.ndarray, dock: DockEstimate, events: list[str]) -> None:
         goal = self.approach_point(dock)
-        lo = np.minimum(pos, goal) - self.s.planning_margin_m
-        hi = np.maximum(pos, goal) + self.s.planning_margin_m
+        lo = np.minimum(pos, goal) - self.s.mission.planning_margin_m
+        hi = np.maximum(pos, goal) + self.s.mission.planning_margin_m
         ws = Workspace(lo[0], hi[0], lo[1], hi[1], self.s.homing_resolution_m)
         plan = plan_home(tuple(pos), tuple(goal), self.obstacles, ws, self.s.safety_radius_m, self.s.potential)
         self.plans += 1
@@ -130,7 +125,7 @@ class Mission:
         the dock report's error), used in the terminal phase when given."""
         s = self.s
         events: list[str] = []
-        depth_d, rpm = s.cruise_depth_m, s.cruise_rpm
+        depth_d, rpm = s.mission.cruise_depth_m, s.mission.cruise_rpm
         if self.phase is Phase.WAIT_DOCK:
             if dock is None:
                 return MissionOutput(psi, depth_d, rpm, self.phase, events=events)
@@ -138,27 +133,28 @@ class Mission:
             events.append("mode HOMING")
             self._plan_homing(pos_ne, dock, events)
         if self.phase is Phase.ARRIVED and dock is not None:  # keep entering along the axis until told to stop
-            return MissionOutput(dock.heading_rad, dock.position_ned[2], s.docking_rpm, self.phase, events=events)
+            return MissionOutput(dock.heading_rad, dock.position_ned[2], s.mission.docking_rpm, self.phase,
+                                 events=events)
         if self.phase is Phase.FAILED or self.path is None:
             return MissionOutput(psi, depth_d, rpm, self.phase, events=events)
         dist_dock = float(np.hypot(*(pos_ne - np.array(dock.position_ned[:2])))) if dock is not None else math.nan
         if self.phase is Phase.HOMING:
             goal = self.approach_point(dock)
-            near = float(np.hypot(*(pos_ne - goal))) <= s.approach_radius_m
+            near = float(np.hypot(*(pos_ne - goal))) <= s.mission.approach_radius_m
             out, self.los_state = los_step(s.los, self.path, self.los_state, t, pos_ne)
             if near or out.done:
                 self.phase = Phase.DOCKING
                 events.append("mode DOCKING")
                 self._plan_docking(t, pos_ne, psi, speed, dock, events)
         if self.phase is Phase.DOCKING:
-            if dock.time_s > self.plan_dock_time and t - self.last_plan_t >= s.replan_period_s:
+            if dock.time_s > self.plan_dock_time and t - self.last_plan_t >= s.mission.replan_period_s:
                 self._plan_docking(t, pos_ne, psi, speed, dock, events)  # the nodes moved: replan from here
             depth_d = dock.position_ned[2]
-            if dist_dock <= s.slow_down_distance_m:
-                rpm = s.docking_rpm
+            if dist_dock <= s.mission.slow_down_distance_m:
+                rpm = s.mission.docking_rpm
         out, self.los_state = los_step(s.los, self.path, self.los_state, t, pos_ne)
         psi_d, xte = out.psi_d_rad, out.xte_m
-        if self.phase is Phase.DOCKING and dist_dock <= s.terminal_distance_m:
+        if self.phase is Phase.DOCKING and dist_dock <= s.mission.terminal_distance_m:
             # terminal homing on the live dock estimate: line of sight onto the dock axis with a lookahead of
             # half the distance still to go, so the cross-track error and the heading error shrink together
             # however the dock has yawed since the last plan
