@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
+
 from autopilot.core import Autopilot, Mode
 from autopilot.inputs import InputCollector
 from drivers.fin_codec import FIN_STATUS_ID, FinCodec, FinCommand, FrameError, next_counter
@@ -151,8 +153,6 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
         link.close()
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
-        import numpy as np
-
         timing = {f"{k}_us": {"median": float(np.median(v)), "p99": float(np.percentile(v, 99))}
                   for k, v in stats.stage_us.items() if v}
         summary = {"ticks": stats.ticks, "overruns": stats.overruns, "late_max_ms": stats.late_s_max * 1e3,

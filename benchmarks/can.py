@@ -11,9 +11,7 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import os
 import select
 import statistics
 import subprocess
@@ -23,6 +21,7 @@ from pathlib import Path
 
 import can
 
+from benchmarks.common import stop, write_json
 from drivers.can_loopback import DEFAULT_GROUP, LoopbackMulticastBus, free_port
 from drivers.fin_codec import FIN_CMD_ID, FinCodec, FinCommand, FrameError, frame_checksum
 
@@ -106,13 +105,7 @@ def measure_loopback(frames: int = 2000, timeout_s: float = 0.5) -> dict:
                     rtt.append(dt * 1e6)
             rejected = bus.rejected_datagrams
     finally:
-        if proc.poll() is None:
-            os.kill(proc.pid, 15)
-            try:
-                proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                os.kill(proc.pid, 9)
-                proc.wait()
+        stop(proc)
         proc.stdout.close()
     rtt.sort()
     q = lambda p: rtt[min(len(rtt) - 1, int(p * len(rtt)))] if rtt else None  # noqa: E731
@@ -146,8 +139,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['loopback_rtt_us_median']:.0f} us   p90 {r['loopback_rtt_us_p90']:.0f}   p99 "
               f"{r['loopback_rtt_us_p99']:.0f}   max {r['loopback_rtt_us_max']:.0f} us   lost {r['loopback_lost']}")
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(r, indent=2))
+        write_json(args.json, r)
     return 0
 
 

@@ -6,7 +6,6 @@ sdre_hosmc on the nonlinear 6-DOF NPS AUV, plus the Riccati solver timing.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -16,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import scipy.signal
 
+from benchmarks.common import write_json
 from autopilot.control import make_law
 from autopilot.control.design_model import Subsystem
 from autopilot.control.reference import RefState, depth_desired, heading_desired, reference_step
@@ -275,8 +275,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.plots and all(l in laws for l in LAWS):
         result["plots"] = plot(runs, sc, args.plots)
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result, indent=2, default=float, allow_nan=False))
+        write_json(args.json, result, allow_nan=False)
     return 0
 
 

@@ -12,7 +12,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -21,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.common import write_json
 from benchmarks.flight import Flight, flight_metrics, fly_path
 from configs.control import load_control
 from configs.docking import DockingConfig, load_docking
@@ -361,8 +361,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.plots:
         result["plots"] = plot_all(scene, hom_data, vf_data, flights, args.plots)
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result, indent=2, default=float))
+        write_json(args.json, result)
     return 0
 
 

@@ -9,7 +9,6 @@ kernel when it is built, with the public API's per-call overhead; sensors and co
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -17,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.common import write_json
 from configs.vehicle import load_vehicle
 from sitl.vehicle.dynamics import Environment, SixDofModel, kernel_available
 
@@ -108,8 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"physics_rtf {r['physics_rtf']:.0f} at dt = {r['dt_s']} s  (kernel: {r['kernel']}; "
           f"python path alone {r['physics_rtf_python']:.0f})")
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(r, indent=2))
+        write_json(args.json, r)
     return 0
 
 

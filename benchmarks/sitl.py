@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.common import stop, write_json
 from configs.scenario import DEFAULT_SCENARIO, load_scenario
 from drivers.can_loopback import free_port as free_can_port
 from drivers.mavlink_link import free_udp_port
@@ -53,9 +54,7 @@ def lockstep_rtf(sim_seconds: float = 120.0) -> dict:
         out, err = sitl.communicate(timeout=600)
     finally:
         for p in (sitl, peer):
-            if p.poll() is None:
-                p.kill()
-            p.wait()
+            stop(p)
     if sitl.returncode != 0:
         raise RuntimeError(f"auv-sitl failed: {err}")
     res = json.loads(out.strip().splitlines()[-1])
@@ -75,8 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"lockstep_rtf {result['lockstep_rtf']:8.0f}  ({result['lockstep_us_per_step']:.1f} us per step, "
           f"{result['lockstep_steps']} steps, {result['late_commands']} late commands)")
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result, indent=2))
+        write_json(args.json, result)
     return 0
 
 

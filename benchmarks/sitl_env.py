@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import gc
-import json
 import math
 import statistics
 import sys
@@ -31,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.common import write_json
 from configs.scenario import Scenario, dock_to_ned, load_scenario
 
 COMPONENTS = ("dock", "lbl", "sensors", "current", "judge")
@@ -261,8 +261,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"env_rtf {r['env_rtf_median']:.0f} at the median step, {r['env_rtf_mean']:.0f} on the mean"
           f" (dt = {r['step_s']} s; clock overhead {r['clock_overhead_ns']} ns subtracted)")
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(r, indent=2))
+        write_json(args.json, r)
     return 0
 
 

@@ -18,6 +18,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from benchmarks.common import stop, write_json
 from drivers.can_loopback import free_port as free_can_port
 from drivers.mavlink_link import free_udp_port
 
@@ -40,9 +41,7 @@ def pair(out: Path, sitl_extra: list[str], ap_extra: list[str], timeout_s: float
         ap.communicate(timeout=60)
     finally:
         for p in (sitl, ap):
-            if p.poll() is None:
-                p.kill()
-            p.wait()
+            stop(p)
     return json.loads((out / "autopilot.json").read_text())
 
 
@@ -62,8 +61,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{k:12s} median {result[k]['median']:8.1f}   p99 {result[k]['p99']:8.1f}")
     print(f"real time 50 Hz, {rt['ticks']} ticks: jitter_p99_ms {rt['jitter_p99_ms']:.3f}  overruns {rt['overruns']}")
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result, indent=2))
+        write_json(args.json, result)
     return 0
 
 
