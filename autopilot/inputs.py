@@ -62,8 +62,26 @@ class Snapshot:
     rejected: int = 0  # messages with values that make no sense (NaN where not allowed, ...)
 
 
+# the fields of each message type the collector reads, in the order its handlers take them (one source for the
+# message-object path, feed, and the wire path, feed_fields with drivers.mavlink_link.FieldReader)
+FIELDS: dict[str, tuple[str, ...]] = {
+    "ATTITUDE": ("roll", "pitch", "yaw", "rollspeed", "pitchspeed", "yawspeed"),
+    "SCALED_PRESSURE": ("press_abs",),
+    "AUV_DVL": ("valid", "vx", "vy", "vz"),
+    "AUV_LBL_RANGE": ("range_m", "sigma_m", "beacon_id", "beacon_north", "beacon_east", "beacon_down",
+                      "ping_time_usec", "time_usec"),
+    "AUV_DOCK_BEACONS": ("count", "beacon_id", "beacon_north", "beacon_east", "beacon_down", "dock_heading_rad",
+                         "time_usec", "dock_north", "dock_east", "dock_down", "docking_beacon_id",
+                         "position_sigma_m", "heading_sigma_rad"),
+    "AUV_DOCK_USBL": ("valid", "range_m", "time_usec", "bearing_rad", "elevation_rad", "sigma_range_m",
+                      "sigma_bearing_rad", "sigma_elevation_rad"),
+    "HIL_SENSOR": ("time_usec",),
+}
+
+
 class InputCollector:
-    """Feed every received message; `tick_ready` is True once a HIL_SENSOR closed the current snapshot."""
+    """Feed every received message; `tick_ready` is True once a HIL_SENSOR closed the current snapshot.
+    `feed(m)` takes a pymavlink message, `feed_fields(type, values)` the FIELDS of one (the same result)."""
 
     def __init__(self) -> None:
         self._cur = Snapshot()
@@ -71,47 +89,65 @@ class InputCollector:
         self.last_attitude: Attitude | None = None
         self.last_pressure_hpa: float | None = None
         self.last_sensor_t: float | None = None  # the sensors' clock (HIL_SENSOR time_usec)
+        self._handlers = {"ATTITUDE": self._attitude, "SCALED_PRESSURE": self._pressure, "AUV_DVL": self._dvl,
+                          "AUV_LBL_RANGE": self._range, "AUV_DOCK_BEACONS": self._beacons,
+                          "AUV_DOCK_USBL": self._usbl, "HIL_SENSOR": self._hil_sensor}
 
     def feed(self, m: Any) -> None:
         t = m.get_type()
-        s = self._cur
-        if t == "ATTITUDE":
-            vals = (m.roll, m.pitch, m.yaw, m.rollspeed, m.pitchspeed, m.yawspeed)
-            if all(v == v for v in vals):
-                s.attitude = Attitude(*vals)
-            else:
-                s.rejected += 1
-        elif t == "SCALED_PRESSURE":
-            if m.press_abs == m.press_abs and m.press_abs > 0:
-                s.pressure_hpa = m.press_abs
-            else:
-                s.rejected += 1
-        elif t == "AUV_DVL":
-            if m.valid and m.vx == m.vx and m.vy == m.vy and m.vz == m.vz:
-                s.dvl_body = (m.vx, m.vy, m.vz)
-        elif t == "AUV_LBL_RANGE":
-            if m.range_m == m.range_m and m.range_m > 0 and m.sigma_m > 0:
-                s.ranges.append(Range(m.beacon_id, m.range_m, m.sigma_m, (m.beacon_north, m.beacon_east, m.beacon_down),
-                                      m.ping_time_usec * 1e-6, m.time_usec * 1e-6))
-            else:
-                s.rejected += 1
-        elif t == "AUV_DOCK_BEACONS":
-            n = min(int(m.count), 4)
-            nodes = tuple((int(m.beacon_id[i]), (m.beacon_north[i], m.beacon_east[i], m.beacon_down[i]))
-                          for i in range(n))
-            if n >= 3 and all(v == v for _, p in nodes for v in p) and m.dock_heading_rad == m.dock_heading_rad:
-                s.dock_reports.append(DockReportMsg(m.time_usec * 1e-6, (m.dock_north, m.dock_east, m.dock_down),
-                                                    m.dock_heading_rad, nodes, int(m.docking_beacon_id),
-                                                    m.position_sigma_m, m.heading_sigma_rad))
-            else:
-                s.rejected += 1
-        elif t == "AUV_DOCK_USBL":
-            if m.valid and m.range_m == m.range_m and m.range_m > 0:
-                s.usbl.append(UsblMsg(m.time_usec * 1e-6, m.range_m, m.bearing_rad, m.elevation_rad, m.sigma_range_m,
-                                      m.sigma_bearing_rad, m.sigma_elevation_rad))
-        elif t == "HIL_SENSOR":
-            s.t_s = self.last_sensor_t = m.time_usec * 1e-6
-            self.tick_ready = True
+        names = FIELDS.get(t)
+        if names is not None:
+            self._handlers[t](tuple(getattr(m, f) for f in names))
+
+    def feed_fields(self, msg_type: str, values: tuple) -> None:
+        """One message as its FIELDS[msg_type] values (other types are ignored)."""
+        h = self._handlers.get(msg_type)
+        if h is not None:
+            h(values)
+
+    def _attitude(self, vals: tuple) -> None:
+        if all(v == v for v in vals):
+            self._cur.attitude = Attitude(*vals)
+        else:
+            self._cur.rejected += 1
+
+    def _pressure(self, vals: tuple) -> None:
+        p = vals[0]
+        if p == p and p > 0:
+            self._cur.pressure_hpa = p
+        else:
+            self._cur.rejected += 1
+
+    def _dvl(self, vals: tuple) -> None:
+        valid, vx, vy, vz = vals
+        if valid and vx == vx and vy == vy and vz == vz:
+            self._cur.dvl_body = (vx, vy, vz)
+
+    def _range(self, vals: tuple) -> None:
+        range_m, sigma_m, beacon_id, bn, be, bd, ping_us, t_us = vals
+        if range_m == range_m and range_m > 0 and sigma_m > 0:
+            self._cur.ranges.append(Range(beacon_id, range_m, sigma_m, (bn, be, bd), ping_us * 1e-6, t_us * 1e-6))
+        else:
+            self._cur.rejected += 1
+
+    def _beacons(self, vals: tuple) -> None:
+        count, ids, bn, be, bd, heading, t_us, dn, de, dd, docking_id, pos_sigma, heading_sigma = vals
+        n = min(int(count), 4)
+        nodes = tuple((int(ids[i]), (bn[i], be[i], bd[i])) for i in range(n))
+        if n >= 3 and all(v == v for _, p in nodes for v in p) and heading == heading:
+            self._cur.dock_reports.append(DockReportMsg(t_us * 1e-6, (dn, de, dd), heading, nodes, int(docking_id),
+                                                        pos_sigma, heading_sigma))
+        else:
+            self._cur.rejected += 1
+
+    def _usbl(self, vals: tuple) -> None:
+        valid, range_m, t_us, bearing, elevation, s_range, s_bearing, s_elevation = vals
+        if valid and range_m == range_m and range_m > 0:
+            self._cur.usbl.append(UsblMsg(t_us * 1e-6, range_m, bearing, elevation, s_range, s_bearing, s_elevation))
+
+    def _hil_sensor(self, vals: tuple) -> None:
+        self._cur.t_s = self.last_sensor_t = vals[0] * 1e-6
+        self.tick_ready = True
 
     def take(self) -> Snapshot:
         """The snapshot of this tick; attitude and pressure carry over when no new sample came."""

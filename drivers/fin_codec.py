@@ -386,6 +386,13 @@ class FinCodec:
                               cmd.bow_stbd_rad * _R2D, cmd.prop_rpm, cmd.counter)
         return can.Message(arbitration_id=FIN_CMD_ID, is_extended_id=False, dlc=8, data=data, check=False)
 
+    def command_data(self, rudder_rad: float, stern_rad: float, bow_port_rad: float, bow_stbd_rad: float,
+                     prop_rpm: float, counter: int) -> bytes:
+        """The 8 data bytes of FIN_CMD (what encode_command puts in its frame), without the dataclass and the
+        can.Message: for a bus's data_frame_sender."""
+        return self._pack_cmd(rudder_rad * _R2D, stern_rad * _R2D, bow_port_rad * _R2D, bow_stbd_rad * _R2D,
+                              prop_rpm, counter)
+
     def decode_command(self, msg: can.Message) -> FinCommand:
         if (msg.arbitration_id != FIN_CMD_ID or msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame
                 or msg.is_fd):

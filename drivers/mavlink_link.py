@@ -14,6 +14,9 @@
   the finished MAVLink 2 packet (bytes, seq advanced) without creating a pymavlink message object: one struct
   pack, the header and the CRC with the type's crc_extra, generated once per message type from the dialect's
   classes; byte-identical to pymavlink's pack. `write(link, buf)` sends such bytes (one datagram).
+- `drain_fields(link, FieldReader(link, {type: fields}))` is drain for a receiver that wants a few fields of a
+  few types: those come back as (type, values) tuples unpacked straight from the datagram (same checks, counters
+  and values as drain's message objects), everything else as (None, message object).
 """
 from __future__ import annotations
 
@@ -319,6 +322,112 @@ def drain(link: mavutil.mavfile, max_messages: int = 10000, *, post: bool = True
                 _reset_parser(mav)
     k = min(max_messages, len(pending))
     return [pending.popleft() for _ in range(k)]
+
+
+class FieldReader:
+    """Decodes chosen fields of chosen message types straight from the wire, without pymavlink message objects.
+
+    `FieldReader(link, {"ATTITUDE": ("roll", "pitch"), ...})`: for each named type one generated function from
+    the packet's payload to the tuple of the requested fields, in the order asked: the values pymavlink's decode
+    gives the message's attributes (the class's own struct, the payload zero-padded to its size as MAVLink 2
+    truncation requires; array fields as tuples instead of lists, char fields as bytes without trailing NULs).
+    Used by `drain_fields`."""
+
+    def __init__(self, link: mavutil.mavfile, wanted: dict[str, Iterable[str]]) -> None:
+        by_name = {cls.msgname: cls for cls in _dialect_of(link).mavlink_map.values()}
+        self.by_id: dict[int, tuple[str, bytes, int, Any, Any]] = {}  # id -> name, crc_extra, size, unpack, pick
+        for name, fields in wanted.items():
+            cls = by_name.get(name)
+            if cls is None:
+                raise ValueError(f"no MAVLink message {name} in this link's dialect")
+            self.by_id[cls.id] = (name, bytes((cls.crc_extra,)), cls.unpacker.size, cls.unpacker.unpack,
+                                  _field_picker(cls, fields))
+
+
+def _field_picker(cls: type, fields: Iterable[str]) -> Any:
+    """t (the unpacked payload tuple, wire order) -> the requested fields' values."""
+    offsets: dict[str, tuple[int, int, int]] = {}
+    tip = 0
+    for name, n, arr in zip(cls.ordered_fieldnames, cls.lengths, cls.array_lengths):
+        offsets[name] = (tip, n, arr)
+        tip += n
+    exprs = []
+    for f in fields:
+        if f not in offsets:
+            raise ValueError(f"{cls.msgname} has no field {f!r}")
+        at, n, arr = offsets[f]
+        if n > 1:
+            exprs.append(f"t[{at}:{at + n}]")
+        elif arr:
+            exprs.append(f"t[{at}].rstrip(b'\\x00')")
+        else:
+            exprs.append(f"t[{at}]")
+    return eval(f"lambda t: ({', '.join(exprs)},)")  # noqa: S307 - built from the class
+
+
+def drain_fields(link: mavutil.mavfile, reader: FieldReader, max_messages: int = 10000,
+                 max_datagrams: int | None = None) -> list:
+    """As drain(link, post=False), but a message of a type the reader knows comes back as (type name, values)
+    (FieldReader's tuple) instead of a message object; other messages come back as (None, message object).
+    Same checks and counters as drain: on a datagram link, unsigned MAVLink 2 packets are checked (CRC with the
+    type's crc_extra) and unpacked here; a bad CRC or a truncated packet is counted in link.auv_bad_packets and
+    skipped; anything else (signed, MAVLink 1, junk, stream links) goes through drain's parser. Datagrams are
+    read until none is pending, max_messages values are collected (a datagram is always taken whole) or
+    max_datagrams were read (1: the lockstep daemon ticks on a step's datagram before it looks for another)."""
+    mav = link.mav
+    datagram = isinstance(link, _DATAGRAM)
+    pending = getattr(link, "auv_pending", None)
+    if (not datagram or _mcrf4xx is None or mav.signing.secret_key is not None or mav.callback is not None
+            or getattr(_dialect_of(link), "MAVLINK_IGNORE_CRC", 0) or link.logfile_raw is not None
+            or pending is None or pending):
+        return [(None, m) for m in drain(link, max_messages, post=False)]
+    out: list = []
+    by_id = reader.by_id
+    crc16 = _mcrf4xx
+    left = -1 if max_datagrams is None else max_datagrams
+    while len(out) < max_messages and left != 0:
+        left -= 1
+        try:
+            data = link.recv()
+        except Exception as exc:  # connection reset and the like: report, do not raise
+            link.auv_recv_errors = getattr(link, "auv_recv_errors", 0) + 1
+            link.auv_last_bad = f"recv: {exc}"
+            break
+        if not data:
+            break
+        n = len(data)
+        o = 0
+        while o < n:
+            if data[o] != 253 or n - o < 12 or data[o + 2] != 0:
+                break
+            plen = data[o + 1]
+            end = o + 12 + plen
+            if end > n:
+                break
+            got = by_id.get(data[o + 7] | (data[o + 8] << 8) | (data[o + 9] << 16))
+            if got is None:
+                break
+            name, extra, size, unpack, pick = got
+            if crc16(extra, crc16(data[o + 1:end - 2], 0xFFFF)) != data[end - 2] | (data[end - 1] << 8):
+                break  # drain's parser counts it
+            payload = data[o + 10:end - 2]
+            if plen < size:
+                payload += bytes(size - plen)
+            elif plen > size:
+                payload = payload[:size]
+            try:
+                values = pick(unpack(payload))
+            except Exception:  # noqa: BLE001 - as drain: counted, never raised
+                break
+            mav.total_bytes_received += end - o
+            mav.total_packets_received += 1
+            out.append((name, values))
+            o = end
+        if o < n:  # the rest of the datagram (other types, bad packets, junk) as drain would take it
+            rest: collections.deque = collections.deque()
+            _parse_datagram(link, data[o:], rest, False)
+            out.extend((None, m) for m in rest)
+    return out
 
 
 # ---------------------------------------------------------------------------------------------------- send

@@ -172,3 +172,74 @@ def test_bad_control_file(tmp_path):
     bad.write_text(DEFAULT_CONTROL.read_text().replace("poles = [0.0, -0.35, -0.40]", "poles = [-0.1, -0.35, -0.40]"))
     with pytest.raises(ConfigError, match="exactly one pole must be 0"):
         load_control(bad)
+
+
+@pytest.mark.parametrize("sub", [Subsystem.HEADING, Subsystem.DEPTH])
+def test_sdc_rows_are_sdc_bit_for_bit(vehicle, sub):
+    dm = DesignModel(vehicle, sub)
+    rng = np.random.default_rng(2)
+    for _ in range(2000):
+        x = rng.normal(size=dm.n) * np.array([0.3, 0.1, 0.4, 10.0][: dm.n])
+        u = float(rng.uniform(0.2, 2.5))
+        a, b = dm.sdc(x, u)
+        a_dyn, b_dyn = dm.sdc_rows(x.tolist(), u)
+        nd = a_dyn.shape[1]
+        assert np.array_equal(a_dyn, a[:2, :nd]) and np.array_equal(b_dyn, b[:2, 0])
+        assert not a[:2, nd:].any() and not b[2:].any()
+
+
+@pytest.mark.parametrize("sub", [Subsystem.HEADING, Subsystem.DEPTH])
+def test_sdre_update_equals_the_array_form(vehicle, control, sub):
+    """SdreHosmc.update on floats against the array form it replaced (np.append, model.sdc, BLAS dot products),
+    run side by side with the same solver history: the same gains and CARE solutions bit for bit, the outputs
+    within 1e-12 (only the summation order of the dot products differs)."""
+    from autopilot.control.base import LawState, tracking_error
+    from autopilot.control.hosmc import _anti_windup, super_twisting_step
+
+    fast, ref = make_law("sdre_hosmc", sub, vehicle, control), make_law("sdre_hosmc", sub, vehicle, control)
+    n = ref.model.n
+
+    def reference(state, t_s, x, x_d, speed, x_d_dot):
+        dt = 0.0 if state.t_s is None else max(0.0, t_s - state.t_s)
+        e = tracking_error(sub, x, x_d)
+        xa = np.append(e, state.e_int)
+        a_, b_ = ref.model.sdc(x, max(speed, ref.min_speed))
+        a = np.zeros((n + 1, n + 1))
+        a[:n, :n], a[n, ref.model.output] = a_, 1.0
+        b = np.zeros((n + 1, 1))
+        b[:n] = b_
+        p, k = ref.solver.solve(a, b)
+        pb = p @ b[:, 0]
+        u_eq = -float(k[0] @ xa)
+        if x_d_dot is not None:
+            bb = b[:n, 0]
+            u_eq += float(bb @ (x_d_dot - a[:n, :n] @ x_d)) / float(bb @ bb)
+        sigma = float(pb @ xa) / float(b[:, 0] @ pb)
+        v, nu_next = super_twisting_step(sigma, state.nu, dt, ref.k1, ref.k2)
+        total = u_eq + v
+        fin = float(np.clip(total, -ref.fin_max, ref.fin_max))
+        nu_next = _anti_windup(state.nu, nu_next, total, 1.0, ref.fin_max)
+        y_err = e[ref.model.output]
+        e_int = state.e_int + y_err * dt
+        if abs(total) >= ref.fin_max and -k[0, -1] * y_err * total > 0.0:
+            e_int = state.e_int
+        return (fin, sigma, u_eq, v, nu_next, e_int), k[0]
+
+    rng = np.random.default_rng(4)
+    x = np.zeros(n)
+    worst = 0.0
+    for i in range(1500):
+        x = x + rng.normal(size=n) * (0.01 if i % 100 else 0.3)
+        x_d = x + rng.normal(size=n) * 0.2
+        x_d_dot = rng.normal(size=n) * 0.05 if i % 5 else None
+        speed = 0.3 + abs(math.sin(0.003 * i)) * 1.6
+        state = LawState(t_s=0.02 * (i - 1) if i else None, nu=float(rng.normal() * 0.01), e_int=float(rng.normal()))
+        out, st = fast.update(state, 0.02 * i, x, x_d, speed, x_d_dot)
+        want, k = reference(state, 0.02 * i, x, x_d, speed, x_d_dot)
+        assert np.array_equal(fast.last_gain, k) and np.array_equal(fast.solver._p, ref.solver._p)
+        got = (out.fin_rad, out.sigma, out.u_eq_rad, out.u_sw_rad, st.nu, st.e_int)
+        worst = max(worst, max(abs(g - w) / max(1.0, abs(w)) for g, w in zip(got, want)))
+    assert worst <= 1e-12
+    a, b = fast.augmented(x, 1.2)
+    a_, b_ = fast.model.sdc(x, 1.2)
+    assert np.array_equal(a[:n, :n], a_) and np.array_equal(b[:n], b_) and a[n, fast.model.output] == 1.0

@@ -392,3 +392,19 @@ def test_fast_path_is_fast(codec):
             dec(enc(cmd))
         best = min(best, (time.perf_counter() - t0) / 2000)
     assert best < 30e-6, f"{best * 1e6:.1f} us per encode+decode"  # ~4-5 us here; loose against noisy machines
+
+
+def test_command_data_is_the_data_of_encode_command(codec):
+    rng = random.Random(3)
+    cases = LIMIT_COMMANDS + [FinCommand(*[rng.uniform(-30, 30) * DEG for _ in range(4)], rng.uniform(-3000, 3000),
+                                         rng.randrange(16)) for _ in range(500)]
+    for cmd in cases:
+        data = codec.command_data(cmd.rudder_rad, cmd.stern_rad, cmd.bow_port_rad, cmd.bow_stbd_rad, cmd.prop_rpm,
+                                  cmd.counter)
+        assert isinstance(data, bytes) and data == bytes(codec.encode_command(cmd).data)
+    for bad in ((math.nan, 0.0, 0.0, 0.0, 0.0, 1), (0.0, 0.0, 0.0, 0.0, math.inf, 1), (0.0, 0.0, 0.0, 0.0, 0.0, 16)):
+        with pytest.raises(FrameError) as e1:
+            codec.command_data(*bad)
+        with pytest.raises(FrameError) as e2:
+            codec.encode_command(FinCommand(*bad))
+        assert e1.value.kind == e2.value.kind == "range"

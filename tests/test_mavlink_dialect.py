@@ -393,3 +393,73 @@ def test_mavlink2_forced():
         assert link.mav.decode(bytearray(buf)).type == 12
     finally:
         link.close()
+
+
+def test_drain_fields_gives_what_drain_and_feed_give(udp_pair):
+    """The autopilot's wire path (FieldReader + drain_fields + InputCollector.feed_fields) against pymavlink's
+    message objects (drain + feed) on the same datagrams: the same snapshots, the same other messages, the same
+    bad-packet count, for good steps, every sensor type, NaNs that must be rejected, a wrong CRC in the middle of
+    a datagram, a truncated tail, junk and a message type the reader does not know."""
+    from autopilot.inputs import FIELDS, InputCollector
+
+    rx, tx = udp_pair
+    reader = ml.FieldReader(rx, FIELDS)
+    enc = ml.packet_encoder(tx)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    dest = ("127.0.0.1", ml.bound_port(rx))
+    nan = float("nan")
+
+    def step(k: int, roll: float = 0.125) -> list[bytes]:
+        t = 20_000 * k
+        return [enc.attitude_encode(t // 1000, roll, -0.0625, 1.5 + k, 0.001, -0.002, 0.25),
+                enc.scaled_pressure_encode(t // 1000, 1100.5 + k, 0.0, 1000),
+                enc.auv_dvl_encode(t, 1.5, -0.125, 0.0625, 0.02, 12.5, 0, k % 2),
+                enc.auv_lbl_range_encode(t + 400_000, t, 300.5 + k, 0.5, 10.0, -20.0, 30.0, 1500.0, k % 4, 0),
+                enc.auv_dock_beacons_encode(t, [10.0, -20.5, 30.25, nan], [1.0, 2.0, 3.0, nan], [40.0, 41.0, 42.5, nan],
+                                            150.25, -75.5, 10.0, -2.5, 1.5, 0.0078125, [7, 8, 9, 0], 3, 9, 1),
+                enc.auv_dock_usbl_encode(t, 80.5, 0.75, -0.125, 0.25, 0.015625, 0.03125, 1, 1),
+                enc.heartbeat_encode(12, 0, 0, 0, 0),
+                enc.hil_sensor_encode(t, 0.0, 0.0, 0.0, 0.001, -0.002, 0.25, 0.0, 0.0, 0.0, 1100.5, 0.0, 0.0, 10.0,
+                                      0, 0)]
+
+    def datagrams() -> list[bytes]:
+        out = [b"".join(step(1)), b"".join(step(2, roll=nan))]  # a rejected attitude
+        s3 = step(3)
+        bad = bytearray(s3[3])
+        bad[-1] ^= 0x5A  # the range packet's CRC
+        out.append(b"".join(s3[:3]) + bytes(bad) + b"".join(s3[4:]))
+        s4 = step(4)
+        out.append(b"".join(s4[:-1]) + s4[-1][:15])  # truncated HIL_SENSOR: no tick
+        out.append(b"\x13\x37junk" + b"".join(step(5)))
+        out.append(b"".join(step(6)))
+        return out
+
+    try:
+        results = []
+        for wire in (False, True):
+            coll = InputCollector()
+            before = rx.auv_bad_packets
+            for d in datagrams():
+                sock.sendto(d, dest)
+            time.sleep(0.05)
+            items = ml.drain_fields(rx, reader) if wire else [(None, m) for m in ml.drain(rx, post=False)]
+            snaps, others = [], []
+            for name, m in items:
+                if name is None:
+                    if m.get_type() not in FIELDS:
+                        others.append(m.get_type())
+                    coll.feed(m)
+                else:
+                    coll.feed_fields(name, m)
+                if coll.tick_ready:
+                    snaps.append(coll.take())
+            results.append((snaps, others, rx.auv_bad_packets - before))
+        assert results[0] == results[1]
+        snaps, others, bad = results[1]
+        assert len(snaps) == 5 and others.count("HEARTBEAT") >= 5 and bad >= 2
+        assert snaps[1].rejected == 1 and snaps[1].attitude == snaps[0].attitude  # NaN roll: refused, held
+        assert len(snaps[2].ranges) == 0 and len(snaps[0].ranges) == 1 and snaps[0].dock_reports[0].nodes[2] == (
+            9, (30.25, 3.0, 42.5))
+        assert [s.t_s for s in snaps] == pytest.approx([0.02, 0.04, 0.06, 0.1, 0.12], abs=1e-12)  # no tick at 0.08
+    finally:
+        sock.close()

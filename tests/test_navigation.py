@@ -714,3 +714,73 @@ def test_nav_is_pure():
                 assert n.split(".")[0] in allowed, f"{path.name} imports {n}"
                 if n.startswith("autopilot"):
                     assert n.startswith("autopilot.nav"), f"{path.name} imports {n}"
+
+
+def test_eigvalsh2_max_is_numpys_bit_for_bit():
+    """The EKF's closed form of the 2 x 2 largest eigenvalue (LAPACK's operations) against np.linalg.eigvalsh."""
+    from autopilot.nav.ekf import _eigvalsh2_max
+
+    rng = np.random.default_rng(11)
+    n = 0
+    for k in range(40000):
+        s = 10.0 ** rng.uniform(-12, 8)
+        mode = k % 5
+        if mode == 0:  # covariance-like
+            m = rng.normal(size=(2, 2)) * s
+            m = m @ m.T
+        elif mode == 1:  # nearly diagonal: the split tests
+            a, c = rng.uniform(0, 1, 2) * s
+            b = rng.normal() * s * 10.0 ** rng.uniform(-19, 0)
+            m = np.array([[a, b], [b, c]])
+        elif mode == 2:  # indefinite
+            m = rng.normal(size=(2, 2)) * s
+            m = m + m.T
+        elif mode == 3:  # equal diagonal, or diagonal
+            a = rng.uniform(-1, 1) * s
+            m = np.array([[a, 0.0], [0.0, a * rng.uniform()]]) if k % 2 else np.array([[a, s], [s, a]])
+        else:
+            m = np.array([[0.0, 0.0], [0.0, 0.0]]) if k % 10 == 4 else np.array([[s, math.nan], [math.nan, s]])
+        got = _eigvalsh2_max(float(m[0, 0]), float(m[1, 0]), float(m[1, 1]))
+        want = float(np.linalg.eigvalsh(m)[-1])
+        assert got == want or (math.isnan(got) and math.isnan(want)), (m, got, want)
+        n += 1
+    assert n == 40000
+
+
+def test_ekf_predict_equals_the_block_formula():
+    """predict() on floats against the array form of F P F^T + Q and the trapezoid position step, exactly."""
+    rng = np.random.default_rng(5)
+    p = EkfParams()
+    ekf = LblEkf(p)
+    a0 = rng.normal(size=(4, 4))
+    ekf.P = a0 @ a0.T
+    ekf.x = rng.normal(size=4) * 50.0
+    ekf.predict(0.0, 0.3, 1.2)
+    t, vw = 0.0, ekf.water_velocity
+    for k in range(500):
+        t_prev = t
+        t += (0.02, 0.0, 0.04, 0.013)[k % 4]
+        dt = t - t_prev  # as the filter sees it
+        h, u = float(rng.uniform(-4, 4)), float(rng.uniform(0, 2))
+        x, P = ekf.x.copy(), ekf.P.copy()
+        vw_new = u * np.array([math.cos(h), math.sin(h)])
+        if dt > 0:
+            x[:2] += (0.5 * (vw + vw_new) + x[2:]) * dt
+            ppc = P[:2, 2:] + dt * P[2:, 2:]
+            P[:2, :2] += dt * (P[:2, 2:] + P[2:, :2]) + dt * dt * P[2:, 2:]
+            P[:2, 2:] = ppc
+            P[2:, :2] = ppc.T
+            qp, qc = p.position_noise_m2_s * dt, p.current_walk_m_s_sqrt_s ** 2 * dt
+            P[0, 0] += qp
+            P[1, 1] += qp
+            P[2, 2] += qc
+            P[3, 3] += qc
+        ekf.predict(t, h, u)
+        vw = vw_new
+        assert np.array_equal(ekf.x, x), (k, ekf.x - x)
+        assert np.array_equal(ekf.P, P), (k, dt, ekf.P - P)
+        assert np.array_equal(ekf.water_velocity, vw)
+    ekf.initialised = True
+    h = ekf.health(t)
+    assert h.position_sigma_m == math.sqrt(float(np.linalg.eigvalsh(ekf.P[:2, :2])[-1]))
+    assert h.current_sigma_m_s == math.sqrt(float(np.linalg.eigvalsh(ekf.P[2:, 2:])[-1]))

@@ -13,7 +13,7 @@ z_dot = w - u0 theta (the paper drops the w). The restoring moment is -(z_G W - 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum
 
 import numpy as np
@@ -33,6 +33,16 @@ class _Coefficients:
     const: np.ndarray  # 2 x n_dyn speed-independent coefficients (restoring)
     fin: np.ndarray  # (2,) fin coefficients (multiply by u^2)
     quad: np.ndarray  # (2,) quadratic cross-flow drag coefficients (multiply by |x_i|)
+    # the same numbers as Python floats (nested lists), for DesignModel.sdc_rows
+    lin_rows: list = field(init=False, repr=False, compare=False)
+    const_rows: list = field(init=False, repr=False, compare=False)
+    fin_vals: list = field(init=False, repr=False, compare=False)
+    quad_vals: list = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        for name, attr in (("lin", "lin_rows"), ("const", "const_rows"),
+                           ("fin", "fin_vals"), ("quad", "quad_vals")):
+            object.__setattr__(self, attr, getattr(self, name).tolist())
 
 
 class DesignModel:
@@ -99,6 +109,29 @@ class DesignModel:
             a[3, 0] = math.cos(th)
             a[3, 2] = -u * _sinc(th)
         return a, b
+
+
+    def sdc_rows(self, x: list[float], speed_m_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """The state-dependent part of sdc(x, speed), bit for bit, for a caller that solves at every step: rows 0
+        and 1 of A (2 x n_dyn; the rest of those rows is zero) and B's two non-zero entries (2,). The remaining
+        rows of A are [0, 1, 0] (heading) or [0, 1, 0, 0] and [cos th, 0, -u sinc th, 0] (depth). The
+        elementwise terms are computed on floats (the same IEEE operations as sdc's arrays); the two products
+        with the inverse mass block stay numpy's, with the same shapes, because the CARE amplifies even a
+        last-bit difference in A (BLAS sums in another order than plain floats)."""
+        c, u = self._c, speed_m_s
+        (l00, l01, *l0), (l10, l11, *l1) = c.lin_rows
+        (c00, c01, *k0), (c10, c11, *k1) = c.const_rows
+        q0, q1 = c.quad_vals
+        f00 = l00 * u + c00 + q0 * abs(x[0])
+        f01 = l01 * u + c01
+        f10 = l10 * u + c10
+        f11 = l11 * u + c11 + q1 * abs(x[1])
+        if self.subsystem is Subsystem.DEPTH:
+            f = np.array(((f00, f01, l0[0] * u + k0[0]), (f10, f11, (l1[0] * u + k1[0]) * _sinc(x[2]))))
+        else:
+            f = np.array(((f00, f01), (f10, f11)))
+        g0, g1 = c.fin_vals
+        return c.m_inv @ f, c.m_inv @ np.array((g0 * u * u, g1 * u * u))
 
 
 def _sinc(th: float) -> float:

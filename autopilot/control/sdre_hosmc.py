@@ -18,10 +18,13 @@ Anti-windup: the output integrator and nu are held while the fin is saturated in
 """
 from __future__ import annotations
 
+import math
+from operator import mul as _mul
+
 import numpy as np
 
-from autopilot.control.base import LawOutput, LawState, elapsed, tracking_error
-from autopilot.control.design_model import DesignModel
+from autopilot.control.base import LawOutput, LawState, elapsed
+from autopilot.control.design_model import DesignModel, Subsystem, _sinc
 from autopilot.control.hosmc import _anti_windup, super_twisting_step
 from autopilot.control.riccati import CareSolver
 
@@ -45,6 +48,7 @@ class SdreHosmc:
         self.min_speed = min_speed_m_s
         self._a = np.zeros((n + 1, n + 1))
         self._a[n, model.output] = 1.0
+        self._a[2, 1] = 1.0  # psi_dot = r, theta_dot = q (the rest of A_a that does not depend on x: zero)
         self._b = np.zeros((n + 1, 1))
         self.last_gain = np.zeros(n + 1)
 
@@ -53,34 +57,57 @@ class SdreHosmc:
 
     def augmented(self, x: np.ndarray, speed_m_s: float) -> tuple[np.ndarray, np.ndarray]:
         """A_a(x), B_a(x): the SDC model at max(speed, min_speed) with the output integrator appended."""
-        a, b = self.model.sdc(x, max(speed_m_s, self.min_speed))
-        n = self.model.n
-        self._a[:n, :n] = a
-        self._b[:n] = b
-        return self._a.copy(), self._b.copy()
+        a, b, _, _ = self._augmented(np.asarray(x, dtype=float).tolist(), max(speed_m_s, self.min_speed))
+        return a.copy(), b.copy()
+
+    def _augmented(self, x: list[float], u: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """A_a, B_a written into the law's own arrays (the entries that do not depend on x stay as set up; the
+        CARE solver reads them and keeps no reference), and rows 0-1 of A (2 x n_dyn) and of B (2,)."""
+        a_dyn, b_dyn = self.model.sdc_rows(x, u)
+        a, b = self._a, self._b
+        a[:2, :a_dyn.shape[1]] = a_dyn
+        if self.model.subsystem is Subsystem.DEPTH:
+            th = x[2]
+            a[3, 0] = math.cos(th)
+            a[3, 2] = -u * _sinc(th)
+        b[:2, 0] = b_dyn
+        return a, b, a_dyn, b_dyn
 
     def update(self, state: LawState, t_s: float, x: np.ndarray, x_d: np.ndarray, speed_m_s: float,
                x_d_dot: np.ndarray | None = None) -> tuple[LawOutput, LawState]:
+        # on Python floats: the matrices are small, and numpy's per-call cost was most of the law's time; the
+        # numbers are those of the array form up to the summation order of the dot products (1e-15 relative)
         dt = elapsed(state, t_s)
-        e = tracking_error(self.model.subsystem, x, x_d)
-        xa = np.append(e, state.e_int)
-        a, b = self.augmented(np.asarray(x, dtype=float), speed_m_s)
+        model = self.model
+        n = model.n
+        xs = np.asarray(x, dtype=float).tolist()
+        xds = np.asarray(x_d, dtype=float).tolist()
+        e = [xs[i] - xds[i] for i in range(n)]
+        if model.subsystem is Subsystem.HEADING:
+            e[2] = (e[2] + math.pi) % (2.0 * math.pi) - math.pi
+        xa = e + [state.e_int]
+        a, b, a_dyn, b_dyn = self._augmented(xs, max(speed_m_s, self.min_speed))
         p, k = self.solver.solve(a, b)
-        self.last_gain = k[0].copy()
-        pb = p @ b[:, 0]
-        u_eq = -float(k[0] @ xa)
+        kr = k[0]
+        self.last_gain = kr.copy()
+        kl = kr.tolist()
+        b0, b1 = b_dyn.tolist()
+        pb = [r0 * b0 + r1 * b1 for r0, r1, *_ in p.tolist()]  # P B_a (only B_a's first two entries are non-zero)
+        u_eq = -sum(map(_mul, kl, xa))
         if x_d_dot is not None:
-            bb = b[: self.model.n, 0]
-            resid = np.asarray(x_d_dot, dtype=float) - a[: self.model.n, : self.model.n] @ np.asarray(x_d, dtype=float)
-            u_eq += float(bb @ resid) / float(bb @ bb)
-        sigma = float(pb @ xa) / float(b[:, 0] @ pb)
+            xdd = np.asarray(x_d_dot, dtype=float).tolist()
+            a0, a1 = a_dyn.tolist()
+            r0 = xdd[0] - sum(map(_mul, a0, xds))
+            r1 = xdd[1] - sum(map(_mul, a1, xds))
+            u_eq += (b0 * r0 + b1 * r1) / (b0 * b0 + b1 * b1)  # B^+ (x_d_dot - A x_d)
+        sigma = sum(map(_mul, pb, xa)) / (b0 * pb[0] + b1 * pb[1])
         v, nu_next = super_twisting_step(sigma, state.nu, dt, self.k1, self.k2)
         total = u_eq + v
-        fin = float(np.clip(total, -self.fin_max, self.fin_max))
+        fin = min(max(total, -self.fin_max), self.fin_max)
         nu_next = _anti_windup(state.nu, nu_next, total, 1.0, self.fin_max)
-        y_err = e[self.model.output]
+        y_err = e[model.output]
         e_int = state.e_int + y_err * dt
-        push = -k[0, -1] * y_err  # sign of the change the integrator asks of the fin
+        push = -kl[-1] * y_err  # sign of the change the integrator asks of the fin
         if abs(total) >= self.fin_max and push * total > 0.0:
             e_int = state.e_int
         return LawOutput(fin, sigma, u_eq, v), LawState(t_s=t_s, nu=nu_next, e_int=e_int, fin_rad=fin)

@@ -69,6 +69,47 @@ from autopilot.nav.trilateration import TrilaterationResult, trilaterate
 __all__ = ["EkfParams", "RangeResult", "NavHealth", "LblEkf", "water_speed_from_rpm", "body_to_ned"]
 
 _TWO_PI = 2.0 * math.pi
+_EPS = 2.0 ** -53  # LAPACK's dlamch("E"), relative machine precision
+_EPS2 = _EPS * _EPS
+_SQRT2 = math.sqrt(2.0)
+
+
+def _eigvalsh2_max(a: float, b: float, c: float) -> float:
+    """The largest eigenvalue of the symmetric [[a, b], [b, c]] exactly as np.linalg.eigvalsh(m)[-1] computes it
+    (LAPACK dsyevd -> dsterf -> dlae2 on the lower triangle, the same operations in the same order), without
+    numpy's call overhead; NaN, infinity, zero and values LAPACK would rescale go to numpy itself.
+    tests/test_navigation.py checks it bit for bit against numpy."""
+    if not 1e-100 < abs(a) + abs(b) + abs(c) < 1e100:
+        return float(np.linalg.eigvalsh(np.array([[a, b], [b, c]]))[-1])
+    if abs(b) <= (math.sqrt(abs(a)) * math.sqrt(abs(c))) * _EPS:  # dsterf's split test: diagonal
+        return max(a, c)
+    e2 = b * b
+    if abs(c) < abs(a):  # dsterf goes QR from the bottom: dlae2(c, |b|, a)
+        x, z = c, a
+    else:  # QL from the top: dlae2(a, |b|, c)
+        x, z = a, c
+    if abs(e2) <= _EPS2 * abs(x * z):
+        return max(a, c)
+    rte = math.sqrt(e2)
+    sm = x + z
+    adf = abs(x - z)
+    ab = abs(rte + rte)
+    if adf > ab:
+        rt = adf * math.sqrt(1.0 + (ab / adf) * (ab / adf))
+    elif adf < ab:
+        rt = ab * math.sqrt(1.0 + (adf / ab) * (adf / ab))
+    else:
+        rt = ab * _SQRT2
+    acmx, acmn = (x, z) if abs(x) > abs(z) else (z, x)
+    if sm < 0.0:
+        rt1 = 0.5 * (sm - rt)
+        rt2 = (acmx / rt1) * acmn - (rte / rt1) * rte
+    elif sm > 0.0:
+        rt1 = 0.5 * (sm + rt)
+        rt2 = (acmx / rt1) * acmn - (rte / rt1) * rte
+    else:
+        rt1, rt2 = 0.5 * rt, -0.5 * rt
+    return max(rt1, rt2)
 
 
 def water_speed_from_rpm(rpm: float, advance_k_m: float) -> float:
@@ -221,6 +262,8 @@ class LblEkf:
         self._dvl_consecutive_rejected = 0
         self.input_faults = 0
         self._consecutive_rejected = 0
+        self.range_seq = 0  # number of update_range calls; recent_ranges holds the latest ones
+        self.recent_ranges: deque = deque(maxlen=256)
         self.last_fit: TrilaterationResult | None = None
 
     # ------------------------------------------------------------------------------------------ views
@@ -250,7 +293,8 @@ class LblEkf:
     def position_sigma(self) -> float:
         if not self.initialised:
             return math.inf
-        return float(math.sqrt(max(0.0, float(np.linalg.eigvalsh(self.P[:2, :2])[-1]))))
+        P = self.P
+        return float(math.sqrt(max(0.0, _eigvalsh2_max(float(P[0, 0]), float(P[1, 0]), float(P[1, 1])))))
 
     # ------------------------------------------------------------------------------------------ predict
 
@@ -269,7 +313,11 @@ class LblEkf:
             self._speed = float(water_speed_m_s)
         else:
             self.input_faults += 1
-        vw_new = self._speed * np.array([math.cos(self._heading), math.sin(self._heading)])
+        # element by element on Python floats: the same IEEE operations, in the same order, as the array form
+        # (vw = speed [cos, sin]; x[:2] += (vw_mean + x[2:]) dt; P <- F P F^T + Q), without ~20 small numpy calls
+        sp = self._speed
+        vn, ve = sp * math.cos(self._heading), sp * math.sin(self._heading)
+        vw_new = np.array((vn, ve))
         if self.t is None:
             self.t, self._vw, self._have_vw = t, vw_new, True
             return
@@ -277,24 +325,30 @@ class LblEkf:
         if dt < 0.0:
             self.input_faults += 1
             return
-        vw_mean = 0.5 * (self._vw + vw_new) if self._have_vw else vw_new
+        if self._have_vw:
+            v0, v1 = self._vw.tolist()
+            mn, me = 0.5 * (v0 + vn), 0.5 * (v1 + ve)
+        else:
+            mn, me = vn, ve
         self._vw, self._have_vw = vw_new, True
         self.t = t
         if dt == 0.0:
             return
         x, P, p = self.x, self.P, self.params
-        x[:2] += (vw_mean + x[2:]) * dt
-        # P <- F P F^T + Q with F = [[I, dt I], [0, I]], written out on the blocks
-        ppc = P[:2, 2:] + dt * P[2:, 2:]
-        P[:2, :2] += dt * (P[:2, 2:] + P[2:, :2]) + dt * dt * P[2:, 2:]
-        P[:2, 2:] = ppc
-        P[2:, :2] = ppc.T
+        x0, x1, x2, x3 = x.tolist()
+        x[0] = x0 + (mn + x2) * dt
+        x[1] = x1 + (me + x3) * dt
+        # P <- F P F^T + Q with F = [[I, dt I], [0, I]], written out on the blocks:
+        # P_pp += dt (P_pc + P_cp) + dt^2 P_cc, P_pc = P_cp^T = P_pc + dt P_cc, diagonal + Q
+        (p00, p01, p02, p03), (p10, p11, p12, p13), (p20, p21, p22, p23), (p30, p31, p32, p33) = P.tolist()
+        dd = dt * dt
+        a02, a03, a12, a13 = p02 + dt * p22, p03 + dt * p23, p12 + dt * p32, p13 + dt * p33
         qp = p.position_noise_m2_s * dt
         qc = p.current_walk_m_s_sqrt_s ** 2 * dt
-        P[0, 0] += qp
-        P[1, 1] += qp
-        P[2, 2] += qc
-        P[3, 3] += qc
+        P[:] = ((p00 + (dt * (p02 + p20) + dd * p22) + qp, p01 + (dt * (p03 + p21) + dd * p23), a02, a03),
+                (p10 + (dt * (p12 + p30) + dd * p32), p11 + (dt * (p13 + p31) + dd * p33) + qp, a12, a13),
+                (a02, a12, p22 + qc, p23),
+                (a03, a13, p32, p33 + qc))
 
     # ------------------------------------------------------------------------------------------ updates
 
@@ -321,7 +375,18 @@ class LblEkf:
         P = a @ P @ a.T + k @ r @ k.T
         self.P = 0.5 * (P + P.T)
 
-    def update_range(
+    def update_range(self, range_m: float, sigma_m: float, beacon_ned: Sequence[float], vehicle_depth_m: float,
+                     ping_time_s: float, rx_time_s: float, *, beacon_id: object = None,
+                     sound_speed_m_s: float | None = None) -> RangeResult:
+        """One LBL reply (see _update_range); every outcome is also appended to `recent_ranges` as
+        (range_seq, rx_time_s, beacon_id, RangeResult), a read-only record for logging."""
+        res = self._update_range(range_m, sigma_m, beacon_ned, vehicle_depth_m, ping_time_s, rx_time_s,
+                                 beacon_id=beacon_id, sound_speed_m_s=sound_speed_m_s)
+        self.range_seq += 1
+        self.recent_ranges.append((self.range_seq, rx_time_s, beacon_id, res))
+        return res
+
+    def _update_range(
         self,
         range_m: float,
         sigma_m: float,
@@ -570,7 +635,8 @@ class LblEkf:
         return NavHealth(
             initialised=self.initialised,
             position_sigma_m=self.position_sigma(),
-            current_sigma_m_s=float(math.sqrt(max(0.0, float(np.linalg.eigvalsh(self.P[2:, 2:])[-1])))),
+            current_sigma_m_s=float(math.sqrt(max(0.0, _eigvalsh2_max(float(self.P[2, 2]), float(self.P[3, 2]),
+                                                                     float(self.P[3, 3]))))),
             accepted_range_rate_hz=rate,
             time_since_range_s=since,
             ranges_accepted=self.ranges_accepted,
