@@ -12,13 +12,11 @@ from enum import Enum
 
 import numpy as np
 
+from autopilot.nav.dock_estimator import RelativeFixFilter, RelativeFixParams
 from configs.autopilot import MissionConfig
-from guidance.homing import Circle, Polygon, PotentialParams, Workspace, plan_home
+from guidance.homing import Circle, Polygon, PotentialParams, Workspace, plan_home_from_pose
 from guidance.los import LosParams, LosState, los_step
 from guidance.vector_field import WeightSchedule, decimate, generate_docking_path
-
-
-_TERMINAL_MAX_RAD = math.radians(30.0)  # terminal homing: largest intercept angle onto the dock axis
 
 
 class Phase(str, Enum):
@@ -36,6 +34,8 @@ class DockEstimate:
     nodes_ne: np.ndarray  # (n, 2) node positions, the docking node at dock_index
     dock_index: int
     time_s: float
+    velocity_ne: tuple[float, float] = (0.0, 0.0)  # the dock origin's drift velocity
+    heading_rate_rad_s: float = 0.0  # the rate of its axis heading
 
 
 @dataclass(frozen=True)
@@ -65,6 +65,8 @@ class MissionOutput:
     xte_m: float = 0.0
     dist_to_dock_m: float = math.nan
     events: list[str] = field(default_factory=list)
+    terminal: bool = False  # terminal homing steers (the heading loop may then run faster: MissionConfig)
+    heading_rate_max_rad_s: float | None = None  # else: the heading reference's turn-rate limit for this phase
 
 
 class Mission:
@@ -81,23 +83,55 @@ class Mission:
         self.last_plan_t = -math.inf
         self.plan_dock_time = -math.inf
         self.plans = 0
+        self.rel_fix = RelativeFixFilter(self._fix_params())
+        self.current_lp: np.ndarray | None = None  # the estimated current, low-passed (terminal feed-forward)
+        self._t_current: float | None = None
+        self._fix_settings = settings
+        self.homing_goal: np.ndarray | None = None  # the approach point the homing plan goes to
+        self.homing_plan_t = -math.inf
+
+    def _fix_params(self) -> RelativeFixParams:
+        m = self.s.mission
+        return RelativeFixParams(m.terminal_fix_velocity_noise_m_s_sqrt_s, m.terminal_fix_bias_walk_m_s_sqrt_s,
+                                 m.terminal_fix_initial_bias_sigma_m_s, m.terminal_fix_gate, m.terminal_fix_max_age_s,
+                                 m.terminal_fix_sigma_floor_m)
+
+    def _relative_fix(self, t: float, fixes, v_rel_ne: np.ndarray | None) -> np.ndarray | None:
+        """The filtered vehicle-minus-dock position at t from this tick's terminal-homing fixes."""
+        if self._fix_settings is not self.s:  # new settings (a parameter write)
+            self.rel_fix.params, self._fix_settings = self._fix_params(), self.s
+        f = self.rel_fix
+        for t_fix, rel, cov in fixes:
+            f.predict(t_fix, v_rel_ne)
+            f.update(t_fix, rel, cov)
+        f.predict(t, v_rel_ne)
+        return f.position(t)
 
     def approach_point(self, dock: DockEstimate) -> np.ndarray:
         ax = np.array([math.cos(dock.heading_rad), math.sin(dock.heading_rad)])
         return np.array(dock.position_ned[:2]) - self.s.mission.approach_distance_m * ax
 
-    def _plan_homing(self, pos: np.ndarray, dock: DockEstimate, events: list[str]) -> None:
+    def _plan_homing(self, t: float, pos: np.ndarray, psi: float, dock: DockEstimate, events: list[str]) -> None:
+        """Plan (or replan) homing from the vehicle's pose to the approach point: a first turn it can fly
+        (plan_home_from_pose at homing_turn_radius_m). A failed first plan fails the mission; a failed replan
+        keeps the plan in progress."""
         goal = self.approach_point(dock)
         lo = np.minimum(pos, goal) - self.s.mission.planning_margin_m
         hi = np.maximum(pos, goal) + self.s.mission.planning_margin_m
         ws = Workspace(lo[0], hi[0], lo[1], hi[1], self.s.homing_resolution_m)
-        plan = plan_home(tuple(pos), tuple(goal), self.obstacles, ws, self.s.safety_radius_m, self.s.potential)
+        plan = plan_home_from_pose(tuple(pos), psi, tuple(goal), self.obstacles, ws, self.s.safety_radius_m,
+                                   self.s.potential, self.s.mission.homing_turn_radius_m)
         self.plans += 1
+        self.homing_plan_t = t
         if not plan.found:
-            self.phase = Phase.FAILED
-            events.append(f"homing: no path to the approach point ({plan.reason})")
+            if self.path is None:
+                self.phase = Phase.FAILED
+                events.append(f"homing: no path to the approach point ({plan.reason})")
+            else:
+                events.append(f"homing: no path to the moved approach point, keeping the plan ({plan.reason})")
             return
         self.path = plan.waypoints
+        self.homing_goal = goal
         self.los_state = LosState()
         events.append(f"homing: {len(plan.waypoints)} waypoints, {plan.length_m:.0f} m, clearance "
                       f"{plan.min_clearance_m:.1f} m")
@@ -119,27 +153,102 @@ class Mission:
         self.path = decimate(path.points, self.s.waypoint_spacing_m)
         self.los_state = LosState(y_int=self.los_state.y_int)
 
+    def terminal_heading(self, pos_ne: np.ndarray, psi: float, dock: DockEstimate, rel_dock_ne: np.ndarray | None,
+                         current_ne: np.ndarray | None, water_speed_m_s: float | None,
+                         nose_offset_m: float) -> tuple[float, float] | None:
+        """Terminal homing: (heading set-point, cross-track error of the nose) that bring the vehicle's nose onto
+        the live dock axis, or None once the nose is past the entrance plane.
+
+        The nose (nose_offset_m ahead of the navigation origin) is the point the judge of a docking looks at:
+        steering the origin onto the axis while crabbing against a cross-flow would put the nose beside it. The
+        nose's course relative to the dock frame is a line of sight onto the axis, chi = axis - atan(e / Delta),
+        with the lookahead Delta = gain * (distance to go) held within [min, max]: never shorter than the heading
+        loop can follow (a lookahead shrinking to a few metres makes the loop oscillate across the axis at the
+        end), never so long that the correction comes too late. The heading that gives that course is
+        chi - asin(w_perp / U), w the flow that carries the vehicle relative to the dock frame (the current,
+        minus the dock's drift, minus the motion of the turning axis at the vehicle, omega x r), U the speed
+        through the water: so the dock's drift and yaw rate and the current are fed forward instead of being
+        left to the cross-track error."""
+        m = self.s.mission
+        if rel_dock_ne is not None:
+            rx, ry = float(rel_dock_ne[0]), float(rel_dock_ne[1])
+        else:
+            rx, ry = float(pos_ne[0]) - dock.position_ned[0], float(pos_ne[1]) - dock.position_ned[1]
+        nx, ny = rx + nose_offset_m * math.cos(psi), ry + nose_offset_m * math.sin(psi)
+        ax, ay = math.cos(dock.heading_rad), math.sin(dock.heading_rad)
+        along = nx * ax + ny * ay
+        if along >= 0.0:
+            return None
+        # the axis where it will be when the nose arrives (the dock yaws at up to a degree per second): its
+        # heading predicted over the time to go, at most terminal_predict_max_s ahead; within that horizon the
+        # predicted line stands still, beyond it it turns with the dock
+        u = water_speed_m_s if water_speed_m_s is not None and water_speed_m_s > 0.1 else 1.0
+        t_go = -along / u
+        om = dock.heading_rate_rad_s
+        heading = dock.heading_rad + om * min(t_go, m.terminal_predict_max_s)
+        om_line = om if t_go > m.terminal_predict_max_s else 0.0
+        ax, ay = math.cos(heading), math.sin(heading)
+        along, xte = nx * ax + ny * ay, -nx * ay + ny * ax
+        delta = max(m.terminal_lookahead_min_m, min(m.terminal_lookahead_max_m, -m.terminal_lookahead_gain * along))
+        lim = m.terminal_max_intercept_rad
+        chi = heading - max(-lim, min(lim, math.atan(xte / delta)))
+        psi_d = chi
+        if current_ne is not None and water_speed_m_s is not None and water_speed_m_s > 0.1:
+            wn = float(current_ne[0]) - dock.velocity_ne[0] + om_line * ry
+            we = float(current_ne[1]) - dock.velocity_ne[1] - om_line * rx
+            w_perp = -wn * math.sin(chi) + we * math.cos(chi)
+            psi_d = chi - math.asin(max(-0.5, min(0.5, w_perp / water_speed_m_s)))
+        return (psi_d + math.pi) % (2.0 * math.pi) - math.pi, xte
+
     def step(self, t: float, pos_ne: np.ndarray, psi: float, speed: float, dock: DockEstimate | None,
-             rel_dock_ne: np.ndarray | None = None) -> MissionOutput:
+             rel_dock_ne: np.ndarray | None = None, *, current_ne: np.ndarray | None = None,
+             water_speed_m_s: float | None = None, nose_offset_m: float = 0.0, usbl_fixes=(),
+             rel_velocity_ne: np.ndarray | None = None) -> MissionOutput:
         """rel_dock_ne: the vehicle relative to the dock from the terminal-homing sensor (fresher and free of
-        the dock report's error), used in the terminal phase when given."""
+        the dock report's error), used in the terminal phase when given. usbl_fixes: this tick's fixes of that
+        sensor as (time, relative NE, 2x2 covariance); with rel_velocity_ne (the vehicle's ground velocity
+        minus the dock's drift velocity) they are filtered (RelativeFixFilter) and the filtered position
+        replaces rel_dock_ne while fresh. current_ne (the estimated current) and water_speed_m_s (the speed
+        through the water) let terminal homing compensate the cross-flow; nose_offset_m: the nose ahead of the
+        navigation origin (the point steered into the dock)."""
         s = self.s
         events: list[str] = []
+        if current_ne is not None:  # the filter's current moves with the hull's sideslip in turns: low-pass it
+            c = np.asarray(current_ne, dtype=float)[:2]
+            if self.current_lp is None or self._t_current is None:
+                self.current_lp = c.copy()
+            else:
+                a = min(1.0, max(0.0, t - self._t_current) / s.mission.terminal_current_filter_s)
+                self.current_lp = self.current_lp + a * (c - self.current_lp)
+            self._t_current = t
+            current_ne = self.current_lp
+        if rel_velocity_ne is not None:
+            filtered = self._relative_fix(t, usbl_fixes, rel_velocity_ne)
+            if filtered is not None:
+                rel_dock_ne = filtered
         depth_d, rpm = s.mission.cruise_depth_m, s.mission.cruise_rpm
         if self.phase is Phase.WAIT_DOCK:
             if dock is None:
                 return MissionOutput(psi, depth_d, rpm, self.phase, events=events)
             self.phase = Phase.HOMING
             events.append("mode HOMING")
-            self._plan_homing(pos_ne, dock, events)
+            self._plan_homing(t, pos_ne, psi, dock, events)
         if self.phase is Phase.ARRIVED and dock is not None:  # keep entering along the axis until told to stop
-            return MissionOutput(dock.heading_rad, dock.position_ned[2], s.mission.docking_rpm, self.phase,
-                                 events=events)
+            term = self.terminal_heading(pos_ne, psi, dock, rel_dock_ne, current_ne, water_speed_m_s, nose_offset_m)
+            return MissionOutput(dock.heading_rad if term is None else term[0], dock.position_ned[2],
+                                 s.mission.docking_rpm, self.phase, events=events, terminal=True)
         if self.phase is Phase.FAILED or self.path is None:
             return MissionOutput(psi, depth_d, rpm, self.phase, events=events)
         dist_dock = float(np.hypot(*(pos_ne - np.array(dock.position_ned[:2])))) if dock is not None else math.nan
         if self.phase is Phase.HOMING:
             goal = self.approach_point(dock)
+            shift = s.mission.homing_replan_shift_m
+            # the dock has yawed: its approach point moved; replanned while still farther from it than the
+            # approach distance (closer, chasing a moving point would make the vehicle loop)
+            if (shift > 0.0 and self.homing_goal is not None and float(np.hypot(*(goal - self.homing_goal))) >= shift
+                    and t - self.homing_plan_t >= s.mission.replan_period_s
+                    and float(np.hypot(*(pos_ne - goal))) > s.mission.approach_distance_m):
+                self._plan_homing(t, pos_ne, psi, dock, events)
             near = float(np.hypot(*(pos_ne - goal))) <= s.mission.approach_radius_m
             out, self.los_state = los_step(s.los, self.path, self.los_state, t, pos_ne)
             if near or out.done:
@@ -154,20 +263,14 @@ class Mission:
                 rpm = s.mission.docking_rpm
         out, self.los_state = los_step(s.los, self.path, self.los_state, t, pos_ne)
         psi_d, xte = out.psi_d_rad, out.xte_m
-        if self.phase is Phase.DOCKING and dist_dock <= s.mission.terminal_distance_m:
-            # terminal homing on the live dock estimate: line of sight onto the dock axis with a lookahead of
-            # half the distance still to go, so the cross-track error and the heading error shrink together
-            # however the dock has yawed since the last plan
-            ax, ay = math.cos(dock.heading_rad), math.sin(dock.heading_rad)
-            if rel_dock_ne is not None:
-                rx, ry = float(rel_dock_ne[0]), float(rel_dock_ne[1])
-            else:
-                rx, ry = pos_ne[0] - dock.position_ned[0], pos_ne[1] - dock.position_ned[1]
-            along, xte = rx * ax + ry * ay, -rx * ay + ry * ax
-            if along < 0.0:
-                corr = math.atan(xte / max(-0.5 * along, 3.0))
-                psi_d = dock.heading_rad - max(-_TERMINAL_MAX_RAD, min(_TERMINAL_MAX_RAD, corr))
+        terminal = self.phase is Phase.DOCKING and dist_dock <= s.mission.terminal_distance_m
+        if terminal:
+            # terminal homing on the live dock estimate, however the dock has yawed since the last plan
+            term = self.terminal_heading(pos_ne, psi, dock, rel_dock_ne, current_ne, water_speed_m_s, nose_offset_m)
+            psi_d, xte = (dock.heading_rad, 0.0) if term is None else term
         if out.done and self.phase is Phase.DOCKING:
             self.phase = Phase.ARRIVED
             events.append("docking: end of the path reached")
-        return MissionOutput(psi_d, depth_d, rpm, self.phase, xte, dist_dock, events)
+        rate = s.mission.homing_heading_ref_rate_max_rad_s
+        return MissionOutput(psi_d, depth_d, rpm, self.phase, xte, dist_dock, events, terminal,
+                             rate if self.phase is Phase.HOMING and rate > 0.0 else None)

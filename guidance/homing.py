@@ -36,6 +36,8 @@ __all__ = [
     "segment_clearance",
     "navigation_function",
     "plan_home",
+    "turn_arc",
+    "plan_home_from_pose",
 ]
 
 _MAX_CELLS = 4_000_000  # grid size guard (memory of the graph: ~8 edges per cell)
@@ -536,3 +538,119 @@ def plan_home(
     if clr < safety:
         reason += f"; minimum clearance {clr:.2f} m is below the safety radius (start or goal in the margin)"
     return HomingPlan(True, _ro(wps), reason, clr, expanded, len(cells), _ro(centres))
+
+
+# ------------------------------------------------------------------------------- planning from a pose
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def turn_arc(start_xy: Sequence[float], heading_rad: float, turn_rad: float, radius_m: float,
+             spacing_m: float) -> tuple[np.ndarray, float]:
+    """Points (k, 2) of a circular arc of radius radius_m from a pose, turning by turn_rad (> 0: to starboard,
+    the heading increasing), at most spacing_m apart (the start point first, the end point last), and the
+    heading at its end."""
+    x0, y0 = float(start_xy[0]), float(start_xy[1])
+    s = 1.0 if turn_rad >= 0.0 else -1.0
+    sweep = abs(float(turn_rad))
+    n = max(1, int(math.ceil(radius_m * sweep / max(spacing_m, 1e-6))))
+    phi = np.linspace(0.0, sweep, n + 1)
+    a0 = heading_rad + s * 0.5 * math.pi  # from the start towards the centre
+    cx, cy = x0 + radius_m * math.cos(a0), y0 + radius_m * math.sin(a0)
+    ang = a0 + s * phi
+    pts = np.column_stack([cx - radius_m * np.cos(ang), cy - radius_m * np.sin(ang)])
+    pts[0] = (x0, y0)
+    return pts, _wrap(heading_rad + s * sweep)
+
+
+def _points_clearance(pts: np.ndarray, obstacles: Sequence[Obstacle]) -> float:
+    if not obstacles or len(pts) == 0:
+        return math.inf
+    return float(min(distance_to_obstacle(pts, ob).min() for ob in obstacles))
+
+
+def plan_home_from_pose(
+    start_xy: Sequence[float],
+    start_heading_rad: float,
+    goal_xy: Sequence[float],
+    obstacles: Sequence[Obstacle],
+    workspace: Workspace,
+    safety_radius_m: float,
+    params: PotentialParams,
+    turn_radius_m: float,
+    turn_step_rad: float = math.radians(15.0),
+) -> HomingPlan:
+    """A homing plan (plan_home) that a vehicle at the start pose can fly: it turns on a circle of at least
+    turn_radius_m, so a first leg that needs a large turn towards a near obstacle would take it into the
+    obstacle before it is on the leg.
+
+    Candidates: an arc from the start pose turning by theta (0, +-turn_step, ... +-pi, both sides) at
+    turn_radius_m, then the NF1 plan (one wavefront from the goal for all) from the arc's end. A candidate is
+    feasible when its arc and the turn it still needs at the arc's end onto its first leg (again flown at
+    turn_radius_m) keep the safety radius from every obstacle (or, when the start is already closer than
+    that, the start's clearance); its cost is the arc length, plus the plan's length, plus turn_radius_m times
+    that remaining turn. The cheapest feasible candidate is returned, its waypoints the arc's points (about a
+    quarter of the radius apart) followed by the plan's; when no candidate is feasible, the plain plan_home
+    from the start. theta = 0 with no remaining turn is plan_home's own plan."""
+    start = _finite_pair(start_xy, "start_xy")
+    goal = _finite_pair(goal_xy, "goal_xy")
+    h0 = float(start_heading_rad)
+    if not (math.isfinite(h0) and math.isfinite(float(turn_radius_m)) and turn_radius_m > 0.0 and turn_step_rad > 0.0):
+        raise ValueError("start heading must be finite; turn radius and turn step must be > 0")
+    _check_safety(safety_radius_m)
+    safety = float(safety_radius_m)
+    obstacles = tuple(obstacles)
+    plain = plan_home(start, goal, obstacles, workspace, safety, params)
+    if not plain.found:
+        return plain
+    g = _build_grid(obstacles, workspace, safety, params)
+    gcell, _ = _snap(goal, g, obstacles, "goal")
+    nf1 = _nf1(g, gcell, params.repulsive_weight)
+    need = min(safety, _points_clearance(np.array([start]), obstacles))
+    R = float(turn_radius_m)
+    spacing = 0.25 * R
+    n = int(math.floor(math.pi / turn_step_rad + 1e-9))
+    thetas = [0.0] + [s * k * turn_step_rad for k in range(1, n + 1) for s in (1.0, -1.0)]
+    best: tuple[float, np.ndarray, int, np.ndarray] | None = None
+    for th in thetas:
+        arc, hq = turn_arc(start, h0, th, R, spacing)
+        q = (float(arc[-1, 0]), float(arc[-1, 1]))
+        if th != 0.0 and (not workspace.contains(q) or _points_clearance(arc, obstacles) < need):
+            continue
+        if th == 0.0:
+            wps, cells, centres = plain.waypoints, plain.grid_path_cells, plain.grid_path_xy
+        else:
+            qcell, _ = _snap(q, g, obstacles, "start")
+            if qcell is None or not np.isfinite(nf1[qcell]):
+                continue
+            cl = _descend(nf1, qcell)
+            centres = np.array([(g.xc[i], g.yc[j]) for j, i in cl])
+            pts = np.vstack([np.array(q)[None], centres, np.array(goal)[None]])
+            keep = np.ones(len(pts), bool)
+            keep[1:] = np.any(np.diff(pts, axis=0) != 0.0, axis=1)
+            pts = pts[keep]
+            wps = _string_pull(pts, obstacles, safety) if len(pts) > 1 else pts
+            cells = len(cl)
+        if len(wps) > 1:
+            d = wps[1] - wps[0]
+            rem = _wrap(math.atan2(d[1], d[0]) - hq) if np.any(d != 0.0) else 0.0
+            turn_in, _ = turn_arc(wps[0], hq, rem, R, spacing)
+            if _points_clearance(turn_in, obstacles) < need:
+                continue
+        else:
+            rem = 0.0
+        cost = R * abs(th) + float(np.sum(np.hypot(*np.diff(wps, axis=0).T))) + R * abs(rem)
+        if best is None or cost < best[0]:
+            full = np.vstack([arc[:-1], wps]) if th != 0.0 else np.asarray(wps)
+            best = (cost, full, cells, centres, th)
+    if best is None:
+        return plain
+    _, full, cells, centres, th = best
+    if len(full) > 1 and obstacles:
+        clr = float(segments_clearance(full[:-1], full[1:], obstacles).min())
+    else:
+        clr = _points_clearance(full, obstacles)
+    reason = f"path found (from the start pose: an arc of {math.degrees(th):+.0f} deg first)" if th else plain.reason
+    return HomingPlan(True, _ro(full), reason, clr, plain.cells_expanded, cells, _ro(centres))

@@ -31,7 +31,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-__all__ = ["DockParams", "DockEstimate", "UsblPosition", "DockEstimator", "usbl_relative", "wrap_pi"]
+__all__ = ["DockParams", "DockEstimate", "UsblPosition", "DockEstimator", "RelativeFixParams", "RelativeFixFilter",
+           "usbl_relative", "wrap_pi"]
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
@@ -290,3 +291,109 @@ class DockEstimator:
             return None
         v, c = rel
         return UsblPosition(float(time_s), est.position_ned + v, c + est.position_cov, v, c)
+
+
+@dataclass(frozen=True)
+class RelativeFixParams:
+    """Settings of RelativeFixFilter (configs/autopilot.toml [mission] terminal_fix_*)."""
+
+    velocity_noise_m_s_sqrt_s: float = 0.05  # white error of the relative-velocity input (position random walk)
+    bias_walk_m_s_sqrt_s: float = 0.005  # random walk of its slowly varying part (the estimated bias)
+    initial_bias_sigma_m_s: float = 0.05
+    gate: float = 13.8  # chi-square gate of a fix (2 dof)
+    max_age_s: float = 5.0  # no accepted fix for this long: the estimate is stale and the next fix restarts it
+    sigma_floor_m: float = 0.05  # a fix is never taken as more precise than this per axis
+
+
+class RelativeFixFilter:
+    """The vehicle relative to the dock origin (north, east) from the terminal-homing sensor's fixes (USBL,
+    ~1 Hz, bearing noise ~1 deg: 0.35 m sideways at 20 m), dead-reckoned between them on the velocity
+    relative to the dock (the vehicle's ground velocity minus the dock's drift velocity, both estimated) plus
+    a bias state that takes up the slowly varying error of that velocity. A Kalman filter on
+    x = [r_n, r_e, b_n, b_e]: r_dot = v_rel + b, b a random walk; a fix measures r with the fix's own
+    covariance (usbl_relative), gated at `gate`; rejections are counted. Pure numpy, times in seconds."""
+
+    def __init__(self, params: RelativeFixParams | None = None) -> None:
+        self.params = params if params is not None else RelativeFixParams()
+        self.x = np.zeros(4)
+        self.P = np.eye(4)
+        self.t: float | None = None  # time of the state
+        self.t_fix: float | None = None  # time of the last accepted fix
+        self.v_rel = np.zeros(2)  # the last relative-velocity input
+        self.accepted = 0
+        self.rejected = 0
+
+    @property
+    def initialised(self) -> bool:
+        return self.t is not None
+
+    def reset(self) -> None:
+        self.t = self.t_fix = None
+
+    def predict(self, t: float, v_rel_ne: Sequence[float] | None = None) -> None:
+        """Carry the estimate to time t on v_rel_ne (the last velocity given when None); a time going back is
+        ignored."""
+        if v_rel_ne is not None:
+            v = np.asarray(v_rel_ne, dtype=float).reshape(2)
+            if np.all(np.isfinite(v)):
+                self.v_rel = v
+        if self.t is None or not math.isfinite(t) or t <= self.t:
+            return
+        dt = t - self.t
+        p = self.params
+        self.x[:2] += (self.v_rel + self.x[2:]) * dt
+        f = np.eye(4)
+        f[0, 2] = f[1, 3] = dt
+        q = np.diag([p.velocity_noise_m_s_sqrt_s ** 2 * dt] * 2 + [p.bias_walk_m_s_sqrt_s ** 2 * dt] * 2)
+        self.P = f @ self.P @ f.T + q
+        self.t = t
+
+    def update(self, t: float, rel_ne: Sequence[float], cov: np.ndarray) -> bool:
+        """One fix valid at t (relative position and its 2x2 covariance); True when accepted. A stale or
+        uninitialised filter starts from the fix."""
+        p = self.params
+        try:
+            z = np.asarray(rel_ne, dtype=float).reshape(2)
+            r = np.asarray(cov, dtype=float).reshape(2, 2) + p.sigma_floor_m ** 2 * np.eye(2)
+        except (TypeError, ValueError):
+            self.rejected += 1
+            return False
+        if not (math.isfinite(t) and np.all(np.isfinite(z)) and np.all(np.isfinite(r))):
+            self.rejected += 1
+            return False
+        if self.t is None or self.t_fix is None or t - self.t_fix > p.max_age_s:
+            self.x = np.concatenate([z, np.zeros(2)])
+            self.P = np.zeros((4, 4))
+            self.P[:2, :2] = r
+            self.P[2, 2] = self.P[3, 3] = p.initial_bias_sigma_m_s ** 2
+            self.t = self.t_fix = float(t)
+            self.accepted += 1
+            return True
+        self.predict(t)
+        y = z - self.x[:2]
+        s = self.P[:2, :2] + r
+        try:
+            s_inv = np.linalg.inv(s)
+        except np.linalg.LinAlgError:
+            self.rejected += 1
+            return False
+        if float(y @ s_inv @ y) > p.gate:
+            self.rejected += 1
+            return False
+        k = self.P[:, :2] @ s_inv
+        self.x = self.x + k @ y
+        a = np.eye(4)
+        a[:, :2] -= k
+        P = a @ self.P @ a.T + k @ r @ k.T  # Joseph form
+        self.P = 0.5 * (P + P.T)
+        self.t_fix = max(self.t_fix, float(t))
+        self.accepted += 1
+        return True
+
+    def position(self, t: float) -> np.ndarray | None:
+        """The relative position at t (carried on from the state's time on the last velocity), or None when
+        stale (no accepted fix within max_age_s) or never started."""
+        if self.t is None or self.t_fix is None or t - self.t_fix > self.params.max_age_s:
+            return None
+        dt = max(0.0, t - self.t)
+        return self.x[:2] + (self.v_rel + self.x[2:]) * dt

@@ -1,0 +1,187 @@
+"""In-process lockstep harness: the autopilot and the simulator in one process, step for step as the two
+processes run them over MAVLink and CAN (`sitl.app.run` and `autopilot.daemon.run` in lockstep), judged by the
+scenario's judge. It exists to run many scenarios quickly (the seeded sweep of sitl.variations) without sockets.
+
+Per simulator step, in the two processes' order:
+  world.sense() -> the step's MAVLink messages (sitl.sim_link.step_messages, HIL_SENSOR last), each packed and
+  decoded again (the wire's float32 rounding) and fed to autopilot.inputs.InputCollector -> on HIL_SENSOR the
+  daemon's tick: the fin node's FIN_STATUS of the last step to ap.on_fin_status, ap.tick, the command encoded
+  as FIN_CMD (the DBC's quantisation) -> the fin node takes it -> world.advance(node.actuator_command(t)) ->
+  the fin node's FIN_STATUS of the executed step (read by the next tick).
+The truth log is the simulator's, so `truth_sha256` can be compared with a two-process run's sitl_result.json.
+
+    python -m benchmarks.inproc                       # the default scenario
+    python -m benchmarks.inproc --sweep 20 --seed 1 [--jobs 2] [--json PATH]
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any, Callable
+
+from benchmarks.common import write_json
+from configs.scenario import DEFAULT_SCENARIO, Scenario, load_scenario
+
+Probe = Callable[[Any, Any, Any], None]  # probe(world, autopilot, tick_output) after every tick
+
+
+def build_autopilot(law: str | None = None):
+    """The Autopilot exactly as `auv-autopilot --arm --mode AUTO` builds it from the configs."""
+    from autopilot.__main__ import build
+    from configs.autopilot import DEFAULT_AUTOPILOT
+
+    # no_state: the shipped configs only, never parameters saved by an earlier daemon in the user's state folder
+    args = argparse.Namespace(config=DEFAULT_AUTOPILOT, law=law, arm=True, mode="AUTO", can_profile=None,
+                              can_port=None, params=None, no_state=True)
+    _, ap, _ = build(args)
+    return ap
+
+
+def run_scenario(scenario: Scenario, *, law: str | None = None, probe: Probe | None = None,
+                 truth: bool = True) -> dict:
+    """One lockstep run to the judge's decision; the result dict has sitl_result.json's main fields."""
+    from autopilot.inputs import InputCollector
+    from drivers.fin_codec import FIN_STATUS_ID, FinCodec, FinCommand, FrameError, next_counter
+    from drivers.mavlink_dialect import load_dialect
+    from sitl.app import SIM_COMPONENT_ID, SIM_SYSTEM_ID
+    from sitl.fin_node import FinNode
+    from sitl.sim_link import step_messages, usec
+    from sitl.truth_log import TruthLog
+    from sitl.world import World
+
+    wall0 = time.perf_counter()
+    mod = load_dialect()
+    tx = mod.MAVLink(None, srcSystem=SIM_SYSTEM_ID, srcComponent=SIM_COMPONENT_ID)
+    rx = mod.MAVLink(None, srcSystem=1, srcComponent=1)
+    world = World(scenario)
+    codec = FinCodec()
+    node = FinNode(codec, scenario.fin_node.command_timeout_s, scenario.fin_node.heartbeat_period_s)
+    ap = build_autopilot(law)
+    inputs = InputCollector()
+    log = TruthLog() if truth else None
+    sound = scenario.lbl.sound_speed_m_s
+    counter = 0
+    status_frames: list = []  # FIN_STATUS frames on the bus, not yet read by the autopilot
+    next_status_t = 0.0
+    modes: list[tuple[float, str]] = []
+    events: list[tuple[float, str]] = []
+    ticks = 0
+    while world.result is None:
+        t = world.t_s
+        sensed = world.sense()
+        status = None
+        if t + 1e-9 >= next_status_t:
+            status = (usec(t), world.step_index, 0, 0, 0.0, 1)
+            next_status_t += 1.0
+        for m in step_messages(tx, sensed, sound, status=status):
+            inputs.feed(rx.decode(bytearray(m.pack(tx))))  # through the wire format: float32 fields, as received
+            if not inputs.tick_ready:
+                continue
+            snap = inputs.take()
+            tt = snap.t_s
+            for f in status_frames:
+                try:
+                    st = codec.decode_status(f)
+                except FrameError:
+                    continue
+                ap.on_fin_status(tt, (st.rudder_rad, st.stern_rad, st.bow_port_rad, st.bow_stbd_rad), st.faults)
+            status_frames.clear()
+            out = ap.tick(tt, snap)
+            ticks += 1
+            counter = next_counter(counter)
+            c = out.command
+            node.on_frame(codec.encode_command(FinCommand(c[0], c[1], c[2], c[3], c[4], counter)), t)
+            events.extend((tt, e) for e in out.events)
+            if not modes or modes[-1][1] != out.mode.value:
+                modes.append((tt, out.mode.value))
+            if probe is not None:
+                probe(world, ap, out)
+        command = node.actuator_command(t)
+        if log is not None:
+            log.add_parts(world.truth_parts(command), sensed.ranges)
+        world.advance(command)
+        f = node.status_frame(world.x[12:17], world.t_s)
+        if f.arbitration_id == FIN_STATUS_ID:
+            status_frames.append(f)
+        node.heartbeat_frame(world.t_s)  # the node's heartbeat (the autopilot does not read it)
+    r = world.result
+    return {
+        "docked": bool(r.docked), "reason": r.reason, "time_s": r.time_s,
+        "entrance": {"lateral_err_m": r.lateral_err_m, "vertical_err_m": r.vertical_err_m,
+                     "heading_err_deg": r.heading_err_deg, "pitch_err_deg": r.pitch_err_deg,
+                     "speed_m_s": r.speed_m_s},
+        "detail": r.detail, "steps": world.step_index, "ticks": ticks, "seed": scenario.run.seed,
+        "modes": modes, "events": events, "final_mode": ap.mode.value, "failsafes": dict(ap.failsafes.active),
+        "truth_sha256": log.sha256() if log is not None else None, "wall_s": time.perf_counter() - wall0,
+    }
+
+
+def sweep_scenario(sweep_seed: int, index: int, base_path: Path = DEFAULT_SCENARIO) -> Scenario:
+    from sitl.variations import vary_scenario
+
+    return vary_scenario(load_scenario(base_path), sweep_seed, index)
+
+
+def _sweep_job(job: tuple[int, int, str, str | None]) -> dict:
+    sweep_seed, index, base, law = job
+    res = run_scenario(sweep_scenario(sweep_seed, index, Path(base)), law=law, truth=False)
+    res["index"] = index
+    return res
+
+
+def _line(label: str, res: dict) -> str:
+    e = res["entrance"]
+    return (f"{label:>6}  {'DOCKED' if res['docked'] else 'miss  '}  {res['reason']:<22} lateral {e['lateral_err_m']:+6.2f} m"
+            f"  vertical {e['vertical_err_m']:+5.2f} m  heading {e['heading_err_deg']:+6.1f} deg  speed "
+            f"{e['speed_m_s']:4.2f} m/s  t {res['time_s']:6.1f} s  (wall {res['wall_s']:.0f} s)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.inproc", description=__doc__.split("\n\n")[0])
+    p.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="the (base) scenario file")
+    p.add_argument("--sweep", type=int, default=0, metavar="N", help="run N seeded variations (sitl.variations)")
+    p.add_argument("--seed", type=int, default=1, help="the sweep seed")
+    p.add_argument("--start", type=int, default=0, help="first variation index")
+    p.add_argument("--jobs", type=int, default=1, choices=(1, 2), help="worker processes (at most 2)")
+    p.add_argument("--law", default=None, help="control law (default from configs/control.toml)")
+    p.add_argument("--json", type=Path, default=None, help="write the results here")
+    args = p.parse_args(argv)
+    if args.sweep <= 0:
+        res = run_scenario(load_scenario(args.scenario), law=args.law)
+        print(_line("base", res), flush=True)
+        print(f"truth_sha256 {res['truth_sha256']}")
+        if args.json is not None:
+            write_json(args.json, {"runs": [res]})
+        return 0 if res["docked"] else 1
+    jobs = [(args.seed, i, str(args.scenario), args.law) for i in range(args.start, args.start + args.sweep)]
+    results: list[dict] = []
+    if args.jobs == 1:
+        it = map(_sweep_job, jobs)
+        pool = None
+    else:
+        pool = ProcessPoolExecutor(max_workers=args.jobs)
+        it = pool.map(_sweep_job, jobs)
+    try:
+        for res in it:
+            results.append(res)
+            print(_line(f"#{res['index']}", res), flush=True)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    docked = sum(r["docked"] for r in results)
+    lat = [abs(r["entrance"]["lateral_err_m"]) for r in results]
+    print(f"docked {docked} of {len(results)} ({100.0 * docked / len(results):.0f} %), sweep seed {args.seed}; "
+          f"|lateral| median {sorted(lat)[len(lat) // 2]:.2f} m, max {max(lat):.2f} m")
+    if args.json is not None:
+        write_json(args.json, {"sweep_seed": args.seed, "docked": docked, "runs": len(results),
+                               "success_rate": docked / len(results),
+                               "results": [{k: v for k, v in r.items() if k not in ("events",)} for r in results]},
+                   allow_nan=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
