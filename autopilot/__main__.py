@@ -2,48 +2,93 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
 from configs.autopilot import DEFAULT_AUTOPILOT, load_autopilot
 from configs.can import load_can_profile
-from configs.control import LAWS, load_control
-from configs.docking import load_docking
-from configs.homing import load_homing
-from configs.los import load_los
+from configs.control import DEFAULT_CONTROL, LAWS, load_control
+from configs.docking import DEFAULT_DOCKING, load_docking
+from configs.homing import DEFAULT_HOMING, load_homing
+from configs.los import DEFAULT_LOS, load_los
 from configs.scenario import load_chart_obstacles
-from configs.schema import ConfigError
+from configs.schema import ConfigError, read_toml
 from configs.vehicle import load_vehicle
 
+LOADERS = {"autopilot": load_autopilot, "control": load_control, "los": load_los, "docking": load_docking,
+           "homing": load_homing}
 
-def build(args: argparse.Namespace):
-    from autopilot.core import Autopilot, Mode
+
+def default_state_dir() -> Path:
+    """Where the parameter and mission stores live: $AUV_STATE_DIR, else $XDG_STATE_HOME/auv-autopilot, else
+    ~/.local/state/auv-autopilot."""
+    if os.environ.get("AUV_STATE_DIR"):
+        return Path(os.environ["AUV_STATE_DIR"])
+    base = os.environ.get("XDG_STATE_HOME") or str(Path.home() / ".local" / "state")
+    return Path(base) / "auv-autopilot"
+
+
+def mission_settings(objects: dict):
+    """The mission's settings from the parsed autopilot, homing, docking and LoS configs."""
     from autopilot.mission import MissionSettings
-    from autopilot.nav.dock_estimator import DockParams
-    from autopilot.nav.ekf import EkfParams
     from guidance.homing import PotentialParams
     from guidance.los import LosParams
     from guidance.vector_field import WeightSchedule
 
-    cfg = load_autopilot(args.config)
-    vehicle = load_vehicle(cfg.vehicle_file)
-    control = load_control()
-    hom, dock, m = load_homing(), load_docking(), cfg.mission
-    settings = MissionSettings(
+    hom, dock, m = objects["homing"], objects["docking"], objects["autopilot"].mission
+    return MissionSettings(
         mission=m, homing_resolution_m=hom.resolution_m, safety_radius_m=hom.safety_radius_m,
         potential=PotentialParams(**hom.potential_kwargs()), schedule=WeightSchedule(**dock.schedule_args()),
         turn_radius_m=dock.turn_radius_m, path_step_s=dock.step_s, arrive_radius_m=dock.arrive_radius_m,
         path_max_time_s=dock.max_time_s, capture_radius_m=dock.capture_radius_m,
-        waypoint_spacing_m=dock.waypoint_spacing_m, los=LosParams(**load_los()))
+        waypoint_spacing_m=dock.waypoint_spacing_m, los=LosParams(**objects["los"]))
+
+
+def param_store(args: argparse.Namespace):
+    """The parameter store over the config files, with the --law override and the saved parameters applied."""
+    from autopilot.gcs.params import ParamStore
+
+    paths = {"autopilot": Path(args.config), "control": DEFAULT_CONTROL, "los": DEFAULT_LOS,
+             "docking": DEFAULT_DOCKING, "homing": DEFAULT_HOMING}
+    docs = {k: read_toml(p) for k, p in paths.items()}
+    if getattr(args, "law", None):
+        docs["control"]["law"] = args.law
+    store = getattr(args, "params", None)
+    if store is None and not getattr(args, "no_state", False):
+        store = default_state_dir() / "params.json"
+    ps = ParamStore(paths, LOADERS, store, docs)
+    ps.load_store()
+    return ps
+
+
+def build(args: argparse.Namespace):
+    from autopilot.core import Autopilot, Mode
+
+    params = param_store(args)
+    obj = params.objects
+    cfg = obj["autopilot"]
+    vehicle = load_vehicle(cfg.vehicle_file)
     ekf_params, dock_params = _navigation_params()
-    ap = Autopilot(cfg, vehicle, control, settings, load_chart_obstacles(cfg.chart_file), ekf_params, dock_params,
-                   law=args.law)
+    ap = Autopilot(cfg, vehicle, obj["control"], mission_settings(obj), load_chart_obstacles(cfg.chart_file),
+                   ekf_params, dock_params)
+    ap.params = params
     if args.arm:
         ap.arm(True)
     if args.mode:
         ap.set_mode(Mode(args.mode))
     profile = load_can_profile(args.can_profile or None, port=args.can_port)
     return cfg, ap, profile
+
+
+def apply_params(ap, params, source: str) -> list[str]:
+    """Make an accepted parameter write take effect at the next tick."""
+    obj = params.objects
+    if source == "control":
+        return [ap.reconfigure_control(obj["control"])]
+    if source in ("autopilot", "los", "docking", "homing"):
+        return ap.reconfigure(obj["autopilot"], mission_settings(obj))
+    return []
 
 
 def _navigation_params():
@@ -56,6 +101,40 @@ def _navigation_params():
     return EkfParams(**nav.ekf), DockParams(**nav.dock)
 
 
+def make_gcs(args: argparse.Namespace, cfg, ap, rate_hz: float, log):
+    """The ground-station server on the configured (or --gcs) links, or None when there are none."""
+    urls = args.gcs if args.gcs is not None else list(cfg.gcs.urls)
+    urls = [u for u in urls if u and u != "none"]
+    if not urls:
+        return None
+    from autopilot.gcs.missions import MissionServer
+    from autopilot.gcs.server import GcsServer
+    from autopilot.gcs.telemetry import Origin
+    from drivers.gcs_link import GcsLink, load_signing_key
+    from drivers.tlog import TlogWriter
+
+    g = cfg.gcs
+    key_file = args.signing_key_file if args.signing_key_file is not None else g.signing_key_file
+    key = load_signing_key(key_file) if key_file else None
+    tlog = TlogWriter(args.tlog) if args.tlog else None
+    store = args.mission_store if args.mission_store is not None else (
+        None if args.no_state else default_state_dir() / "mission.json")
+    missions = MissionServer(store, g.origin_lat_deg, g.origin_lon_deg, cfg.failsafe.max_depth_m,
+                             g.mission_max_range_m, capacity=g.mission_capacity, system_id=g.system_id,
+                             component_id=1)
+    links = [GcsLink(u, system_id=g.system_id, tlog=tlog, signing_key=key, may_be_unsigned=GcsServer.may_be_unsigned)
+             for u in urls]
+    server = GcsServer(ap, links, ap.params, system_id=g.system_id, origin=Origin(g.origin_lat_deg, g.origin_lon_deg),
+                       stream_hz=g.stream_hz,
+                       apply_param=lambda source: apply_params(ap, ap.params, source), missions=missions,
+                       fin_max_rad=ap.vehicle.fin_max_rad, rpm_max=ap.vehicle.prop_max_rpm, rate_hz=rate_hz, log=log)
+    server.tlog = tlog
+    missions.broadcast = server.broadcast
+    for m in ap.params.load_messages:
+        server.text(4, m)
+    return server
+
+
 def main(argv: list[str] | None = None) -> int:
     ap_ = argparse.ArgumentParser(prog="auv-autopilot", description="AUV autopilot daemon")
     ap_.add_argument("--config", type=Path, default=DEFAULT_AUTOPILOT)
@@ -63,37 +142,56 @@ def main(argv: list[str] | None = None) -> int:
     ap_.add_argument("--can-profile", default=None)
     ap_.add_argument("--can-port", type=int, default=None)
     ap_.add_argument("--law", choices=LAWS, default=None, help="control law (default from configs/control.toml)")
-    ap_.add_argument("--arm", action="store_true", help="arm at start (no ground station yet)")
+    ap_.add_argument("--arm", action="store_true", help="arm at start (a ground station can arm instead)")
     ap_.add_argument("--mode", choices=["MANUAL", "HOLD", "AUTO", "HOMING", "DOCKING", "SURFACE"], default=None)
     mode = ap_.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", action="store_true", default=None)
     mode.add_argument("--realtime", action="store_true")
     ap_.add_argument("--rate", type=float, default=None, help="loop rate in Hz (10-200)")
+    ap_.add_argument("--gcs", action="append", default=None, metavar="URL",
+                     help="ground-station link (repeatable): udpout:HOST:PORT, udpin:HOST:PORT or tcpin:HOST:PORT; "
+                          "replaces [gcs] urls of the config; 'none' for no link")
+    ap_.add_argument("--tlog", type=Path, default=None, help="write the ground-station links (both ways) here")
+    ap_.add_argument("--params", type=Path, default=None, help="parameter store (default: STATE_DIR/params.json)")
+    ap_.add_argument("--mission-store", type=Path, default=None, help="mission store (default: STATE_DIR/mission.json)")
+    ap_.add_argument("--no-state", action="store_true", help="keep no parameter or mission store")
+    ap_.add_argument("--signing-key-file", type=Path, default=None,
+                     help="MAVLink 2 signing key (64 hex digits); state-changing messages must then be signed")
+    ap_.add_argument("--flight-log", type=Path, default=None, help="write the flight log (.npz) here at exit")
     ap_.add_argument("--out", type=Path, default=None, help="write autopilot.json (modes, events) here")
     ap_.add_argument("--idle-timeout", type=float, default=10.0,
                      help="lockstep: stop when the simulator has been silent this long (wall seconds)")
     ap_.add_argument("--quiet", action="store_true")
     args = ap_.parse_args(argv)
+    log = (lambda s: None) if args.quiet else (lambda s: print(s, flush=True))
     try:
         cfg, ap, profile = build(args)
-    except (ConfigError, ValueError) as exc:
+        rate = args.rate if args.rate is not None else cfg.rate_hz
+        if not 10.0 <= rate <= 200.0:
+            raise ValueError("--rate must be within 10-200 Hz")
+        gcs = make_gcs(args, cfg, ap, rate, log)
+    except (ConfigError, ValueError, OSError) as exc:
         print(f"auv-autopilot: {exc}", file=sys.stderr)
-        return 2
-    rate = args.rate if args.rate is not None else cfg.rate_hz
-    if not 10.0 <= rate <= 200.0:
-        print("auv-autopilot: --rate must be within 10-200 Hz", file=sys.stderr)
         return 2
     lockstep = cfg.lockstep if not args.realtime else False
     from autopilot.daemon import run
     from drivers.can_bus import open_bus
 
+    flight_log = None
+    if args.flight_log is not None:
+        from autopilot.flight_log import FlightLog
+
+        flight_log = FlightLog()
     bus = open_bus(profile)
     try:
         run(ap, sim_url=args.sim_url or cfg.sim_url, can_bus=bus, lockstep=lockstep, rate_hz=rate, out_dir=args.out,
-            idle_timeout_s=args.idle_timeout,
-            log=(lambda s: None) if args.quiet else (lambda s: print(s, flush=True)))
+            idle_timeout_s=args.idle_timeout, log=log, gcs=gcs, flight_log=flight_log)
     finally:
         bus.shutdown()
+        if gcs is not None and getattr(gcs, "tlog", None) is not None:
+            gcs.tlog.close()
+        if flight_log is not None:
+            flight_log.save(args.flight_log)
     return 0
 
 

@@ -15,6 +15,7 @@ from autopilot.mission import DockEstimate as MissionDock
 from autopilot.mission import Mission, MissionSettings, Phase
 from autopilot.nav.dock_estimator import DockEstimator, DockParams
 from autopilot.nav.ekf import EkfParams, LblEkf, body_to_ned, water_speed_from_rpm
+from autopilot.sequencer import Sequencer
 from autopilot.steering import Steering
 from autopilot.supervision import Failsafes, FinSupervisor
 from configs.autopilot import AutopilotConfig
@@ -51,12 +52,14 @@ class Autopilot:
         self.vehicle = vehicle
         self.steering = Steering(vehicle, control, law)
         self.mission = Mission(mission, obstacles)
+        self.sequencer = Sequencer(mission.los, mission.los.acceptance_radius_m)
         self.ekf = LblEkf(ekf_params)
         self.dock = DockEstimator(dock_params)
         f = cfg.failsafe
         self.fins = FinSupervisor(f.fin_status_timeout_s, f.fin_mismatch_rad, f.fin_mismatch_s)
         self.failsafes = Failsafes(f.nav_silence_s, f.nav_sigma_m, f.max_depth_m,
                                    {"nav": f.action_nav, "fin": f.action_fin, "depth": f.action_depth})
+        self.params = None  # the parameter store, when the daemon has one (autopilot.gcs.params.ParamStore)
         self.armed = False
         self.mode = Mode.MANUAL
         self.started_s: float | None = None
@@ -68,6 +71,13 @@ class Autopilot:
         self.usbl_rel: tuple[float, np.ndarray] | None = None  # (time, vehicle minus dock origin, NE)
         self.stage_ns = [0, 0, 0]  # bookkeeping of the last tick: navigation, guidance (with modes), control
         self.t_prev: float | None = None
+        # the latest inputs and outputs, for the ground station's telemetry (read-only outside the tick)
+        self.last_t: float | None = None
+        self.last_att = None
+        self.last_depth_m: float | None = None
+        self.last_steering = None  # SteeringOutput of the last controlled tick
+        self.last_psi_d_rad = math.nan
+        self.last_depth_d_m = math.nan
         # surge model for the speed through the water: (m - X_udot) u_dot = r2 cd0 (|k n| k n - |u| u)
         self._m11 = vehicle.mass_matrix()[0, 0]
         self._surge_drag = vehicle.r(2) * vehicle.prop_cd0
@@ -83,6 +93,37 @@ class Autopilot:
         self.hold_psi = self.hold_depth = None
         return f"mode {self.mode.value}"
 
+    def reconfigure_control(self, control: ControlConfig) -> str:
+        """New control gains or law (a parameter write): the laws are rebuilt from the next tick on; their
+        integrators start again from zero and the reference models continue."""
+        old = self.steering
+        self.steering = Steering(self.vehicle, control, None)
+        self.steering.ref_h, self.steering.ref_d, self.steering.t_prev = old.ref_h, old.ref_d, old.t_prev
+        return f"control: {self.steering.law_name} with new gains"
+
+    def reconfigure(self, cfg: AutopilotConfig, mission: MissionSettings) -> list[str]:
+        """New mission, guidance or failsafe settings (a parameter write), in effect from the next tick; the plan
+        in progress is kept (the planners use the new settings at their next plan)."""
+        self.cfg = cfg
+        self.mission.s = mission
+        self.sequencer.los, self.sequencer.default_accept_m = mission.los, mission.los.acceptance_radius_m
+        f = cfg.failsafe
+        self.fins.status_timeout_s, self.fins.mismatch_rad, self.fins.mismatch_s = (
+            f.fin_status_timeout_s, f.fin_mismatch_rad, f.fin_mismatch_s)
+        fs = self.failsafes
+        fs.nav_silence_s, fs.nav_sigma_m, fs.max_depth_m = f.nav_silence_s, f.nav_sigma_m, f.max_depth_m
+        fs.actions.update({"nav": f.action_nav, "fin": f.action_fin, "depth": f.action_depth})
+        return []
+
+    def failsafe_action(self, name: str, action: str, reason: str) -> list[str]:
+        """Carry out a failsafe's configured action (surface | hold | continue); the events it caused."""
+        events = [f"FAILSAFE {name}: {reason} -> {action}"]
+        if action == "surface" and self.mode is not Mode.SURFACE:
+            events.append(self.set_mode(Mode.SURFACE))
+        elif action == "hold" and self.mode not in (Mode.SURFACE, Mode.HOLD):
+            events.append(self.set_mode(Mode.HOLD))
+        return events
+
     # -- one tick ------------------------------------------------------------------------------------------------
     def tick(self, t: float, snap: Snapshot) -> TickOutput:
         clock = time.perf_counter_ns
@@ -93,6 +134,11 @@ class Autopilot:
             self.started_s = t
         att = snap.attitude
         depth = None if snap.pressure_hpa is None else (snap.pressure_hpa - self.cfg.surface_pressure_hpa) / self._hpa_per_m
+        self.last_t = t
+        if att is not None:
+            self.last_att = att
+        if depth is not None:
+            self.last_depth_m = depth
         if att is None or depth is None:  # no AHRS or depth yet: nothing can be steered
             return self._out(self._neutral(), events)
 
@@ -137,11 +183,7 @@ class Autopilot:
         for name, action, reason in self.failsafes.evaluate(
                 nav_initialised=health.initialised, since_range_s=health.time_since_range_s,
                 nav_sigma_m=health.position_sigma_m, depth_m=depth, fin_fault=fin_fault):
-            events.append(f"FAILSAFE {name}: {reason} -> {action}")
-            if action == "surface" and self.mode is not Mode.SURFACE:
-                events.append(self.set_mode(Mode.SURFACE))
-            elif action == "hold" and self.mode not in (Mode.SURFACE, Mode.HOLD):
-                events.append(self.set_mode(Mode.HOLD))
+            events.extend(self.failsafe_action(name, action, reason))
         if not self.armed or self.mode is Mode.MANUAL:
             return self._out(self._neutral(), events)
 
@@ -151,10 +193,18 @@ class Autopilot:
                                                                                u_w * math.sin(att.yaw_rad)])
         speed = float(np.hypot(*ground))
         rpm = self.cfg.mission.cruise_rpm
+        self.steering.heading_ref_omega = self.steering.heading_ref_rate_max = None  # terminal homing sets them
         if self.mode is Mode.SURFACE:
             psi_d, depth_d, rpm = self._hold(att.yaw_rad, 0.0)[0], 0.0, self.cfg.failsafe.surface_rpm
         elif self.mode is Mode.HOLD or pos is None:
             psi_d, depth_d = self._hold(att.yaw_rad, depth if self.mode is Mode.HOLD else self.cfg.mission.cruise_depth_m)
+        elif self.mode is Mode.AUTO and (wpc := self.sequencer.step(t, pos, self.mission.phase)) is not None:
+            psi_d, depth_d = wpc.psi_d_rad, wpc.depth_d_m  # an uploaded mission's waypoint
+        elif self.mode is Mode.AUTO and self.sequencer.finished:  # the uploaded mission ended without docking
+            events.append("mission complete")
+            events.append(self.set_mode(Mode.HOLD))
+            self.sequencer.finished = False
+            psi_d, depth_d = self._hold(att.yaw_rad, depth)
         else:
             est = self.dock.estimate(t)
             mdock = None
@@ -163,14 +213,31 @@ class Autopilot:
                 ids.remove(est.docking_node_id)
                 ids.append(est.docking_node_id)  # the docking node last, as the weight sets expect
                 mdock = MissionDock(tuple(est.position_ned), est.heading_rad,
-                                    np.array([est.nodes[i][:2] for i in ids]), len(ids) - 1, est.time_s - est.age_s)
+                                    np.array([est.nodes[i][:2] for i in ids]), len(ids) - 1, est.time_s - est.age_s,
+                                    (float(est.rate_ned[0]), float(est.rate_ned[1])), est.heading_rate_rad_s)
             rel = None
             if self.usbl_rel is not None and t - self.usbl_rel[0] <= _USBL_MAX_AGE_S and est is not None:
                 # the latest terminal-homing fix, carried forward with the velocity relative to the dock
                 rel = self.usbl_rel[1] + (ground - est.rate_ned[:2]) * (t - self.usbl_rel[0])
-            out = self.mission.step(t, pos, att.yaw_rad, speed, mdock, rel)
+            current = self.ekf.current if health.initialised else None
+            fixes = []  # this tick's terminal-homing fixes, relative to the dock, for the mission's filter
+            from autopilot.nav.dock_estimator import usbl_relative  # (kept inside the guidance block)
+            for u in snap.usbl:
+                fr = usbl_relative(u.range_m, u.bearing_rad, u.elevation_rad, u.sigma_range_m, u.sigma_bearing_rad,
+                                   u.sigma_elevation_rad)
+                if fr is not None:
+                    fixes.append((u.time_s, fr[0][:2], fr[1][:2, :2]))
+            out = self.mission.step(t, pos, att.yaw_rad, speed, mdock, rel, current_ne=current, water_speed_m_s=u_w,
+                                    nose_offset_m=0.5 * self.vehicle.length_m, usbl_fixes=fixes,
+                                    rel_velocity_ne=None if est is None else ground - est.rate_ned[:2])
             events.extend(out.events)
+            self.sequencer.step(t, pos, out.phase)  # marks an uploaded homing / docking item reached
             psi_d, depth_d, rpm = out.psi_d_rad, out.depth_d_m, out.rpm
+            if out.terminal:  # terminal homing runs the heading loop faster
+                self.steering.heading_ref_omega = self.cfg.mission.terminal_heading_ref_omega_rad_s
+                self.steering.heading_ref_rate_max = self.cfg.mission.terminal_heading_ref_rate_max_rad_s
+            elif out.heading_rate_max_rad_s is not None:  # a phase that turns faster (homing: MissionConfig)
+                self.steering.heading_ref_rate_max = out.heading_rate_max_rad_s
             if out.phase is Phase.FAILED:
                 events.append("mission failed -> SURFACE")
                 events.append(self.set_mode(Mode.SURFACE))
@@ -189,6 +256,8 @@ class Autopilot:
         st = self.steering.step(t, psi_d, depth_d, psi=att.yaw_rad, r=att.r_rad_s, theta=att.pitch_rad, q=att.q_rad_s,
                                 depth=depth, v_r=v_r, w_r=w_r, u_r=max(u_r, 0.0))
         cmd = (st.rudder_rad, st.stern_rad, 0.0, 0.0, rpm)
+        self.last_steering = st
+        self.last_psi_d_rad, self.last_depth_d_m = psi_d, depth_d
         self.stage_ns[2] = clock() - c2
         o = self._out(cmd, events)
         o.psi_d_rad, o.depth_d_m = psi_d, depth_d

@@ -1,9 +1,16 @@
 """The auv-autopilot process: links, the fixed-rate loop (lockstep: one tick per HIL_SENSOR on the
-simulator's time stamps; real time: a monotonic deadline scheduler), CAN output, clean exit."""
+simulator's time stamps; real time: a monotonic deadline scheduler), CAN output, clean exit.
+
+Lockstep costs (benchmarks/lockstep.py): the sensors are decoded from the datagram into the collector's fields
+(drivers.mavlink_link.drain_fields, no pymavlink objects); FIN_CMD goes out through the bus's data-frame sender;
+FIN_STATUS frames are read while the loop waits for the next sensors and applied at the tick; and the wait
+polls for LOCKSTEP_SPIN_S before it sleeps, since the sensors follow the command within the simulator's step."""
 from __future__ import annotations
 
+import collections
 import json
 import math
+import os
 import select
 import signal
 import time
@@ -14,9 +21,12 @@ from typing import Callable
 import numpy as np
 
 from autopilot.core import Autopilot, Mode
-from autopilot.inputs import InputCollector
-from drivers.fin_codec import FIN_STATUS_ID, FinCodec, FinCommand, FrameError, next_counter
-from drivers.mavlink_link import drain, open_link
+from autopilot.inputs import FIELDS, InputCollector
+from drivers.fin_codec import FIN_CMD_ID, FIN_STATUS_ID, FinCodec, FinCommand, FrameError, next_counter
+from drivers.mavlink_link import FieldReader, drain_fields, open_link
+
+LOCKSTEP_SPIN_S = 0.0003  # lockstep: poll this long for the next sensors before sleeping (see wait_input)
+_yield = getattr(os, "sched_yield", lambda: None)
 
 MAV_TYPE_SUBMARINE = 12
 MAV_AUTOPILOT_GENERIC = 0
@@ -36,10 +46,27 @@ class LoopStats:
 
 
 def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float, idle_timeout_s: float = 10.0,
-        out_dir: Path | None = None, log: Callable[[str], None] = print, max_ticks: int | None = None) -> LoopStats:
+        out_dir: Path | None = None, log: Callable[[str], None] = print, max_ticks: int | None = None,
+        gcs=None, flight_log=None) -> LoopStats:
+    """gcs: an autopilot.gcs.server.GcsServer (served before and after every tick, and while waiting for the
+    simulator); flight_log: an autopilot.flight_log.FlightLog recording every tick."""
     link = open_link(sim_url, source_system=1, source_component=1)
+    reader = FieldReader(link, FIELDS)  # the sensor messages decoded straight into the collector's fields
     codec = FinCodec()
     inputs = InputCollector()
+    feed = inputs.feed_fields
+    # FIN_CMD: the bus's own data-frame sender when it has one (the loopback bus: the same datagram as
+    # can_bus.send(codec.encode_command(...)), without the dataclass, the can.Message and msgpack)
+    make_sender = getattr(can_bus, "data_frame_sender", None)
+    send_cmd_data = make_sender(FIN_CMD_ID, 8) if make_sender is not None else None
+    # FIN_STATUS frames are read (and decoded) as they arrive while the loop waits for the sensors, off the
+    # tick's critical path; they are applied at the next tick, in order, with its time, as if read there
+    fin_pending: collections.deque = collections.deque(maxlen=1024)
+    try:
+        can_fd = can_bus.fileno()
+    except (NotImplementedError, AttributeError, OSError):  # e.g. python-can's virtual bus
+        can_fd = None
+    wait_fds = [link.port] if can_fd is None else [link.port, can_fd]
     stats = LoopStats()
     stop = {"sig": None}
 
@@ -66,26 +93,63 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
     def send_command(cmd) -> None:
         nonlocal counter
         counter = next_counter(counter)
-        can_bus.send(codec.encode_command(FinCommand(cmd[0], cmd[1], cmd[2], cmd[3], cmd[4], counter)))
+        if send_cmd_data is not None:
+            send_cmd_data(codec.command_data(cmd[0], cmd[1], cmd[2], cmd[3], cmd[4], counter))
+        else:
+            can_bus.send(codec.encode_command(FinCommand(cmd[0], cmd[1], cmd[2], cmd[3], cmd[4], counter)))
+
+    def serve_gcs(t: float | None) -> None:
+        gcs.poll(t)
+        t_log = t if t is not None else (ap.last_t if ap.last_t is not None else 0.0)
+        for e in gcs.events:
+            stats.events.append((t_log, e))
+            log(f"[{t_log:8.2f}] {e}")
+        gcs.events.clear()
+
+    def wait_input(timeout_s: float, spin_s: float) -> None:
+        """Until the sim link has data or timeout_s passes; FIN_STATUS frames are read as they come. The first
+        spin_s are spent polling (yielding the CPU between polls) instead of sleeping: in lockstep the sensors
+        follow the command by the simulator's step, a few tens of microseconds, less than a wake-up costs."""
+        spin_until = time.monotonic() + spin_s if spin_s > 0 else 0.0
+        while True:
+            spinning = spin_until and time.monotonic() < spin_until
+            ready = select.select(wait_fds, [], [], 0.0 if spinning else timeout_s)[0]
+            if can_fd is not None and can_fd in ready:
+                read_fin_status()
+            if link.port in ready or not spinning and (not ready or can_fd is None):
+                return
+            if spinning and not ready:
+                _yield()
+
+    def read_fin_status() -> None:
+        """Every frame pending on the bus now: FIN_STATUS decoded into fin_pending, bad ones counted."""
+        while (f := can_bus.recv(timeout=0)) is not None:
+            if f.arbitration_id == FIN_STATUS_ID:
+                try:
+                    fin_pending.append(codec.decode_status(f))
+                except FrameError:
+                    stats.bad_frames += 1
 
     def do_tick(t_wall: float | None, io_ns: int) -> None:
         nonlocal last_mode
         c0 = time.perf_counter_ns()
         snap = inputs.take()
         t = snap.t_s if t_wall is None else t_wall
-        while (f := can_bus.recv(timeout=0)) is not None:
-            if f.arbitration_id == FIN_STATUS_ID:
-                try:
-                    st = codec.decode_status(f)
-                except FrameError:
-                    stats.bad_frames += 1
-                    continue
-                ap.on_fin_status(t, (st.rudder_rad, st.stern_rad, st.bow_port_rad, st.bow_stbd_rad), st.faults)
+        read_fin_status()
+        while fin_pending:
+            st = fin_pending.popleft()
+            ap.on_fin_status(t, (st.rudder_rad, st.stern_rad, st.bow_port_rad, st.bow_stbd_rad), st.faults)
+        if gcs is not None:  # commands, parameter writes and mission changes take effect at this tick
+            serve_gcs(t)
         c1 = time.perf_counter_ns()
         out = ap.tick(t, snap)
         c2 = time.perf_counter_ns()
         send_command(out.command)
         c3 = time.perf_counter_ns()
+        if gcs is not None:
+            gcs.publish(t, out.events, (c3 - c0) * 1e-9)
+        if flight_log is not None:
+            flight_log.record(t, ap, out)
         stats.ticks += 1
         su = stats.stage_us
         nav_ns, gd_ns, ctl_ns = ap.stage_ns
@@ -106,19 +170,25 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
             heartbeat()
             if lockstep:
                 r0 = time.perf_counter_ns()
-                msgs = drain(link, post=False)
+                msgs = drain_fields(link, reader, max_datagrams=1)  # the step's datagram: tick on it at once
                 io_ns = time.perf_counter_ns() - r0
                 if not msgs:
+                    if gcs is not None:  # serve the ground station while the simulator is not stepping
+                        serve_gcs(None)
+                        gcs.publish(None, [])
                     if started and time.monotonic() - last_input > idle_timeout_s:
                         log("simulator silent: stopping")
                         break
-                    select.select([link.port], [], [], 0.002 if started else 0.1)
+                    wait_input(0.002 if started else 0.1, LOCKSTEP_SPIN_S if started else 0.0)
                     continue
                 last_input = time.monotonic()
                 started = True
-                for m in msgs:
+                for name, m in msgs:
                     f0 = time.perf_counter_ns()
-                    inputs.feed(m)
+                    if name is not None:
+                        feed(name, m)
+                    else:
+                        inputs.feed(m)
                     io_ns += time.perf_counter_ns() - f0
                     if inputs.tick_ready:
                         do_tick(None, io_ns)
@@ -126,8 +196,11 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
             else:
                 deadline = t0_wall + (k + 1) * period
                 while True:
-                    for m in drain(link, post=False):
-                        inputs.feed(m)
+                    for name, m in drain_fields(link, reader):
+                        if name is not None:
+                            feed(name, m)
+                        else:
+                            inputs.feed(m)
                     remaining = deadline - time.monotonic()
                     if remaining <= 0:
                         break
@@ -151,6 +224,8 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
         except Exception as exc:  # noqa: BLE001 - the bus may already be gone
             log(f"could not send the neutral command: {exc}")
         link.close()
+        if gcs is not None:
+            gcs.close()
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
         timing = {f"{k}_us": {"median": float(np.median(v)), "p99": float(np.percentile(v, 99))}
@@ -161,6 +236,8 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
                    "events": stats.events, "bad_fin_frames": stats.bad_frames, "armed": ap.armed,
                    "final_mode": ap.mode.value, "failsafes": ap.failsafes.active,
                    "nav": {"initialised": ap.ekf.initialised}}
+        if gcs is not None:
+            summary["gcs"] = gcs.stats()
         tmp = out_dir / "autopilot.json.tmp"
         tmp.write_text(json.dumps(summary, indent=2, default=str))
         tmp.replace(out_dir / "autopilot.json")

@@ -21,6 +21,23 @@ class MissionConfig:
     planning_margin_m: float
     replan_period_s: float
     terminal_distance_m: float
+    terminal_lookahead_min_m: float
+    terminal_lookahead_max_m: float
+    terminal_lookahead_gain: float
+    terminal_max_intercept_rad: float
+    terminal_predict_max_s: float
+    terminal_current_filter_s: float
+    terminal_heading_ref_omega_rad_s: float
+    terminal_heading_ref_rate_max_rad_s: float
+    terminal_fix_velocity_noise_m_s_sqrt_s: float
+    terminal_fix_bias_walk_m_s_sqrt_s: float
+    terminal_fix_initial_bias_sigma_m_s: float
+    terminal_fix_gate: float
+    terminal_fix_max_age_s: float
+    terminal_fix_sigma_floor_m: float
+    homing_turn_radius_m: float = 25.0
+    homing_heading_ref_rate_max_rad_s: float = 0.0  # 0: control.toml's heading rate limit
+    homing_replan_shift_m: float = 0.0  # 0: never replan homing
 
 
 @dataclass(frozen=True)
@@ -35,6 +52,23 @@ class FailsafeConfig:
     action_nav: str
     action_fin: str
     action_depth: str
+    gcs_timeout_s: float
+    action_gcs: str
+
+
+STREAMS = ("extended_status", "position", "extra1", "extra2", "rc_channels", "raw_controller")
+
+
+@dataclass(frozen=True)
+class GcsConfig:
+    urls: tuple[str, ...]
+    system_id: int
+    origin_lat_deg: float
+    origin_lon_deg: float
+    mission_capacity: int
+    mission_max_range_m: float
+    signing_key_file: Path | None
+    stream_hz: dict[str, float]  # STREAMS -> rate (0 = off)
 
 
 @dataclass(frozen=True)
@@ -50,6 +84,7 @@ class AutopilotConfig:
     water_density_kg_m3: float
     mission: MissionConfig
     failsafe: FailsafeConfig
+    gcs: GcsConfig
 
 
 def _boolean(t: Table, name: str) -> bool:
@@ -67,11 +102,29 @@ def _file(root: Table, name: str) -> Path:
     return p
 
 
-def load_autopilot(path: Path | str = DEFAULT_AUTOPILOT) -> AutopilotConfig:
+def _gcs(t: Table) -> GcsConfig:
+    urls = t.raw("urls")
+    if not isinstance(urls, list) or not all(isinstance(u, str) and u for u in urls):
+        raise ConfigError(t.path, t.key("urls"), f"expected a list of connection strings, got {urls!r}")
+    sid = t.integer("system_id", 1, 255)
+    key = t.string("signing_key_file")
+    st = t.table("streams")
+    streams = {name: st.number(f"{name}_hz", 0.0, 50.0) for name in STREAMS}
+    st.finish()
+    cfg = GcsConfig(urls=tuple(urls), system_id=sid, origin_lat_deg=t.number("origin_lat_deg", -89.0, 89.0),
+                    origin_lon_deg=t.number("origin_lon_deg", -180.0, 180.0),
+                    mission_capacity=t.integer("mission_capacity", 1, 10000),
+                    mission_max_range_m=t.number("mission_max_range_m", 10.0, 1e6),
+                    signing_key_file=(Path(key).expanduser() if key else None), stream_hz=streams)
+    t.finish()
+    return cfg
+
+
+def load_autopilot(path: Path | str = DEFAULT_AUTOPILOT, data: dict | None = None) -> AutopilotConfig:
     import math
 
     path = Path(path)
-    root = Table(read_toml(path), path)
+    root = Table(read_toml(path) if data is None else data, path)
     lp, ln, sn, ms, fs = (root.table(k) for k in ("loop", "links", "sensors", "mission", "failsafe"))
     mission = MissionConfig(
         cruise_rpm=ms.number("cruise_rpm", 100.0, 1500.0),
@@ -83,7 +136,26 @@ def load_autopilot(path: Path | str = DEFAULT_AUTOPILOT) -> AutopilotConfig:
         planning_margin_m=ms.number("planning_margin_m", 0.0, 5000.0),
         replan_period_s=ms.number("replan_period_s", 0.1, 3600.0),
         terminal_distance_m=ms.number("terminal_distance_m", 1.0, 1000.0),
+        terminal_lookahead_min_m=ms.number("terminal_lookahead_min_m", 1.0, 500.0),
+        terminal_lookahead_max_m=ms.number("terminal_lookahead_max_m", 1.0, 500.0),
+        terminal_lookahead_gain=ms.number("terminal_lookahead_gain", 0.0, 10.0),
+        terminal_max_intercept_rad=math.radians(ms.number("terminal_max_intercept_deg", 1.0, 89.0)),
+        terminal_predict_max_s=ms.number("terminal_predict_max_s", 0.0, 600.0),
+        terminal_current_filter_s=ms.number("terminal_current_filter_s", 0.01, 3600.0),
+        terminal_heading_ref_omega_rad_s=ms.number("terminal_heading_ref_omega_rad_s", 0.01, 5.0),
+        terminal_heading_ref_rate_max_rad_s=math.radians(ms.number("terminal_heading_ref_rate_max_deg_s", 0.1, 90.0)),
+        terminal_fix_velocity_noise_m_s_sqrt_s=ms.number("terminal_fix_velocity_noise_m_s_sqrt_s", 0.0, 10.0),
+        terminal_fix_bias_walk_m_s_sqrt_s=ms.number("terminal_fix_bias_walk_m_s_sqrt_s", 0.0, 10.0),
+        terminal_fix_initial_bias_sigma_m_s=ms.number("terminal_fix_initial_bias_sigma_m_s", 0.0, 10.0),
+        terminal_fix_gate=ms.number("terminal_fix_gate", 0.1, 1e4),
+        terminal_fix_max_age_s=ms.number("terminal_fix_max_age_s", 0.1, 600.0),
+        terminal_fix_sigma_floor_m=ms.number("terminal_fix_sigma_floor_m", 0.0, 100.0),
+        homing_turn_radius_m=ms.number("homing_turn_radius_m", 1.0, 500.0),
+        homing_heading_ref_rate_max_rad_s=math.radians(ms.number("homing_heading_ref_rate_max_deg_s", 0.0, 90.0)),
+        homing_replan_shift_m=ms.number("homing_replan_shift_m", 0.0, 1000.0),
     )
+    if mission.terminal_lookahead_max_m < mission.terminal_lookahead_min_m:
+        raise ConfigError(path, "mission.terminal_lookahead_max_m", "must be >= terminal_lookahead_min_m")
     failsafe = FailsafeConfig(
         nav_silence_s=fs.number("nav_silence_s", 1.0, 3600.0),
         nav_sigma_m=fs.number("nav_sigma_m", 0.1, 10000.0),
@@ -95,7 +167,10 @@ def load_autopilot(path: Path | str = DEFAULT_AUTOPILOT) -> AutopilotConfig:
         action_nav=fs.string("action_nav", ACTIONS),
         action_fin=fs.string("action_fin", ACTIONS),
         action_depth=fs.string("action_depth", ACTIONS),
+        gcs_timeout_s=fs.number("gcs_timeout_s", 1.0, 3600.0),
+        action_gcs=fs.string("action_gcs", ACTIONS),
     )
+    gcs = _gcs(root.table("gcs"))
     cfg = AutopilotConfig(
         path=str(path),
         vehicle_file=_file(root, "vehicle"),
@@ -108,6 +183,7 @@ def load_autopilot(path: Path | str = DEFAULT_AUTOPILOT) -> AutopilotConfig:
         water_density_kg_m3=sn.number("water_density_kg_m3", 990.0, 1050.0),
         mission=mission,
         failsafe=failsafe,
+        gcs=gcs,
     )
     for t in (lp, ln, sn, ms, fs, root):
         t.finish()

@@ -59,10 +59,10 @@ def _gains(t: Table, n: int, rate_key: str) -> SubsystemGains:
     return g
 
 
-def load_control(path: Path | str = DEFAULT_CONTROL) -> ControlConfig:
+def load_control(path: Path | str = DEFAULT_CONTROL, data: dict | None = None) -> ControlConfig:
     """Read and validate the control file; problems raise ConfigError naming the key and the file."""
     path = Path(path)
-    root = Table(read_toml(path), path)
+    root = Table(read_toml(path) if data is None else data, path)
     sched = root.table("schedule")
     cfg = ControlConfig(
         path=str(path),

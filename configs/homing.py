@@ -27,10 +27,10 @@ class HomingConfig:
                 "repulsive_weight": self.repulsive_weight}
 
 
-def load_homing(path: Path | str = DEFAULT_HOMING) -> HomingConfig:
+def load_homing(path: Path | str = DEFAULT_HOMING, data: dict | None = None) -> HomingConfig:
     """Read and validate the homing file; problems raise ConfigError naming the key and the file."""
     path = Path(path)
-    root = Table(read_toml(path), path)
+    root = Table(read_toml(path) if data is None else data, path)
     cfg = HomingConfig(
         path=str(path),
         resolution_m=root.number("resolution_m", 0.05, 100.0),

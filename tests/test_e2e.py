@@ -28,7 +28,8 @@ def mission(out: Path, *, seed: int | None = None, time_limit: float | None = No
     if time_limit is not None:
         sitl_cmd += ["--time-limit", str(time_limit)]
     ap_cmd = [sys.executable, "-m", "autopilot", "--sim-url", f"udpout:127.0.0.1:{sim_port}", "--can-port",
-              str(can_port), "--arm", "--mode", "AUTO", "--out", str(out), "--quiet", "--idle-timeout", "2"] + (ap_extra or [])
+              str(can_port), "--arm", "--mode", "AUTO", "--out", str(out), "--quiet", "--idle-timeout", "2",
+              "--gcs", "none", "--no-state"] + (ap_extra or [])
     sitl = subprocess.Popen(sitl_cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     ap = subprocess.Popen(ap_cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:

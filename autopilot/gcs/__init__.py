@@ -1,0 +1,1 @@
+"""Ground-station services of the autopilot daemon (MAVLink microservices)."""

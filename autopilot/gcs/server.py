@@ -1,0 +1,417 @@
+"""The vehicle's ground-station services on one or more MAVLink links: heartbeat, parameters, missions,
+commands, telemetry streams, STATUSTEXT, the GCS-loss failsafe and MAVLink 2 signing. Called from the
+daemon's loop: `poll()` before a tick handles everything that arrived, `publish()` after it sends what is due.
+Nothing here blocks: a slow or absent ground station costs one non-blocking receive per link and tick."""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+from autopilot.core import Autopilot, Mode
+from autopilot.gcs.modes import MODES_BY_NUMBER, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_mode
+from autopilot.gcs.params import ParamStore
+from autopilot.gcs.telemetry import MSG_IDS, MSG_NAMES, Builders, LinkStreams, Origin
+from drivers.gcs_link import GcsLink
+
+MAV_TYPE_GCS = 6
+ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
+SEV_CRITICAL, SEV_ERROR, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 3, 4, 5, 6
+FTP_NAK, FTP_ERR_UNKNOWN_COMMAND = 129, 7
+FLIGHT_SW_VERSION = (0 << 24) | (1 << 16) | (0 << 8) | 255  # 0.1.0, official release
+CAPABILITIES = 4 | 8 | 8192  # MISSION_INT, COMMAND_INT, MAVLINK2 (all parameters are REAL32: no encoding bit)
+
+# messages that change the vehicle's state: with signing on they must be signed (everything else may be read
+# unsigned, so a ground station without the key can still watch)
+STATE_CHANGING = frozenset({
+    11,  # SET_MODE
+    23,  # PARAM_SET
+    39, 73, 44, 45, 41, 47,  # MISSION_ITEM, MISSION_ITEM_INT, MISSION_COUNT, MISSION_CLEAR_ALL, SET_CURRENT, ACK
+    75, 76,  # COMMAND_INT, COMMAND_LONG
+    66,  # REQUEST_DATA_STREAM
+    110,  # FILE_TRANSFER_PROTOCOL
+    256,  # SETUP_SIGNING
+})
+
+
+@dataclass
+class Peer:
+    link: GcsLink
+    streams: LinkStreams
+    last_gcs_heartbeat: float | None = None  # monotonic s
+
+
+@dataclass
+class Counters:
+    wrong_target: int = 0
+    unknown_message: int = 0
+    param_refused: int = 0
+    command_refused: int = 0
+    command_unsupported: int = 0
+    handler_errors: int = 0
+    gcs_failsafes: int = 0
+    extra: dict[str, int] = field(default_factory=dict)
+
+
+class GcsServer:
+    def __init__(self, ap: Autopilot, links: list[GcsLink], params: ParamStore, *, system_id: int,
+                 origin: Origin, stream_hz: dict[str, float],
+                 apply_param: Callable[[str], list[str]], missions: Any = None, fin_max_rad: float,
+                 rpm_max: float, rate_hz: float, log: Callable[[str], None] = print,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.ap = ap
+        self.peers = [Peer(link, LinkStreams(dict(stream_hz))) for link in links]
+        self.params = params
+        self.missions = missions
+        self.sysid = system_id
+        self.origin = origin
+        self.default_hz = dict(stream_hz)
+        self.apply_param = apply_param
+        self.build = Builders(ap, origin, fin_max_rad, rpm_max)
+        self.log = log
+        self.clock = clock
+        self.period_s = 1.0 / rate_hz
+        self.counters = Counters()
+        self.events: list[str] = []  # what the ground station changed (the daemon logs them)
+        self._next_hb = 0.0
+        self._last_mode = ap.mode
+        self._mission_peer: Peer | None = None
+        self._text_id = 0
+        self.load_permille = 0
+        self._handlers: dict[str, Callable[[Peer, Any], None]] = {
+            "HEARTBEAT": self._on_heartbeat, "PARAM_REQUEST_LIST": self._on_param_list,
+            "PARAM_REQUEST_READ": self._on_param_read, "PARAM_SET": self._on_param_set,
+            "COMMAND_LONG": self._on_command, "COMMAND_INT": self._on_command, "SET_MODE": self._on_set_mode,
+            "REQUEST_DATA_STREAM": self._on_request_data_stream, "FILE_TRANSFER_PROTOCOL": self._on_ftp,
+        }
+        if missions is not None:
+            missions.on_changed = self.on_mission_changed
+            self.on_mission_changed("mission")
+        for m in ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST", "MISSION_REQUEST_INT",
+                  "MISSION_REQUEST", "MISSION_CLEAR_ALL", "MISSION_SET_CURRENT", "MISSION_ACK"):
+            self._handlers[m] = self._on_mission
+
+    def on_mission_changed(self, _what: str) -> None:
+        """A new mission, a cleared one or a new current item: AUTO flies from the current item on."""
+        self.ap.sequencer.load(self.missions.plan(from_current=True))
+
+    def broadcast(self, msg: Any) -> None:
+        for peer in self.peers:
+            peer.link.send(msg)
+
+    @staticmethod
+    def may_be_unsigned(msg_id: int) -> bool:
+        return msg_id not in STATE_CHANGING
+
+    # -- receive ----------------------------------------------------------------------------------------------
+    def poll(self, t_sim: float | None) -> None:
+        """Handle every message pending on every link (never blocks), run the mission protocol's timers and the
+        GCS-loss failsafe."""
+        now = self.clock()
+        for peer in self.peers:
+            for msg in peer.link.receive():
+                self._dispatch(peer, msg)
+        if self.missions is not None and self._mission_peer is not None:
+            send = self._mission_peer.link.send  # a transfer belongs to the link it started on
+            self._guard(lambda: self.missions.poll(now, send))
+        self._gcs_failsafe(now)
+
+    def _dispatch(self, peer: Peer, msg: Any) -> None:
+        kind = msg.get_type()
+        handler = self._handlers.get(kind)
+        if handler is None:
+            if kind.startswith("UNKNOWN_"):
+                self.counters.unknown_message += 1
+            return
+        ts = getattr(msg, "target_system", None)
+        tc = getattr(msg, "target_component", None)
+        if (ts is not None and ts not in (0, self.sysid)) or (tc is not None and tc not in (0, 1)):
+            self.counters.wrong_target += 1
+            return
+        self._guard(lambda: handler(peer, msg))
+
+    def _guard(self, fn: Callable[[], None]) -> None:
+        try:
+            fn()
+        except Exception as exc:  # noqa: BLE001 - a bad message must never stop the vehicle
+            self.counters.handler_errors += 1
+            self.log(f"gcs: handler error: {exc!r}")
+
+    # -- heartbeat, failsafe ------------------------------------------------------------------------------
+    def _on_heartbeat(self, peer: Peer, msg: Any) -> None:
+        if msg.type == MAV_TYPE_GCS:
+            peer.last_gcs_heartbeat = self.clock()
+            if "gcs" in self.ap.failsafes.active:
+                del self.ap.failsafes.active["gcs"]
+                self.text(SEV_NOTICE, "GCS link regained")
+
+    def _gcs_failsafe(self, now: float) -> None:
+        """Ground station lost: no GCS heartbeat on any link for gcs_timeout_s of wall time (the ground station
+        lives on the wall clock, so a faster-than-real-time simulation does not trip it). Only once a GCS has
+        been heard; cleared when one is heard again."""
+        seen = [p.last_gcs_heartbeat for p in self.peers if p.last_gcs_heartbeat is not None]
+        if not seen or "gcs" in self.ap.failsafes.active:
+            return
+        silent = now - max(seen)
+        f = self.ap.cfg.failsafe  # read each time: FS_GCS_TIMEOUT / FS_GCS_ACTION may change in flight
+        if silent > f.gcs_timeout_s:
+            reason = f"ground station lost: no heartbeat for {silent:.1f} s"
+            self.ap.failsafes.active["gcs"] = reason
+            self.counters.gcs_failsafes += 1
+            for e in self.ap.failsafe_action("gcs", f.action_gcs, reason):
+                self._event(e, SEV_CRITICAL)
+
+    # -- parameters -------------------------------------------------------------------------------------------
+    def _param_value(self, peer: Peer | None, name: str) -> None:
+        spec = self.params.by_name[name]
+        args = (name.encode(), self.params.value(name), self.params.mav_type(spec), len(self.params.specs),
+                self.params.index[name])
+        for p in ([peer] if peer is not None else self.peers):
+            p.link.send(p.link.mav.param_value_encode(*args))
+
+    def _on_param_list(self, peer: Peer, msg: Any) -> None:
+        for s in self.params.specs:
+            self._param_value(peer, s.name)
+
+    def _on_param_read(self, peer: Peer, msg: Any) -> None:
+        name = _text(msg.param_id)
+        if msg.param_index >= 0:
+            if msg.param_index < len(self.params.specs):
+                self._param_value(peer, self.params.specs[msg.param_index].name)
+            return
+        if name in self.params.by_name:
+            self._param_value(peer, name)
+
+    def _on_param_set(self, peer: Peer, msg: Any) -> None:
+        name = _text(msg.param_id)
+        r = self.params.set(name, float(msg.param_value), int(msg.param_type))
+        if not r.ok:
+            self.counters.param_refused += 1
+            self.text(SEV_WARNING, f"param refused: {r.message}")
+            if name in self.params.by_name:
+                self._param_value(peer, name)  # the unchanged value is the refusal's echo
+            return
+        for e in self.apply_param(r.source or ""):
+            self._event(e)
+        if r.source == "autopilot":
+            self._refresh_streams(self.ap.cfg.gcs.stream_hz)
+        self._event(f"param {r.message}", SEV_INFO)
+        self._param_value(None, name)
+
+    # -- commands ---------------------------------------------------------------------------------------------
+    def _ack(self, peer: Peer, msg: Any, command: int, result: int) -> None:
+        if result in (DENIED, FAILED, TEMPORARILY_REJECTED):
+            self.counters.command_refused += 1
+        elif result == UNSUPPORTED:
+            self.counters.command_unsupported += 1
+        peer.link.send(peer.link.mav.command_ack_encode(command, result, 0, 0, msg.get_srcSystem(),
+                                                        msg.get_srcComponent()))
+
+    def _set_mode_number(self, number: int) -> int:
+        mode = MODES_BY_NUMBER.get(int(number))
+        if mode is None:
+            self.text(SEV_WARNING, f"mode {number} is not a mode of this vehicle")
+            return DENIED
+        if mode is not self.ap.mode:
+            self._event(self.ap.set_mode(mode))
+        return ACCEPTED
+
+    def _on_set_mode(self, peer: Peer, msg: Any) -> None:
+        if not msg.base_mode & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            self._ack(peer, msg, 11, DENIED)
+            return
+        self._ack(peer, msg, 11, self._set_mode_number(msg.custom_mode))
+
+    def _on_command(self, peer: Peer, msg: Any) -> None:
+        cmd = int(msg.command)
+        p = [msg.param1, msg.param2, msg.param3, msg.param4]
+        if cmd == 400:  # COMPONENT_ARM_DISARM
+            if p[0] not in (0.0, 1.0):
+                self._ack(peer, msg, cmd, DENIED)
+                return
+            armed = p[0] == 1.0
+            if armed != self.ap.armed:
+                self._event(self.ap.arm(armed))
+            self._ack(peer, msg, cmd, ACCEPTED)
+        elif cmd == 176:  # DO_SET_MODE
+            if not int(p[0]) & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                self._ack(peer, msg, cmd, DENIED)
+                return
+            self._ack(peer, msg, cmd, self._set_mode_number(int(p[1])))
+        elif cmd == 20:  # NAV_RETURN_TO_LAUNCH: home is the dock, so return = homing (then docking)
+            self._ack(peer, msg, cmd, self._set_mode_number(custom_mode(Mode.HOMING)))
+        elif cmd == 300:  # MISSION_START: AUTO from item param1 (0: from the current item)
+            if self.missions is not None and p[0] >= 1:
+                seqs = [st.seq for st in self.missions.plan()]
+                first = min((q for q in seqs if q >= int(p[0])), default=None)
+                if first is None or not self.missions.set_current(first, self.broadcast):
+                    self._ack(peer, msg, cmd, DENIED)
+                    return
+            self._ack(peer, msg, cmd, self._set_mode_number(custom_mode(Mode.AUTO)))
+        elif cmd == 224:  # DO_SET_MISSION_CURRENT (MAVProxy's `wp set`)
+            ok = self.missions is not None and self.missions.set_current(int(p[0]), self.broadcast)
+            self._ack(peer, msg, cmd, ACCEPTED if ok else DENIED)
+        elif cmd == 511:  # SET_MESSAGE_INTERVAL
+            name = MSG_NAMES.get(int(p[0]))
+            if name is None or name in ("AUTOPILOT_VERSION", "HOME_POSITION", "HEARTBEAT") or not math.isfinite(p[1]):
+                self._ack(peer, msg, cmd, DENIED)
+                return
+            default = self._default_interval(name)
+            peer.streams.set_interval(name, p[1], default)
+            self._ack(peer, msg, cmd, ACCEPTED)
+        elif cmd == 510:  # GET_MESSAGE_INTERVAL
+            name = MSG_NAMES.get(int(p[0]))
+            if name is None:
+                self._ack(peer, msg, cmd, DENIED)
+                return
+            iv = 1.0 if name == "HEARTBEAT" else peer.streams.interval_s(name)
+            peer.link.send(peer.link.mav.message_interval_encode(int(p[0]), -1 if iv == math.inf else int(iv * 1e6)))
+            self._ack(peer, msg, cmd, ACCEPTED)
+        elif cmd in (512, 520, 410):  # REQUEST_MESSAGE, REQUEST_AUTOPILOT_CAPABILITIES, GET_HOME_POSITION
+            want = int(p[0]) if cmd == 512 else (148 if cmd == 520 else 242)
+            ok = self._send_one(peer, MSG_NAMES.get(want, ""))
+            self._ack(peer, msg, cmd, ACCEPTED if ok else DENIED)
+        else:
+            self._ack(peer, msg, cmd, UNSUPPORTED)
+
+    def _default_interval(self, name: str) -> float:
+        from autopilot.gcs.telemetry import MSG_GROUP
+
+        hz = self.default_hz.get(MSG_GROUP.get(name, ""), 0.0)
+        return 1.0 / hz if hz > 0 else math.inf
+
+    def _refresh_streams(self, stream_hz: dict[str, float]) -> None:
+        """SR_* written: the changed default rates apply to every link (as ArduPilot's SRx_ parameters do)."""
+        for group, hz in stream_hz.items():
+            if hz != self.default_hz.get(group):
+                for peer in self.peers:
+                    peer.streams.group_hz[group] = hz
+                    peer.streams.next_due.clear()
+        self.default_hz = dict(stream_hz)
+
+    def _on_request_data_stream(self, peer: Peer, msg: Any) -> None:
+        peer.streams.request_stream(int(msg.req_stream_id), float(msg.req_message_rate), bool(msg.start_stop))
+
+    def _on_ftp(self, peer: Peer, msg: Any) -> None:
+        """MAVLink FTP is not offered: every request gets a NAK (UnknownCommand), so a ground station falls back to
+        the parameter and mission protocols at once."""
+        pl = list(msg.payload)
+        if len(pl) < 12:
+            return
+        seq = (pl[0] | (pl[1] << 8)) + 1
+        reply = [0] * 251
+        reply[0], reply[1] = seq & 0xFF, (seq >> 8) & 0xFF
+        reply[2] = pl[2]  # session
+        reply[3] = FTP_NAK
+        reply[4] = 1  # size of the data: the error code
+        reply[5] = pl[3]  # the request's opcode
+        reply[12] = FTP_ERR_UNKNOWN_COMMAND
+        peer.link.send(peer.link.mav.file_transfer_protocol_encode(0, msg.get_srcSystem(), msg.get_srcComponent(),
+                                                                   reply))
+
+    def _on_mission(self, peer: Peer, msg: Any) -> None:
+        if self.missions is None:
+            return
+        self._mission_peer = peer
+        self.missions.handle(msg, self.clock(), peer.link.send)
+
+    # -- send ---------------------------------------------------------------------------------------------------
+    def text(self, severity: int, text: str) -> None:
+        """STATUSTEXT to every link; texts over 50 characters go in chunks (id, chunk_seq)."""
+        data = text.encode("utf-8", "replace")
+        chunks = [data[i:i + 50] for i in range(0, len(data), 50)] or [b""]
+        self._text_id = (self._text_id % 65535) + 1 if len(chunks) > 1 else 0
+        for peer in self.peers:
+            for k, c in enumerate(chunks):
+                peer.link.send(peer.link.mav.statustext_encode(severity, c, self._text_id, k))
+
+    def _event(self, text: str, severity: int = SEV_NOTICE) -> None:
+        self.events.append(text)
+        self.text(severity, text)
+
+    def _send_one(self, peer: Peer, name: str) -> bool:
+        b = self.build
+        if name == "AUTOPILOT_VERSION":
+            peer.link.send(peer.link.mav.autopilot_version_encode(
+                CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, self.sysid))
+            return True
+        if name == "HOME_POSITION":
+            peer.link.send(peer.link.mav.home_position_encode(*b.home_position()))
+            return True
+        if name == "HEARTBEAT":
+            peer.link.send(peer.link.mav.heartbeat_encode(*b.heartbeat()))
+            return True
+        if name == "MISSION_CURRENT":
+            if self.missions is None:
+                return False
+            peer.link.send(self.missions.mission_current_msg())
+            return True
+        if name == "NAMED_VALUE_FLOAT":
+            for args in b.named_values():
+                peer.link.send(peer.link.mav.named_value_float_encode(*args))
+            return True
+        args = self._fields(name)
+        if args is None:
+            return name in MSG_IDS
+        peer.link.send(getattr(peer.link.mav, name.lower() + "_encode")(*args))
+        return True
+
+    def _fields(self, name: str) -> tuple | None:
+        b = self.build
+        if name == "SYS_STATUS":
+            errors = sum(p.link.bad_packets for p in self.peers)
+            return b.sys_status(self.load_permille, errors)
+        return {"ATTITUDE": b.attitude, "LOCAL_POSITION_NED": b.local_position_ned,
+                "GLOBAL_POSITION_INT": b.global_position_int, "VFR_HUD": b.vfr_hud,
+                "NAV_CONTROLLER_OUTPUT": b.nav_controller_output,
+                "SERVO_OUTPUT_RAW": b.servo_output_raw}[name]()
+
+    def publish(self, t_sim: float | None, events: list[str], tick_s: float | None = None) -> None:
+        """After a tick: STATUSTEXT for its events and mode change, the 1 Hz heartbeat, due telemetry."""
+        if tick_s is not None:
+            self.load_permille = int(min(1000.0, 1000.0 * tick_s / self.period_s))
+        for e in events:
+            sev = SEV_CRITICAL if e.startswith("FAILSAFE") else SEV_NOTICE
+            self.text(sev, e)
+        if self.missions is not None:
+            reached, self.ap.sequencer.reached = self.ap.sequencer.reached, []
+            for seq in reached:
+                self.missions.set_reached(seq, self.broadcast)
+            for sev, text in self.missions.pop_status():
+                self._event(text, sev)
+        if self.ap.mode is not self._last_mode:
+            if not any(e.startswith("mode ") for e in events):
+                self.text(SEV_NOTICE, f"mode {self.ap.mode.value}")
+            self._last_mode = self.ap.mode
+        now = self.clock()
+        if now >= self._next_hb:
+            hb = self.build.heartbeat()
+            for peer in self.peers:
+                peer.link.send(peer.link.mav.heartbeat_encode(*hb))
+            self._next_hb = now + 1.0
+        for peer in self.peers:
+            for name in peer.streams.due(now):
+                self._send_one(peer, name)
+
+    def stats(self) -> dict:
+        c = self.counters
+        out = {k: v for k, v in c.__dict__.items() if k != "extra"}
+        out.update(c.extra)
+        out["bad_packets"] = sum(p.link.bad_packets for p in self.peers)
+        out["signature_rejected"] = sum(p.link.signature_rejected for p in self.peers)
+        out["links"] = [{"url": p.link.url, "sent": p.link.sent, "received": p.link.received,
+                         "bad_packets": p.link.bad_packets} for p in self.peers]
+        if self.missions is not None and hasattr(self.missions, "counters"):
+            out["missions"] = dict(self.missions.counters)
+        return out
+
+    def close(self) -> None:
+        for p in self.peers:
+            p.link.close()
+
+
+def _text(v: Any) -> str:
+    if isinstance(v, (bytes, bytearray)):
+        v = v.decode("ascii", "replace")
+    return str(v).split("\x00", 1)[0]

@@ -1,0 +1,85 @@
+"""Ground-station links of the vehicle: pymavlink connections (udpout:, udpin:, tcpin:) that never block, log
+both directions to a .tlog, and sign / check signatures when a MAVLink 2 key is configured."""
+from __future__ import annotations
+
+import time
+from typing import Any, Callable, Iterable
+
+from drivers.mavlink_link import drain, open_link
+from drivers.tlog import TlogWriter
+
+GCS_SCHEMES = ("udpout", "udpin", "tcpin")
+
+
+def load_signing_key(path) -> bytes:
+    """A 32-byte MAVLink 2 signing key from a file of 64 hex digits (ValueError naming the file otherwise)."""
+    text = open(path, encoding="ascii").read().strip()
+    try:
+        key = bytes.fromhex(text)
+    except ValueError:
+        raise ValueError(f"{path}: the signing key must be 64 hex digits") from None
+    if len(key) != 32:
+        raise ValueError(f"{path}: the signing key must be 32 bytes (64 hex digits), got {len(key)}")
+    return key
+
+
+class GcsLink:
+    """One ground-station connection. `receive()` returns the messages pending now (bad packets counted in
+    `bad_packets`, signature rejections in `signature_rejected`); `send(msg)` packs (signing if enabled), writes
+    and logs. With a key, messages whose id `may_be_unsigned` accepts pass unsigned; all others must be signed."""
+
+    def __init__(self, url: str, *, system_id: int, component_id: int = 1, tlog: TlogWriter | None = None,
+                 signing_key: bytes | None = None, may_be_unsigned: Callable[[int], bool] | None = None) -> None:
+        scheme = url.split(":", 1)[0]
+        if scheme not in GCS_SCHEMES:
+            raise ValueError(f"ground-station URL {url!r}: expected udpout:, udpin: or tcpin:")
+        self.url = url
+        self.link = open_link(url, source_system=system_id, source_component=component_id)
+        self.mav = self.link.mav
+        self.tlog = tlog
+        self.signed = signing_key is not None
+        if signing_key is not None:
+            allow = may_be_unsigned or (lambda _id: False)
+            self.link.setup_signing(signing_key, sign_outgoing=True,
+                                    allow_unsigned_callback=lambda _mav, msg_id: allow(msg_id))
+        self.sent = 0
+        self.received = 0
+        self.send_errors = 0
+
+    @property
+    def bad_packets(self) -> int:
+        """Malformed packets (bad CRC, truncated, junk) and signature rejections."""
+        return int(self.link.auv_bad_packets)
+
+    @property
+    def signature_rejected(self) -> int:
+        s = self.mav.signing
+        return int(s.reject_count + (s.badsig_count if s.allow_unsigned_callback is None else 0)) if self.signed else 0
+
+    def receive(self) -> list[Any]:
+        msgs = drain(self.link, post=False)
+        if self.tlog is not None and msgs:
+            now = time.time()
+            for m in msgs:
+                buf = m.get_msgbuf()
+                if buf:
+                    self.tlog.write(bytes(buf), now)
+        self.received += len(msgs)
+        return msgs
+
+    def send(self, msg: Any) -> None:
+        try:
+            self.mav.send(msg)
+        except OSError:  # a GCS that went away (ECONNREFUSED on udpout) must not stop the vehicle
+            self.send_errors += 1
+            return
+        self.sent += 1
+        if self.tlog is not None:
+            self.tlog.write(bytes(msg.get_msgbuf()))
+
+    def send_all(self, msgs: Iterable[Any]) -> None:
+        for m in msgs:
+            self.send(m)
+
+    def close(self) -> None:
+        self.link.close()

@@ -1,0 +1,215 @@
+"""Ground-station services against the real daemon flying in SITL (real time), with MAVProxy (from PyPI) as the
+ground station, commands piped into its stdin, and a raw pymavlink observer on a second ground-station link.
+Processes are ended by pid."""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+os.environ["MAVLINK20"] = "1"
+from pymavlink import mavutil  # noqa: E402
+
+from drivers.can_loopback import free_port as free_can_port  # noqa: E402
+from drivers.mavlink_link import free_udp_port  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).parent / "mavproxy.py")
+
+MISSION = """QGC WPL 110
+0\t1\t0\t16\t0\t0\t0\t0\t36.800000\t-121.900000\t0.000000\t1
+1\t0\t3\t16\t0\t5\t0\t0\t36.800500\t-121.899500\t-8.000000\t1
+2\t0\t3\t16\t0\t5\t0\t0\t36.801000\t-121.899000\t-10.000000\t1
+3\t0\t2\t20\t0\t0\t0\t0\t0.000000\t0.000000\t0.000000\t1
+4\t0\t2\t21\t0\t0\t0\t0\t0.000000\t0.000000\t0.000000\t1
+"""
+
+
+def _kill(procs) -> None:
+    for p in procs:
+        if p.poll() is None:
+            os.kill(p.pid, signal.SIGTERM)
+    deadline = time.time() + 5
+    for p in procs:
+        try:
+            p.wait(timeout=max(0.1, deadline - time.time()))
+        except subprocess.TimeoutExpired:
+            os.kill(p.pid, signal.SIGKILL)
+            p.wait()
+
+
+def autopilot_cmd(out: Path, sim_port: int, can_port: int, gcs_urls: list[str], extra: list[str] | None = None):
+    cmd = [sys.executable, "-m", "autopilot", "--realtime", "--sim-url", f"udpout:127.0.0.1:{sim_port}",
+           "--can-port", str(can_port), "--out", str(out), "--tlog", str(out / "gcs.tlog"),
+           "--params", str(out / "params.json"), "--mission-store", str(out / "mission.json"), "--quiet"]
+    for u in gcs_urls:
+        cmd += ["--gcs", u]
+    return cmd + (extra or [])
+
+
+class Observer(threading.Thread):
+    """A raw pymavlink ground station that records (wall time, message) and heartbeats as a GCS."""
+
+    def __init__(self, port: int) -> None:
+        super().__init__(daemon=True)
+        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=254, source_component=190)
+        self.log: list[tuple[float, object]] = []
+        self.stop = False
+
+    def run(self) -> None:
+        next_hb = 0.0
+        while not self.stop:
+            now = time.time()
+            m = self.conn.recv_match(blocking=True, timeout=0.1)
+            if m is not None:
+                self.log.append((time.time(), m))
+            if now >= next_hb and self.log:
+                self.conn.mav.heartbeat_send(6, 8, 0, 0, 0)
+                next_hb = now + 1.0
+
+    def of(self, kind: str, since: float = 0.0, until: float = float("inf")) -> list:
+        return [m for t, m in self.log if m.get_type() == kind and since <= t <= until]
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory):
+    out = tmp_path_factory.mktemp("gcs")
+    (out / "m1.txt").write_text(MISSION)
+    sim_port, can_port, mp_port, obs_port = free_udp_port(), free_can_port(), free_udp_port(), free_udp_port()
+    obs = Observer(obs_port)
+    obs.start()
+    sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--sim-url", f"udpin:127.0.0.1:{sim_port}", "--can-port",
+                             str(can_port), "--realtime", "--time-limit", "900", "--quiet", "--out", str(out)],
+                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    ap = subprocess.Popen(autopilot_cmd(out, sim_port, can_port, [f"udpout:127.0.0.1:{mp_port}",
+                                                                  f"udpout:127.0.0.1:{obs_port}"]),
+                          cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    mp = subprocess.Popen([MAVPROXY, f"--master=udpin:127.0.0.1:{mp_port}", "--no-state", "--nowait"], cwd=out,
+                          stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    marks: dict[str, float] = {}
+
+    def say(line: str, wait: float) -> None:
+        marks[line] = time.time()
+        mp.stdin.write(line + "\n")
+        mp.stdin.flush()
+        time.sleep(wait)
+
+    try:
+        time.sleep(6)
+        say("param fetch", 5)
+        say("mode ALT_HOLD", 1.5)
+        say("arm throttle", 1.5)
+        say("mode AUTO", 3)
+        say("param set MIS_CRUISE_DEPTH 12", 4)
+        say("param set MIS_CRUISE_DEPTH 900", 2)
+        say("wp load m1.txt", 3)
+        say("wp list", 3)
+        say("wp save m1_out.txt", 1)
+        say("disarm", 2)
+    finally:
+        _kill([mp])
+        _kill([ap, sitl])
+        obs.stop = True
+        obs.join(timeout=2)
+    text = mp.stdout.read()
+    return {"out": out, "text": text, "marks": marks, "obs": obs, "ports": (sim_port, can_port),
+            "ap_rc": ap.returncode, "ap_err": ap.stderr.read().decode()}
+
+
+def test_mavproxy_detects_a_submarine_and_fetches_every_parameter(session):
+    from configs.parameters import build_specs
+    from configs.schema import CONFIG_DIR, read_toml
+
+    n = len(build_specs({s: read_toml(CONFIG_DIR / f"{s}.toml") for s in ("autopilot", "control", "los", "docking",
+                                                                           "homing")}))
+    assert "Detected vehicle 1:1" in session["text"]
+    assert f"Received {n} parameters" in session["text"], session["text"][-2000:]
+    hb = session["obs"].of("HEARTBEAT")
+    assert hb and {m.type for m in hb} == {12} and {m.get_srcComponent() for m in hb} == {1}
+    # 1 Hz on the wall clock
+    times = [t for t, m in session["obs"].log if m.get_type() == "HEARTBEAT"]
+    rate = (len(times) - 1) / (times[-1] - times[0])
+    assert 0.8 <= rate <= 1.2, rate
+
+
+def test_modes_by_name_and_arming(session):
+    obs, marks = session["obs"], session["marks"]
+    hold = obs.of("HEARTBEAT", marks["mode ALT_HOLD"] + 0.5, marks["arm throttle"])
+    assert hold and all(m.custom_mode == 2 for m in hold)  # HOLD = ArduSub's ALT_HOLD
+    armed = obs.of("HEARTBEAT", marks["arm throttle"] + 0.8, marks["disarm"])
+    assert armed and all(m.base_mode & 128 for m in armed)
+    auto = obs.of("HEARTBEAT", marks["mode AUTO"] + 0.8, marks["disarm"])
+    assert auto and all(m.custom_mode in (3, 6) for m in auto)  # AUTO, then its HOMING phase
+    after = obs.of("HEARTBEAT", marks["disarm"] + 1.2)
+    assert after and not any(m.base_mode & 128 for m in after)
+    texts = [m.text for m in obs.of("STATUSTEXT")]
+    assert "mode HOLD" in texts and "armed" in texts and "disarmed" in texts
+
+
+def test_param_set_changes_behaviour_and_out_of_range_is_refused(session):
+    obs, marks = session["obs"], session["marks"]
+    t_set = marks["param set MIS_CRUISE_DEPTH 12"]
+    before = obs.of("NAV_CONTROLLER_OUTPUT", marks["mode AUTO"] + 1.0, t_set)
+    after = obs.of("NAV_CONTROLLER_OUTPUT", t_set + 1.5, marks["param set MIS_CRUISE_DEPTH 900"])
+    # alt_error = depth - depth set-point: the set-point moved from 8 m to 12 m
+    assert before and max(abs(m.alt_error) for m in before) < 1.5
+    assert after and all(m.alt_error < -2.5 for m in after), [m.alt_error for m in after]
+    store = json.loads((session["out"] / "params.json").read_text())["parameters"]
+    assert store["MIS_CRUISE_DEPTH"] == 12.0
+    assert any("param refused: MIS_CRUISE_DEPTH" in m.text for m in obs.of("STATUSTEXT"))
+    echoes = [m.param_value for m in obs.of("PARAM_VALUE") if m.param_id == "MIS_CRUISE_DEPTH"]
+    assert echoes and echoes[-1] == 12.0  # the refusal echoes the unchanged value
+
+
+def test_mission_upload_and_download_round_trip(session):
+    def rows(p: Path):
+        lines = p.read_text().splitlines()
+        assert lines[0] == "QGC WPL 110"
+        return [[float(v) for i, v in enumerate(line.split("\t")) if i != 1] for line in lines[1:]]  # not 'current'
+
+    assert "Got MISSION_ACK: TYPE_MISSION: ACCEPTED" in session["text"]
+    assert rows(session["out"] / "m1.txt") == rows(session["out"] / "m1_out.txt")
+    stored = json.loads((session["out"] / "mission.json").read_text())
+    assert len(stored["items"]) == 5
+
+
+def test_daemon_kept_its_deadlines_and_the_tlog_reads(session):
+    assert session["ap_rc"] == 0, session["ap_err"]
+    summary = json.loads((session["out"] / "autopilot.json").read_text())
+    # deadlines: ticks start on time (p99 within 5 ms of the 20 ms period; an overrun is a tick more than one
+    # period late: at most one in a thousand on this shared 2-core machine)
+    assert summary["ticks"] > 1000
+    assert summary["overruns"] <= summary["ticks"] / 1000 and summary["jitter_p99_ms"] < 5.0, \
+        (summary["overruns"], summary["jitter_p99_ms"], summary["late_max_ms"])
+    assert summary["gcs"]["handler_errors"] == 0
+    dump = subprocess.run([sys.executable, "-m", "pymavlink.tools.mavlogdump", "--types", "HEARTBEAT,PARAM_SET",
+                           str(session["out"] / "gcs.tlog")], capture_output=True, text=True, timeout=60)
+    assert dump.returncode == 0
+    lines = dump.stdout.splitlines()
+    assert any("HEARTBEAT" in ln and "type : 12" in ln for ln in lines)  # sent by the vehicle
+    assert any("HEARTBEAT" in ln and "type : 6" in ln for ln in lines)  # received from the ground stations
+    assert any("PARAM_SET" in ln and "MIS_CRUISE_DEPTH" in ln for ln in lines)
+
+
+def test_parameter_survives_a_restart(session, tmp_path):
+    out = session["out"]
+    gcs_port = free_udp_port()
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=254, source_component=190)
+    ap = subprocess.Popen(autopilot_cmd(out, free_udp_port(), free_can_port(), [f"udpout:127.0.0.1:{gcs_port}"]) +
+                          ["--out", str(tmp_path)], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        assert conn.wait_heartbeat(timeout=20) is not None
+        conn.mav.param_request_read_send(1, 1, b"MIS_CRUISE_DEPTH", -1)
+        pv = conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=5)
+    finally:
+        _kill([ap])
+        conn.close()
+    assert pv is not None and pv.param_id == "MIS_CRUISE_DEPTH" and pv.param_value == 12.0

@@ -1,0 +1,194 @@
+"""Ground-station link edge cases with a raw pymavlink client against the real daemon (no simulator: the daemon
+serves its ground stations while it waits for sensors): MAVLink 2 signing, malformed and misdirected input.
+Everything is counted, nothing crashes. Processes are ended by pid."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import struct
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+os.environ["MAVLINK20"] = "1"
+from pymavlink import mavutil  # noqa: E402
+
+from drivers.can_loopback import free_port as free_can_port  # noqa: E402
+from drivers.mavlink_link import free_udp_port  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+KEY = bytes(range(32))
+OTHER_KEY = bytes(32 - i for i in range(32))
+
+
+def start(out: Path, gcs_port: int, extra: list[str] | None = None) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "autopilot", "--sim-url", f"udpout:127.0.0.1:{free_udp_port()}", "--can-port",
+           str(free_can_port()), "--gcs", f"udpout:127.0.0.1:{gcs_port}", "--out", str(out),
+           "--params", str(out / "params.json"), "--mission-store", str(out / "mission.json"), "--quiet"]
+    return subprocess.Popen(cmd + (extra or []), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+def stop(p: subprocess.Popen) -> None:
+    if p.poll() is None:
+        os.kill(p.pid, signal.SIGTERM)
+    try:
+        p.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        os.kill(p.pid, signal.SIGKILL)
+        p.wait()
+
+
+def client(port: int, key: bytes | None = None):
+    c = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
+    assert c.wait_heartbeat(timeout=20) is not None
+    if key is not None:
+        c.setup_signing(key, sign_outgoing=True)
+    return c
+
+
+def read_param(c, name: bytes) -> float | None:
+    c.mav.param_request_read_send(1, 1, name, -1)
+    end = time.time() + 3
+    while time.time() < end:  # skip echoes of earlier writes
+        pv = c.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.2)
+        if pv is not None and pv.param_id == name.decode():
+            return pv.param_value
+    return None
+
+
+def wait_ack(c, command: int, timeout: float = 2.0):
+    end = time.time() + timeout
+    while time.time() < end:
+        m = c.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.2)
+        if m is not None and m.command == command:
+            return m
+    return None
+
+
+def test_signing_rejects_unsigned_and_wrongly_signed_state_changes(tmp_path):
+    (tmp_path / "key").write_text(KEY.hex())
+    port = free_udp_port()
+    p = start(tmp_path, port, ["--signing-key-file", str(tmp_path / "key")])
+    try:
+        c = client(port)
+        assert c.messages["HEARTBEAT"].get_header().incompat_flags & 1  # the vehicle signs what it sends
+        assert read_param(c, b"LOS_LOOKAHEAD") == 20.0  # reading is allowed unsigned
+        c.mav.param_set_send(1, 1, b"LOS_LOOKAHEAD", 33.0, 9)  # unsigned write
+        c.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)  # unsigned arm
+        assert wait_ack(c, 400) is None
+        assert read_param(c, b"LOS_LOOKAHEAD") == 20.0
+        c.setup_signing(OTHER_KEY, sign_outgoing=True, allow_unsigned_callback=lambda *_: True)
+        c.mav.param_set_send(1, 1, b"LOS_LOOKAHEAD", 34.0, 9)  # signed with the wrong key
+        c.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+        assert wait_ack(c, 400) is None
+        c.setup_signing(KEY, sign_outgoing=True)
+        assert read_param(c, b"LOS_LOOKAHEAD") == 20.0
+        c.mav.param_set_send(1, 1, b"LOS_LOOKAHEAD", 35.0, 9)  # signed: accepted
+        pv = c.recv_match(type="PARAM_VALUE", blocking=True, timeout=3)
+        assert pv is not None and pv.param_value == 35.0
+        c.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+        ack = wait_ack(c, 400)
+        assert ack is not None and ack.result == 0
+        c.close()
+    finally:
+        stop(p)
+    assert p.returncode == 0, p.stderr.read().decode()
+    g = json.loads((tmp_path / "autopilot.json").read_text())["gcs"]
+    assert g["signature_rejected"] == 4 and g["handler_errors"] == 0, g  # 2 unsigned + 2 wrongly signed
+    assert json.loads((tmp_path / "params.json").read_text())["parameters"] == {"LOS_LOOKAHEAD": 35.0}
+
+
+def _frame(mav, msg) -> bytes:
+    return bytes(msg.pack(mav))
+
+
+def test_malformed_input_is_counted_and_never_crashes(tmp_path):
+    port = free_udp_port()
+    p = start(tmp_path, port)
+    try:
+        c = client(port)
+        enc = mavutil.mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+        good = _frame(enc, enc.command_long_encode(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
+        c.write(good[: len(good) // 2])  # truncated
+        bad_crc = bytearray(_frame(enc, enc.param_set_encode(1, 1, b"LOS_LOOKAHEAD", 44.0, 9)))
+        bad_crc[-1] ^= 0xFF
+        c.write(bytes(bad_crc))  # bad CRC
+        payload = b"\x01\x02\x03\x04"
+        hdr = struct.pack("<BBBBBBBHB", 253, len(payload), 0, 0, 0, 255, 190, 59999 & 0xFFFF, 59999 >> 16)
+        c.write(hdr + payload + b"\x00\x00")  # unknown message id
+        c.write(b"\x00garbage\xff" * 10)  # junk
+        c.write(_frame(enc, enc.command_long_encode(42, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)))  # wrong system
+        c.write(_frame(enc, enc.param_set_encode(42, 1, b"LOS_LOOKAHEAD", 45.0, 9)))
+        c.write(_frame(enc, enc.param_set_encode(1, 1, b"NO_SUCH_PARAM", 1.0, 9)))  # unknown name
+        c.write(_frame(enc, enc.param_set_encode(1, 1, b"CTL_LAW", 2.5, 9)))  # not a choice
+        c.write(_frame(enc, enc.param_set_encode(1, 1, b"CTL_LAW", 1.0, 6)))  # wrong type (INT32)
+        time.sleep(0.5)
+        # still alive and unchanged
+        assert read_param(c, b"LOS_LOOKAHEAD") == 20.0
+        assert read_param(c, b"CTL_LAW") == 4.0  # sdre_hosmc
+        hb = c.recv_match(type="HEARTBEAT", blocking=True, timeout=3)
+        assert hb is not None and not hb.base_mode & 128
+        c.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)  # a good command still works
+        ack = wait_ack(c, 400)
+        assert ack is not None and ack.result == 0
+        c.close()
+    finally:
+        stop(p)
+    assert p.returncode == 0, p.stderr.read().decode()
+    g = json.loads((tmp_path / "autopilot.json").read_text())["gcs"]
+    assert g["bad_packets"] >= 3, g  # truncated, bad CRC, junk
+    assert g["wrong_target"] == 2 and g["param_refused"] == 3 and g["handler_errors"] == 0, g
+    assert g["unknown_message"] + g["bad_packets"] >= 4, g
+
+
+def test_gcs_loss_failsafe_runs_on_the_wall_clock_in_a_fast_lockstep_run(tmp_path):
+    """Lockstep runs many times faster than real time: a ground station heartbeating at 1 Hz of wall time must
+    not look lost, and one that stops must trip the failsafe after FS_GCS_TIMEOUT wall seconds, with the action
+    the parameter sets."""
+    sim_port, can_port, gcs_port = free_udp_port(), free_can_port(), free_udp_port()
+    (tmp_path / "params.json").write_text(json.dumps({"parameters": {"FS_GCS_TIMEOUT": 2.0,
+                                                                     "FS_GCS_ACTION": 0.0}}))  # surface
+    sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--sim-url", f"udpin:127.0.0.1:{sim_port}", "--can-port",
+                             str(can_port), "--out", str(tmp_path), "--quiet"], cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    ap = subprocess.Popen([sys.executable, "-m", "autopilot", "--sim-url", f"udpout:127.0.0.1:{sim_port}",
+                           "--can-port", str(can_port), "--arm", "--mode", "AUTO", "--gcs",
+                           f"udpout:127.0.0.1:{gcs_port}", "--out", str(tmp_path), "--params",
+                           str(tmp_path / "params.json"), "--no-state", "--quiet", "--idle-timeout", "2"],
+                          cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    c = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255, source_component=190)
+    try:
+        assert c.wait_heartbeat(timeout=20) is not None
+        t_hb_end = time.time() + 3.0
+        modes = []
+        while time.time() < t_hb_end:  # a live ground station: 1 Hz heartbeats
+            c.mav.heartbeat_send(6, 8, 0, 0, 0)
+            end = time.time() + 1.0
+            while time.time() < end:
+                m = c.recv_match(type=["HEARTBEAT", "ATTITUDE"], blocking=True, timeout=0.1)
+                if m is not None:
+                    modes.append((time.time(), m))
+        sim_ms_at_silence = max(m.time_boot_ms for _, m in modes if m.get_type() == "ATTITUDE")
+        assert all(m.custom_mode != 9 for _, m in modes if m.get_type() == "HEARTBEAT")  # no failsafe yet
+        trip = None
+        end = time.time() + 6.0
+        while time.time() < end and trip is None:  # silence: the failsafe must come after ~2 s of wall time
+            m = c.recv_match(type="STATUSTEXT", blocking=True, timeout=0.1)
+            if m is not None and m.text.startswith("FAILSAFE gcs"):
+                trip = time.time()
+        time.sleep(1.0)  # let the vehicle act on it
+    finally:
+        for p in (ap, sitl):
+            stop(p)
+        c.close()
+    assert trip is not None
+    silent_s = trip - (t_hb_end - 1.0)  # the last heartbeat went out a second before t_hb_end
+    assert 1.8 <= silent_s <= 3.5, silent_s
+    summary = json.loads((tmp_path / "autopilot.json").read_text())
+    t_fs = next(t for t, e in summary["events"] if e.startswith("FAILSAFE gcs"))
+    assert t_fs * 1000.0 - sim_ms_at_silence > 10_000.0  # many simulated seconds passed without a false trip
+    assert any(e == "mode SURFACE" and t >= t_fs for t, e in summary["events"])
