@@ -27,6 +27,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--speedup", type=float, default=1.0, help="real-time mode: simulated s per wall s")
     ap.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     ap.add_argument("--time-limit", type=float, default=None, help="override the scenario's time limit (s)")
+    ap.add_argument("--vary", default=None, metavar="SEED,INDEX",
+                    help="run variation INDEX of sweep SEED of the scenario (sitl.variations.vary_scenario)")
     ap.add_argument("--command-timeout", type=float, default=2.0,
                     help="lockstep: wall seconds to wait for a command before stepping without it")
     ap.add_argument("--connect-timeout", type=float, default=60.0, help="wall seconds to wait for the autopilot")
@@ -41,6 +43,11 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         scenario = load_scenario(args.scenario)
+        if args.vary is not None:
+            from sitl.launch import parse_vary
+            from sitl.variations import vary_scenario
+
+            scenario = vary_scenario(scenario, *parse_vary(args.vary))
         if args.seed is not None or args.time_limit is not None:
             run_cfg = scenario.run
             if args.seed is not None:
@@ -49,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
                 run_cfg = replace(run_cfg, time_limit_s=args.time_limit)
             scenario = replace(scenario, run=run_cfg, judge=replace(scenario.judge, time_limit_s=run_cfg.time_limit_s))
         profile = load_can_profile(args.can_profile, port=args.can_port)
-    except (ConfigError, ValueError) as exc:
+    except (ConfigError, ValueError, ImportError) as exc:
         print(f"auv-sitl: {exc}", file=sys.stderr)
         return 2
     if args.speedup <= 0:

@@ -1,0 +1,559 @@
+"""auv-launch: one docking mission, end to end. Starts `auv-sitl` and `auv-autopilot` as processes on free
+loopback ports (lockstep by default), arms the vehicle and starts AUTO over its own ground-station link, shows
+the progress (sim time, mode, distance to the dock), stops every child by its pid at the end (docked, failed,
+time limit, a child gone or Ctrl-C) and writes the run folder:
+
+  sitl_result.json, truth.npz        the simulator's judge and truth (auv-sitl --out)
+  autopilot.json, flight.npz         the autopilot's summary and flight log (--out, --flight-log)
+  gcs.tlog, params.json, mission.json  the ground-station traffic and this run's own parameter / mission stores
+  can.log                            every CAN frame, candump format (python-can), from a listening bus
+  sitl.log, autopilot.log            the children's output
+  report.json, *.png                 sitl.report and sitl.plots
+
+Exit status: 0 exactly when the vehicle docked; 1 not docked; 2 bad arguments or configuration; 3 a child
+failed to start or died; 130 interrupted. `auv-launch --sweep N --seed S [--jobs J]` runs sitl.sweep.
+
+The autopilot gets its own ground-station link to the launcher (--gcs), the tlog, parameter and mission stores
+and the flight log in the run folder. AUV_LAUNCH_AUTOPILOT replaces the autopilot command (default
+`python -m autopilot`).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import re
+import shlex
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Callable
+
+from configs.scenario import DEFAULT_SCENARIO, Scenario, load_chart_obstacles, load_scenario
+from configs.schema import ConfigError
+from drivers.can_bus import CanBusUnavailable
+
+ROOT = Path(__file__).resolve().parents[1]
+GCS_SYSTEM_ID, GCS_COMPONENT_ID = 255, 190  # a ground station's usual ids
+# HEARTBEAT custom_mode of the autopilot (ArduSub numbers where the meaning matches)
+CUSTOM_MODES = {19: "MANUAL", 2: "HOLD", 3: "AUTO", 6: "HOMING", 23: "DOCKING", 9: "SURFACE"}
+MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE = 400, 176
+RUN_FILES = ("sitl_result.json", "truth.npz", "autopilot.json", "flight.npz", "gcs.tlog", "can.log", "report.json",
+             "launch.json", "sitl.log", "autopilot.log", "mavproxy.log", "mavproxy.tlog", "mavproxy.tlog.raw", "mav.parm")
+EXIT_DOCKED, EXIT_NOT_DOCKED, EXIT_USAGE, EXIT_CHILD, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+
+
+@dataclass
+class LaunchOptions:
+    scenario: Path = DEFAULT_SCENARIO
+    out: Path = Path("out/run")
+    vary: tuple[int, int] | None = None  # (sweep seed, index): sitl.variations.vary_scenario
+    seed: int | None = None  # override the scenario's seed
+    time_limit_s: float | None = None
+    realtime: bool = False
+    speedup: float = 1.0
+    gcs_out: list[str] = field(default_factory=list)
+    mavproxy: bool = False
+    can_profile: str | None = None
+    can_log: bool = True
+    plots: bool = True
+    law: str | None = None
+    progress: str = "auto"  # auto (bar on a terminal, lines otherwise), bar, lines, none
+    wall_timeout_s: float | None = None  # default: from the time limit
+
+
+# ------------------------------------------------------------------------------------------------ helpers
+
+def autopilot_command() -> list[str]:
+    env = os.environ.get("AUV_LAUNCH_AUTOPILOT")
+    return shlex.split(env) if env else [sys.executable, "-m", "autopilot"]
+
+
+def mavproxy_executable() -> str:
+    """mavproxy.py next to this interpreter (a venv's bin) or on PATH."""
+    here = Path(sys.executable).parent / "mavproxy.py"
+    found = str(here) if here.is_file() else shutil.which("mavproxy.py")
+    if found is None:
+        raise ConfigError(Path("mavproxy.py"), "--mavproxy", "MAVProxy is not installed (pip install MAVProxy)")
+    return found
+
+
+def effective_scenario(opts: LaunchOptions) -> Scenario:
+    """The scenario the simulator will run: the file, the variation, the seed and time-limit overrides (the
+    same steps as auv-sitl's own, so plots and the chart check see what the simulator sees)."""
+    sc = load_scenario(opts.scenario)
+    if opts.vary is not None:
+        from sitl.variations import vary_scenario
+
+        sc = vary_scenario(sc, opts.vary[0], opts.vary[1])
+    run = sc.run
+    if opts.seed is not None:
+        run = replace(run, seed=opts.seed)
+    if opts.time_limit_s is not None:
+        run = replace(run, time_limit_s=opts.time_limit_s)
+    return replace(sc, run=run, judge=replace(sc.judge, time_limit_s=run.time_limit_s))
+
+
+def autopilot_config_for(scenario: Scenario, run_dir: Path) -> Path | None:
+    """None when the autopilot's chart (configs/autopilot.toml `chart`) has the scenario's obstacles; else a copy
+    of configs/autopilot.toml in the run folder whose chart is the scenario file (the one source of truth for
+    the obstacles stays the scenario)."""
+    from configs.autopilot import DEFAULT_AUTOPILOT, load_autopilot
+
+    chart = load_chart_obstacles(load_autopilot(DEFAULT_AUTOPILOT).chart_file)
+    if tuple(chart) == tuple(scenario.obstacles):
+        return None
+    if tuple(load_chart_obstacles(scenario.path)) != tuple(scenario.obstacles):
+        raise ConfigError(Path(scenario.path), "obstacles", "the variation changed the obstacles; the autopilot's "
+                          "chart would not match them")
+    text = DEFAULT_AUTOPILOT.read_text()
+    new, n = re.subn(r'(?m)^chart\s*=\s*"[^"]*"', f'chart = "{Path(scenario.path).resolve()}"', text)
+    if n != 1:
+        raise ConfigError(DEFAULT_AUTOPILOT, "chart", "cannot point the chart at the scenario")
+    path = run_dir / "autopilot.toml"
+    path.write_text(new)
+    return path
+
+
+class Child:
+    """A started process: output to a log file through a reader thread (each line also to on_line)."""
+
+    def __init__(self, name: str, cmd: list[str], log_path: Path, on_line: Callable[[str], None] | None = None,
+                 new_session: bool = True, foreground: bool = False, cwd: Path = ROOT) -> None:
+        self.name, self.cmd = name, cmd
+        self.log = open(log_path, "w", buffering=1)
+        self.log.write("$ " + shlex.join(cmd) + "\n")
+        self.tail: list[str] = []
+        if foreground:  # MAVProxy: on the launcher's terminal
+            self.proc = subprocess.Popen(cmd, cwd=cwd)
+            self.thread = None
+            return
+        self.proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                     stdin=subprocess.DEVNULL, start_new_session=new_session, bufsize=1)
+        self.thread = threading.Thread(target=self._read, args=(on_line,), daemon=True, name=f"read-{name}")
+        self.thread.start()
+
+    def _read(self, on_line: Callable[[str], None] | None) -> None:
+        for line in self.proc.stdout:
+            self.log.write(line)
+            self.tail = (self.tail + [line.rstrip()])[-20:]
+            if on_line is not None:
+                try:
+                    on_line(line)
+                except Exception:  # noqa: BLE001 - a progress parser must not kill the reader
+                    pass
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def stop(self, sig: int = signal.SIGTERM, grace_s: float = 10.0) -> int:
+        """End it by its pid: sig, then SIGKILL after grace_s. Returns the exit status."""
+        if self.proc.poll() is None:
+            try:
+                os.kill(self.proc.pid, sig)
+                self.proc.wait(timeout=grace_s)
+            except subprocess.TimeoutExpired:
+                os.kill(self.proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        rc = self.proc.wait()
+        if self.thread is not None:
+            self.thread.join(timeout=5.0)
+        self.log.close()
+        return rc
+
+
+class CanRecorder:
+    """A listening bus on the run's CAN profile: every frame to a candump-format log (python-can's
+    CanutilsLogWriter through can.Notifier, in its own thread, off the lockstep path); frames counted by id."""
+
+    def __init__(self, profile: dict, path: Path) -> None:
+        import can
+
+        from drivers.can_bus import open_bus
+
+        self.bus = open_bus(profile)
+        self.writer = can.CanutilsLogWriter(path, channel="can0")
+        self.counts: dict[int, int] = {}
+        counts = self.counts
+
+        class _Count(can.Listener):
+            def on_message_received(self, msg: can.Message) -> None:
+                counts[msg.arbitration_id] = counts.get(msg.arbitration_id, 0) + 1
+
+        self.notifier = can.Notifier(self.bus, [self.writer, _Count()], timeout=0.2)
+
+    def stop(self) -> dict[str, int]:
+        self.notifier.stop()
+        self.writer.stop()
+        self.bus.shutdown()
+        return {f"0x{k:03X}": v for k, v in sorted(self.counts.items())}
+
+
+@dataclass
+class Progress:
+    t_s: float = 0.0
+    mode: str = "-"
+    dock_m: float = math.nan
+    dock0_m: float = math.nan
+    source: str = "children"  # "gcs" once the autopilot's telemetry arrives
+    armed: bool = False
+    acks: dict[int, int] = field(default_factory=dict)
+    target: int | None = None  # the autopilot's system id (from its HEARTBEAT)
+    sent_s: float = -math.inf  # when the arm / AUTO commands last went out
+
+    def line(self, width: int = 24) -> str:
+        frac = 0.0
+        if math.isfinite(self.dock_m) and math.isfinite(self.dock0_m) and self.dock0_m > 0:
+            frac = min(1.0, max(0.0, 1.0 - self.dock_m / self.dock0_m))
+        k = int(round(frac * width))
+        dock = f"{self.dock_m:7.1f} m" if math.isfinite(self.dock_m) else "      - m"
+        return f"[{'#' * k}{'.' * (width - k)}] t {self.t_s:7.1f} s  {self.mode:<8s} dock {dock}"
+
+
+_SITL_LINE = re.compile(r"^t\s+([-\d.]+) s\s+pos \(\s*([-\d.]+),\s*([-\d.]+),")
+_AP_MODE = re.compile(r"^\[\s*([-\d.]+)\]\s+mode (\w+)")
+
+
+# ------------------------------------------------------------------------------------------------ one run
+
+class Interrupted(Exception):
+    pass
+
+
+def run_once(opts: LaunchOptions, stop_flag: threading.Event | None = None,
+             echo: Callable[[str], None] = lambda s: print(s, flush=True)) -> tuple[int, dict]:
+    """One launched mission; returns (exit status, report). stop_flag set from outside ends it early."""
+    from drivers.can_loopback import free_port as free_can_port
+    from drivers.mavlink_link import bound_port, drain, free_udp_port, open_link
+    from configs.can import load_can_profile
+
+    stop_flag = stop_flag or threading.Event()
+    out = Path(opts.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for name in RUN_FILES:  # nothing of an earlier run in this folder may be reported as this one's
+        (out / name).unlink(missing_ok=True)
+    for png in out.glob("*.png"):
+        png.unlink()
+    scenario = effective_scenario(opts)
+    ap_config = autopilot_config_for(scenario, out)
+    mavproxy = mavproxy_executable() if opts.mavproxy else None
+    sim_port, can_port = free_udp_port(), free_can_port()
+    profile = load_can_profile(opts.can_profile, port=can_port)
+    realtime = opts.realtime or opts.speedup != 1.0
+    limit = scenario.run.time_limit_s
+    wall_timeout = opts.wall_timeout_s or (limit / opts.speedup * 1.5 + 120.0 if realtime else limit + 120.0)
+    dock_ne = scenario.dock.mean_position_ned[:2]
+    start_ne = scenario.vehicle.position_ned[:2]
+    prog = Progress(dock0_m=math.hypot(*(dock_ne - start_ne)))
+    prog.dock_m = prog.dock0_m
+    launch: dict[str, Any] = {"sim_port": sim_port, "can_port": can_port, "can_profile": profile.get("interface"),
+                              "lockstep": not realtime, "speedup": opts.speedup,
+                              "vary": list(opts.vary) if opts.vary else None, "seed": scenario.run.seed,
+                              "time_limit_s": limit}
+
+    def on_sitl(line: str) -> None:
+        m = _SITL_LINE.match(line)
+        if m and prog.source != "gcs":
+            prog.t_s = float(m.group(1))
+            prog.dock_m = math.hypot(float(m.group(2)) - dock_ne[0], float(m.group(3)) - dock_ne[1])
+
+    def on_ap(line: str) -> None:
+        m = _AP_MODE.match(line)
+        if m and prog.source != "gcs":
+            prog.mode = m.group(2)
+
+    children: list[Child] = []
+    recorder = None
+    gcs = None
+    status, reason = EXIT_NOT_DOCKED, ""
+    wall0, cpu0 = time.monotonic(), time.process_time()
+    try:
+        if opts.can_log:
+            recorder = CanRecorder(profile, out / "can.log")
+        ap_cmd = autopilot_command() + ["--sim-url", f"udpout:127.0.0.1:{sim_port}", "--can-port", str(can_port),
+                                        "--out", str(out), "--idle-timeout", "5"]
+        if opts.can_profile:
+            ap_cmd += ["--can-profile", opts.can_profile]
+        if ap_config is not None:
+            ap_cmd += ["--config", str(ap_config)]
+        if opts.law:
+            ap_cmd += ["--law", opts.law]
+        if realtime:
+            ap_cmd += ["--realtime"]
+        for flag, name in (("--tlog", "gcs.tlog"), ("--params", "params.json"), ("--mission-store", "mission.json"),
+                           ("--flight-log", "flight.npz")):
+            ap_cmd += [flag, str(out / name)]
+        mavproxy_port = None
+        # the launcher's own ground-station link: progress, arming and AUTO
+        gcs = open_link("udpin:127.0.0.1:0", source_system=GCS_SYSTEM_ID, source_component=GCS_COMPONENT_ID)
+        ap_cmd += ["--gcs", f"udpout:127.0.0.1:{bound_port(gcs)}"]
+        for url in opts.gcs_out:
+            ap_cmd += ["--gcs", url]
+        if opts.mavproxy:
+            mavproxy_port = free_udp_port()
+            ap_cmd += ["--gcs", f"udpout:127.0.0.1:{mavproxy_port}"]
+        launch["autopilot_cmd"] = ap_cmd
+        children.append(Child("autopilot", ap_cmd, out / "autopilot.log", on_ap))
+        if gcs is not None:  # arm and start AUTO before the simulator owns time, so nothing runs unarmed
+            _arm_and_auto(gcs, drain, prog, children[0], stop_flag, timeout_s=20.0)
+        sitl_cmd = [sys.executable, "-m", "sitl", "--scenario", str(opts.scenario), "--sim-url",
+                    f"udpin:127.0.0.1:{sim_port}", "--can-port", str(can_port), "--out", str(out),
+                    "--connect-timeout", "60"]
+        if opts.can_profile:
+            sitl_cmd += ["--can-profile", opts.can_profile]
+        if opts.vary is not None:
+            sitl_cmd += ["--vary", f"{opts.vary[0]},{opts.vary[1]}"]
+        if opts.seed is not None:
+            sitl_cmd += ["--seed", str(opts.seed)]
+        if opts.time_limit_s is not None:
+            sitl_cmd += ["--time-limit", str(opts.time_limit_s)]
+        if realtime:
+            sitl_cmd += ["--realtime", "--speedup", str(opts.speedup)]
+        launch["sitl_cmd"] = sitl_cmd
+        sitl = Child("sitl", sitl_cmd, out / "sitl.log", on_sitl)
+        children.append(sitl)
+        if mavproxy_port is not None:
+            mp = [mavproxy, f"--master=udpin:127.0.0.1:{mavproxy_port}", "--cmd=set param_ftp 0",
+                  f"--state-basedir={out}", f"--logfile={out / 'mavproxy.tlog'}"]  # its logs in the run folder
+            children.append(Child("mavproxy", mp, out / "mavproxy.log", foreground=True, cwd=out))
+        show = _progress_printer(opts.progress if not opts.mavproxy else "none", echo)
+        while True:
+            if stop_flag.is_set():
+                raise Interrupted()
+            if gcs is not None:
+                _follow(gcs, drain, prog)
+            if not sitl.alive():
+                break
+            if not children[0].alive():
+                reason = f"the autopilot exited with status {children[0].proc.returncode} during the run"
+                status = EXIT_CHILD
+                break
+            if time.monotonic() - wall0 > wall_timeout:
+                reason = f"wall-clock timeout after {wall_timeout:.0f} s"
+                break
+            show(prog)
+            time.sleep(0.05)
+        show(prog, final=True)
+    except Interrupted:
+        status, reason = EXIT_INTERRUPTED, "interrupted"
+    except (OSError, TimeoutError) as exc:
+        status, reason = EXIT_CHILD, f"{type(exc).__name__}: {exc}"
+    finally:
+        # the simulator first (it writes its truth and result on SIGTERM), then the autopilot (its summary,
+        # flight log and the neutral fin command), MAVProxy last; every one by its pid
+        codes = {}
+        for c in sorted(children, key=lambda c: {"sitl": 0, "autopilot": 1}.get(c.name, 2)):
+            codes[c.name] = c.stop(signal.SIGTERM, grace_s=15.0)
+        if gcs is not None:
+            gcs.close()
+        launch["can_frames"] = recorder.stop() if recorder is not None else None
+        launch["exit_codes"] = codes
+    launch["wall_s"] = time.monotonic() - wall0
+    launch["launcher_cpu_s"] = time.process_time() - cpu0  # this process: progress, GCS link, CAN recorder
+    sitl_rc = launch["exit_codes"].get("sitl")
+    if status == EXIT_NOT_DOCKED and sitl_rc not in (0, None) and not (out / "sitl_result.json").is_file():
+        tail = next((c.tail for c in children if c.name == "sitl"), [])
+        status, reason = EXIT_CHILD, reason or f"auv-sitl exited with status {sitl_rc}: " + " | ".join(tail[-3:])
+    launch["reason"] = reason
+    from sitl.report import write_report
+
+    (out / "launch.json").write_text(json.dumps(launch, indent=2, default=str))
+    report = write_report(out, launch)
+    if opts.plots and (out / "truth.npz").is_file():
+        from sitl.plots import write_plots
+
+        try:
+            report["plots"] = write_plots(out, scenario)
+        except Exception as exc:  # noqa: BLE001 - a plotting problem must not hide the run's result
+            report["plots"] = []
+            echo(f"auv-launch: plots failed: {type(exc).__name__}: {exc}")
+    if report.get("docked") and status == EXIT_NOT_DOCKED:
+        status = EXIT_DOCKED
+    return status, report
+
+
+def _arm_and_auto(gcs, drain, prog: Progress, ap: Child, stop_flag: threading.Event, timeout_s: float) -> None:
+    """Wait for the autopilot's HEARTBEAT on the launcher's link, then arm and set AUTO (COMMAND_LONG, repeated
+    until acknowledged). If the autopilot does not answer in timeout_s the simulator is started anyway and the
+    commands keep going while it runs (see _follow)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if stop_flag.is_set():
+            raise Interrupted()
+        if not ap.alive():
+            raise OSError(f"the autopilot exited with status {ap.proc.returncode} at start: " + " | ".join(ap.tail[-3:]))
+        _follow(gcs, drain, prog)
+        if _started(prog):
+            return
+        time.sleep(0.02)
+
+
+def _started(prog: Progress) -> bool:
+    return prog.acks.get(MAV_CMD_COMPONENT_ARM_DISARM) == 0 and prog.acks.get(MAV_CMD_DO_SET_MODE) == 0
+
+
+def _take(m, prog: Progress) -> None:
+    t = m.get_type()
+    if t == "HEARTBEAT" and m.get_srcComponent() == 1:
+        prog.target = m.get_srcSystem()
+        prog.mode = CUSTOM_MODES.get(int(m.custom_mode), str(m.custom_mode))
+        prog.armed = bool(m.base_mode & 128)
+        prog.source = "gcs"
+    elif t == "ATTITUDE":
+        prog.t_s = m.time_boot_ms / 1000.0
+    elif t == "NAMED_VALUE_FLOAT" and m.name.rstrip("\x00") == "DOCK_DIST":
+        if math.isfinite(m.value):
+            prog.dock_m = float(m.value)
+            if not math.isfinite(prog.dock0_m) or prog.dock0_m < m.value:
+                prog.dock0_m = float(m.value)
+    elif t == "COMMAND_ACK":
+        prog.acks[int(m.command)] = int(m.result)
+
+
+def _follow(gcs, drain, prog: Progress) -> None:
+    """Read the launcher's GCS link; (re)send arm and AUTO every 0.5 s until both are acknowledged."""
+    for m in drain(gcs):
+        _take(m, prog)
+    now = time.monotonic()
+    if prog.target is not None and not _started(prog) and now - prog.sent_s >= 0.5:
+        if prog.acks.get(MAV_CMD_COMPONENT_ARM_DISARM) != 0:
+            gcs.mav.command_long_send(prog.target, 1, MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+        if prog.acks.get(MAV_CMD_DO_SET_MODE) != 0:
+            gcs.mav.command_long_send(prog.target, 1, MAV_CMD_DO_SET_MODE, 0, 1, 3, 0, 0, 0, 0, 0)
+        prog.sent_s = now
+
+
+def _progress_printer(kind: str, echo: Callable[[str], None]) -> Callable[..., None]:
+    tty = sys.stdout.isatty()
+    if kind == "auto":
+        kind = "bar" if tty else "lines"
+    state = {"last": 0.0}
+
+    def show(p: Progress, final: bool = False) -> None:
+        now = time.monotonic()
+        if kind == "none":
+            return
+        if kind == "bar":
+            if final or now - state["last"] >= 0.2:
+                sys.stdout.write("\r" + p.line() + ("\n" if final else ""))
+                sys.stdout.flush()
+                state["last"] = now
+        elif final or now - state["last"] >= 5.0:
+            echo(p.line())
+            state["last"] = now
+
+    return show
+
+
+# ------------------------------------------------------------------------------------------------ CLI
+
+def _summary(status: int, rep: dict, out: Path) -> str:
+    e = rep.get("entrance") or {}
+    ent = ""
+    if e:
+        ent = (f"; lateral {e['lateral_err_m']:+.2f} m, vertical {e['vertical_err_m']:+.2f} m, heading "
+               f"{e['heading_err_deg']:+.1f} deg, speed {e['speed_m_s']:.2f} m/s")
+    word = "DOCKED" if rep.get("docked") else "NOT DOCKED"
+    return f"{word} ({rep.get('reason')}) at t {rep.get('time_s', 0.0):.1f} s{ent}; run folder {out} (exit {status})"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="auv-launch", description="Run a homing-and-docking mission: auv-sitl + "
+                                "auv-autopilot on loopback, a run folder with logs, report.json and plots; or a "
+                                "seeded sweep (--sweep N)")
+    p.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="scenario file (configs/scenarios/)")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--realtime", action="store_true", help="run on the wall clock (default: lockstep)")
+    mode.add_argument("--speedup", type=float, default=None, metavar="N", help="real time, N simulated s per wall s")
+    p.add_argument("--gcs-out", action="append", default=[], metavar="URL",
+                   help="add a ground-station link to the autopilot (pymavlink string, e.g. udpout:127.0.0.1:14550)")
+    p.add_argument("--mavproxy", action="store_true", help="start MAVProxy on its own link, in the foreground")
+    p.add_argument("--can-profile", default=None, help="CAN profile (configs/can.toml)")
+    p.add_argument("--out", type=Path, default=None, help="run folder (default out/run; sweeps out/sweep)")
+    p.add_argument("--seed", type=int, default=None, help="scenario seed override; with --sweep the sweep seed")
+    p.add_argument("--time-limit", type=float, default=None, metavar="S", help="override the time limit (sim s)")
+    p.add_argument("--law", default=None, help="control law of the autopilot")
+    p.add_argument("--sweep", type=int, default=None, metavar="N", help="run N seeded variations (sitl.sweep)")
+    p.add_argument("--jobs", type=int, default=None, metavar="J", help="sweep: parallel runs (default: CPU count)")
+    p.add_argument("--vary", default=None, metavar="SEED,INDEX", help="run one variation of the scenario")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNGs")
+    p.add_argument("--no-can-log", action="store_true", help="do not record the CAN bus")
+    p.add_argument("--progress", choices=("auto", "bar", "lines", "none"), default="auto")
+    return p
+
+
+def parse_vary(text: str) -> tuple[int, int]:
+    try:
+        a, b = text.split(",")
+        seed, index = int(a), int(b)
+    except ValueError:
+        raise ValueError(f"--vary expects SEED,INDEX (two integers), got {text!r}") from None
+    if seed < 0 or index < 0:
+        raise ValueError("--vary SEED,INDEX must be non-negative")
+    return seed, index
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.speedup is not None and not (math.isfinite(args.speedup) and args.speedup > 0):
+            raise ValueError("--speedup must be a positive number")
+        if args.time_limit is not None and not (math.isfinite(args.time_limit) and args.time_limit > 0):
+            raise ValueError("--time-limit must be a positive number of seconds")
+        vary = parse_vary(args.vary) if args.vary else None
+    except ValueError as exc:
+        print(f"auv-launch: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    stop = threading.Event()
+
+    def on_signal(signum, _frame):
+        stop.set()
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        if args.sweep is not None:
+            from sitl.sweep import run_sweep
+
+            if args.sweep <= 0 or (args.jobs is not None and args.jobs <= 0):
+                print("auv-launch: --sweep N and --jobs J must be positive", file=sys.stderr)
+                return EXIT_USAGE
+            base = LaunchOptions(scenario=args.scenario, out=args.out or Path("out/sweep"),
+                                 time_limit_s=args.time_limit, realtime=args.realtime, speedup=args.speedup or 1.0,
+                                 can_profile=args.can_profile, can_log=not args.no_can_log,
+                                 plots=not args.no_plots, law=args.law, progress="none")
+            try:
+                return run_sweep(base, args.sweep, args.seed if args.seed is not None else 1,
+                                 args.jobs or os.cpu_count() or 1, stop)
+            except (ConfigError, ValueError, ImportError) as exc:
+                print(f"auv-launch: {exc}", file=sys.stderr)
+                return EXIT_USAGE
+        opts = LaunchOptions(scenario=args.scenario, out=args.out or Path("out/run"), vary=vary, seed=args.seed,
+                             time_limit_s=args.time_limit, realtime=args.realtime, speedup=args.speedup or 1.0,
+                             gcs_out=args.gcs_out, mavproxy=args.mavproxy, can_profile=args.can_profile,
+                             can_log=not args.no_can_log, plots=not args.no_plots, law=args.law,
+                             progress=args.progress)
+        try:
+            status, rep = run_once(opts, stop)
+        except (ConfigError, ValueError, ImportError, CanBusUnavailable) as exc:
+            print(f"auv-launch: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        print(_summary(status, rep, opts.out), flush=True)
+        return status
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,124 @@
+"""`auv-launch --sweep N --seed S [--jobs J]`: N seeded variations of the scenario (sitl.variations: start pose,
+current, LBL noise and outliers, dock motion), each a full launched run (simulator and autopilot processes, its
+own ports and run folder OUT/run_000 ...), J at a time; then OUT/sweep.json and a table: the docking success
+rate, the entrance errors (mean and 95th percentile of their magnitudes) and the time to dock.
+
+sweep.json: {"runs": N, "docked": k, "success_rate": k / N, "sweep_seed": S, "summary": {...},
+"results": [one entry per run: index, scenario seed, docked, reason, entrance errors, time, run folder]}.
+"""
+from __future__ import annotations
+
+import json
+import math
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sitl.launch import EXIT_INTERRUPTED, LaunchOptions, run_once
+
+ENTRANCE_KEYS = ("lateral_err_m", "vertical_err_m", "heading_err_deg", "speed_m_s")
+NO_CROSSING = ("obstacle", "platform", "time_limit")  # sitl.judge reasons without an entrance crossing
+
+
+def _entry(index: int, status: int, rep: dict, run_dir: Path) -> dict[str, Any]:
+    return {"index": index, "seed": rep.get("seed"), "docked": bool(rep.get("docked")), "reason": rep.get("reason"),
+            "exit_status": status, "time_s": rep.get("time_s"), "entrance": rep.get("entrance"),
+            "distance_flown_m": rep.get("distance_flown_m"), "failsafes": rep.get("failsafes"),
+            "nav_error_p95_m": ((rep.get("navigation") or {}).get("error_m") or {}).get("p95"),
+            "run_dir": str(run_dir)}
+
+
+def summarise(results: list[dict]) -> dict[str, Any]:
+    """Success rate and the statistics of the entrance errors (over runs that reached the entrance) and of the
+    time to dock (over docked runs)."""
+    n = len(results)
+    docked = [r for r in results if r["docked"]]
+    out: dict[str, Any] = {"runs": n, "docked": len(docked), "success_rate": len(docked) / n if n else 0.0}
+    # the entrance errors of the runs that crossed the entrance plane (docked or missed the window); a run that
+    # hit an obstacle or the platform or ran out of time has no entrance crossing to measure
+    ent = [r["entrance"] for r in results if r.get("entrance") and r.get("reason") not in NO_CROSSING]
+    out["entrance_runs"] = len(ent)
+    for k in ENTRANCE_KEYS:
+        v = np.array([abs(e[k]) if k != "speed_m_s" else e[k] for e in ent if e.get(k) is not None], dtype=float)
+        out[k] = ({"mean": float(v.mean()), "p95": float(np.percentile(v, 95)), "max": float(v.max())}
+                  if v.size else None)
+    t = np.array([r["time_s"] for r in docked], dtype=float)
+    out["time_to_dock_s"] = {"mean": float(t.mean()), "p95": float(np.percentile(t, 95)), "max": float(t.max())} \
+        if t.size else None
+    return out
+
+
+def table(results: list[dict], summary: dict) -> str:
+    rows = [f"{'run':>4} {'seed':>20} {'result':<10} {'lateral m':>9} {'vertical m':>10} {'heading deg':>11} "
+            f"{'speed m/s':>9} {'t s':>7}  reason"]
+    for r in results:
+        e = r.get("entrance") or {}
+        f = (lambda k, fmt: format(e[k], fmt) if e.get(k) is not None else "-")
+        rows.append(f"{r['index']:>4} {str(r['seed']):>20} {'DOCKED' if r['docked'] else 'miss':<10} "
+                    f"{f('lateral_err_m', '+9.2f'):>9} {f('vertical_err_m', '+10.2f'):>10} "
+                    f"{f('heading_err_deg', '+11.1f'):>11} {f('speed_m_s', '9.2f'):>9} "
+                    f"{(r['time_s'] or math.nan):7.1f}  {r['reason']}")
+    s = summary
+
+    def ms(k: str, unit: str) -> str:
+        v = s.get(k)
+        return f"{v['mean']:.2f} / {v['p95']:.2f} {unit}" if v else "-"
+
+    rows.append(f"docked {s['docked']} of {s['runs']} ({100.0 * s['success_rate']:.0f} %); entrance |error| mean / p95 "
+                f"over the {s['entrance_runs']} entrance crossings: "
+                f"lateral {ms('lateral_err_m', 'm')}, vertical {ms('vertical_err_m', 'm')}, heading "
+                f"{ms('heading_err_deg', 'deg')}; time to dock {ms('time_to_dock_s', 's')}")
+    return "\n".join(rows)
+
+
+def run_sweep(base: LaunchOptions, n: int, sweep_seed: int, jobs: int, stop: threading.Event | None = None,
+              echo=lambda s: print(s, flush=True)) -> int:
+    """Run the sweep, write OUT/sweep.json, print the table. Exit 0 when every run completed (docked or not),
+    130 when interrupted, 3 when a run could not be completed. A configuration error raises ConfigError."""
+    stop = stop or threading.Event()
+    from configs.autopilot import DEFAULT_AUTOPILOT, load_autopilot
+    from sitl.launch import effective_scenario
+
+    load_autopilot(DEFAULT_AUTOPILOT)  # a configuration error is every run's: raise it once, before any run
+    effective_scenario(replace(base, vary=(sweep_seed, 0)))
+    out = Path(base.out)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = max(1, min(jobs, n))
+    results: list[dict | None] = [None] * n
+    lock = threading.Lock()
+
+    def one(i: int) -> None:
+        if stop.is_set():
+            return
+        run_dir = out / f"run_{i:03d}"
+        opts = replace(base, out=run_dir, vary=(sweep_seed, i), seed=None, progress="none", gcs_out=[],
+                       mavproxy=False)
+        try:
+            status, rep = run_once(opts, stop, echo=lambda s: None)
+        except Exception as exc:  # noqa: BLE001 - one broken run is reported, the sweep goes on
+            status, rep = 3, {"docked": False, "reason": f"{type(exc).__name__}: {exc}"}
+        e = _entry(i, status, rep, run_dir)
+        with lock:
+            results[i] = e
+            ent = e.get("entrance") or {}
+            echo(f"run {i:3d}: {'DOCKED' if e['docked'] else 'miss  '} {e['reason']}"
+                 + (f"  lateral {ent['lateral_err_m']:+.2f} m  t {e['time_s']:.1f} s" if ent else ""))
+
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        list(pool.map(one, range(n)))
+    done = [r for r in results if r is not None]
+    summary = summarise(done)
+    doc = {"runs": len(done), "docked": summary["docked"], "success_rate": summary["success_rate"],
+           "requested_runs": n, "sweep_seed": sweep_seed, "jobs": jobs, "scenario": str(base.scenario),
+           "time_limit_s": base.time_limit_s, "summary": summary, "results": done}
+    tmp = out / "sweep.json.tmp"
+    tmp.write_text(json.dumps(doc, indent=2, default=float))
+    tmp.replace(out / "sweep.json")
+    echo(table(done, summary))
+    if stop.is_set():
+        return EXIT_INTERRUPTED
+    return 3 if any(r["exit_status"] not in (0, 1) for r in done) else 0
