@@ -173,8 +173,8 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
                 msgs = drain_fields(link, reader, max_datagrams=1)  # the step's datagram: tick on it at once
                 io_ns = time.perf_counter_ns() - r0
                 if not msgs:
-                    if gcs is not None:  # serve the ground station while the simulator is not stepping
-                        serve_gcs(None)
+                    if gcs is not None and time.monotonic() - last_input > 0.05:
+                        serve_gcs(None)  # the simulator is not stepping: serve the ground station meanwhile
                         gcs.publish(None, [])
                     if started and time.monotonic() - last_input > idle_timeout_s:
                         log("simulator silent: stopping")

@@ -60,6 +60,19 @@ def read_param(c, name: bytes) -> float | None:
     return None
 
 
+def gcs_counters(p: subprocess.Popen, out: Path) -> dict:
+    """Stop the daemon (if still running) and read the ground-station counters of its summary."""
+    stop(p)
+    assert p.returncode == 0, p.stderr.read().decode()
+    return json.loads((out / "autopilot.json").read_text())["gcs"]
+
+
+def arm_accepted(c) -> bool:
+    c.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+    ack = wait_ack(c, 400)
+    return ack is not None and ack.result == 0
+
+
 def wait_ack(c, command: int, timeout: float = 2.0):
     end = time.time() + timeout
     while time.time() < end:
@@ -90,14 +103,11 @@ def test_signing_rejects_unsigned_and_wrongly_signed_state_changes(tmp_path):
         c.mav.param_set_send(1, 1, b"LOS_LOOKAHEAD", 35.0, 9)  # signed: accepted
         pv = c.recv_match(type="PARAM_VALUE", blocking=True, timeout=3)
         assert pv is not None and pv.param_value == 35.0
-        c.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
-        ack = wait_ack(c, 400)
-        assert ack is not None and ack.result == 0
+        assert arm_accepted(c)
         c.close()
     finally:
         stop(p)
-    assert p.returncode == 0, p.stderr.read().decode()
-    g = json.loads((tmp_path / "autopilot.json").read_text())["gcs"]
+    g = gcs_counters(p, tmp_path)
     assert g["signature_rejected"] == 4 and g["handler_errors"] == 0, g  # 2 unsigned + 2 wrongly signed
     assert json.loads((tmp_path / "params.json").read_text())["parameters"] == {"LOS_LOOKAHEAD": 35.0}
 
@@ -132,14 +142,11 @@ def test_malformed_input_is_counted_and_never_crashes(tmp_path):
         assert read_param(c, b"CTL_LAW") == 4.0  # sdre_hosmc
         hb = c.recv_match(type="HEARTBEAT", blocking=True, timeout=3)
         assert hb is not None and not hb.base_mode & 128
-        c.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)  # a good command still works
-        ack = wait_ack(c, 400)
-        assert ack is not None and ack.result == 0
+        assert arm_accepted(c)  # a good command still works
         c.close()
     finally:
         stop(p)
-    assert p.returncode == 0, p.stderr.read().decode()
-    g = json.loads((tmp_path / "autopilot.json").read_text())["gcs"]
+    g = gcs_counters(p, tmp_path)
     assert g["bad_packets"] >= 3, g  # truncated, bad CRC, junk
     assert g["wrong_target"] == 2 and g["param_refused"] == 3 and g["handler_errors"] == 0, g
     assert g["unknown_message"] + g["bad_packets"] >= 4, g
@@ -192,3 +199,68 @@ def test_gcs_loss_failsafe_runs_on_the_wall_clock_in_a_fast_lockstep_run(tmp_pat
     t_fs = next(t for t, e in summary["events"] if e.startswith("FAILSAFE gcs"))
     assert t_fs * 1000.0 - sim_ms_at_silence > 10_000.0  # many simulated seconds passed without a false trip
     assert any(e == "mode SURFACE" and t >= t_fs for t, e in summary["events"])
+
+
+def _upload(c, items) -> int:
+    """Upload (frame, command, x, y, z) items with the mission protocol; the MISSION_ACK type."""
+    c.mav.mission_count_send(1, 1, len(items), 0)
+    end = time.time() + 10
+    while time.time() < end:
+        m = c.recv_match(type=["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], blocking=True, timeout=0.5)
+        if m is None:
+            continue
+        if m.get_type() == "MISSION_ACK":
+            return m.type
+        frame, cmd, x, y, z = items[m.seq]
+        c.mav.mission_item_int_send(1, 1, m.seq, frame, cmd, 0, 1, 0, 0, 0, 0, x, y, z, 0)
+    raise AssertionError("no MISSION_ACK")
+
+
+def test_uploaded_waypoints_are_flown_and_reported_then_homing(tmp_path):
+    """A mission of two waypoints with depth (LOCAL_NED), homing and docking, uploaded before the simulator
+    starts; in AUTO the vehicle reports each waypoint reached (MISSION_ITEM_REACHED, MISSION_CURRENT) and
+    hands over to homing."""
+    sim_port, can_port, gcs_port = free_udp_port(), free_can_port(), free_udp_port()
+    ap = subprocess.Popen([sys.executable, "-m", "autopilot", "--sim-url", f"udpout:127.0.0.1:{sim_port}",
+                           "--can-port", str(can_port), "--gcs", f"udpout:127.0.0.1:{gcs_port}", "--out",
+                           str(tmp_path), "--params", str(tmp_path / "params.json"), "--mission-store",
+                           str(tmp_path / "mission.json"), "--quiet", "--idle-timeout", "2"],
+                          cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    c = client(gcs_port)
+    sitl = None
+    try:
+        wp = [(1, 16, 40 * 10_000, -10 * 10_000, 10.0), (1, 16, 100 * 10_000, -10 * 10_000, 12.0), (2, 20, 0, 0, 0.0),
+              (2, 21, 0, 0, 0.0)]
+        assert _upload(c, wp) == mavutil.mavlink.MAV_MISSION_ACCEPTED
+        assert _upload(c, [(1, 16, 0, 0, -3.0)]) == mavutil.mavlink.MAV_MISSION_INVALID_PARAM7  # above the surface
+        assert arm_accepted(c)
+        c.mav.command_long_send(1, 1, 176, 0, 1, 3, 0, 0, 0, 0, 0)  # AUTO
+        assert wait_ack(c, 176).result == 0
+        sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--sim-url", f"udpin:127.0.0.1:{sim_port}",
+                                 "--can-port", str(can_port), "--out", str(tmp_path), "--quiet", "--time-limit", "200"],
+                                cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        reached, current, texts = [], [], []
+        end = time.time() + 60
+        while time.time() < end and (len(reached) < 2 or "mode HOMING" not in texts):
+            m = c.recv_match(type=["MISSION_ITEM_REACHED", "MISSION_CURRENT", "STATUSTEXT"], blocking=True,
+                             timeout=0.5)
+            if m is None:
+                if time.time() > end:
+                    break
+                continue
+            if m.get_type() == "MISSION_ITEM_REACHED":
+                reached.append(m.seq)
+            elif m.get_type() == "MISSION_CURRENT":
+                current.append(m.seq)
+            else:
+                texts.append(m.text)
+    finally:
+        c.close()
+        for p in [x for x in (sitl, ap) if x is not None]:
+            stop(p)
+    assert reached[:2] == [0, 1], reached  # the two waypoints (item 0 in a local frame is flown, not home)
+    assert current and current[0] <= reached[0] < current[-1], (current, reached)
+    assert "mode HOMING" in texts
+    summary = json.loads((tmp_path / "autopilot.json").read_text())
+    modes = [m for _, m in summary["modes"]]
+    assert modes[:2] == ["AUTO", "HOMING"], modes

@@ -259,3 +259,82 @@ def test_config_errors_name_key_and_file(tmp_path: Path, old, new, key, problem)
         load_homing(path)
     assert err.value.key == key and problem in err.value.problem
     assert str(path) in str(err.value) and f"'{key}'" in str(err.value)
+
+
+# ------------------------------------------------------------------ planning from the vehicle's pose
+
+
+def test_turn_arc_is_a_circle_of_the_radius_ending_at_the_turned_heading():
+    from guidance.homing import turn_arc
+
+    pts, h = turn_arc((0.0, 0.0), 0.0, math.pi / 2, 10.0, 2.0)
+    assert np.allclose(pts[0], (0.0, 0.0)) and np.allclose(pts[-1], (10.0, 10.0)) and math.isclose(h, math.pi / 2)
+    assert np.allclose(np.hypot(pts[:, 0] - 0.0, pts[:, 1] - 10.0), 10.0)  # centre 10 m to starboard
+    assert np.max(np.hypot(*np.diff(pts, axis=0).T)) <= 2.0 + 1e-9
+    pts, h = turn_arc((0.0, 0.0), 0.0, -math.pi / 2, 10.0, 2.0)  # to port
+    assert np.allclose(pts[-1], (10.0, -10.0)) and math.isclose(h, -math.pi / 2)
+
+
+POSE_OBS = (Circle((60.0, 50.0), 30.0),)
+POSE_WS = Workspace(-60.0, 240.0, -60.0, 200.0, 2.0)
+
+
+def test_plan_from_pose_avoids_a_first_turn_into_a_near_obstacle():
+    from guidance.homing import plan_home_from_pose, turn_arc
+
+    start, goal, heading, radius = (0.0, 23.0), (180.0, 20.0), math.radians(60.0), 25.0
+    plain = plan_home(start, goal, POSE_OBS, POSE_WS, SAFETY, PARAMS)
+    d = plain.waypoints[1] - plain.waypoints[0]
+    turn = math.atan2(d[1], d[0]) - heading
+    flown, _ = turn_arc(start, heading, turn, radius, 1.0)  # the plain plan's first turn, flown at the radius
+    assert math.degrees(turn) < -70.0 and distance_to_obstacle(flown, POSE_OBS[0]).min() < 6.0  # 10 m needed
+    plan = plan_home_from_pose(start, heading, goal, POSE_OBS, POSE_WS, SAFETY, PARAMS, radius)
+    assert plan.found and "arc of +" in plan.reason  # turns away from the obstacle first
+    assert plan.min_clearance_m >= SAFETY  # every leg, the arc's included
+    w = plan.waypoints
+    assert np.allclose(w[0], start) and np.allclose(w[-1], goal)
+    first = math.atan2(w[1, 1] - w[0, 1], w[1, 0] - w[0, 0])
+    assert abs(first - heading) < math.radians(10.0)  # it starts along the vehicle's heading
+    assert plan.length_m < plain.length_m + 2.0 * math.pi * radius  # the detour is less than a full circle
+
+
+def test_plan_from_pose_is_the_plain_plan_when_the_heading_already_fits():
+    from guidance.homing import plan_home_from_pose
+
+    start, goal = (0.0, 23.0), (180.0, 20.0)
+    plain = plan_home(start, goal, POSE_OBS, POSE_WS, SAFETY, PARAMS)
+    d = plain.waypoints[1] - plain.waypoints[0]
+    plan = plan_home_from_pose(start, math.atan2(d[1], d[0]), goal, POSE_OBS, POSE_WS, SAFETY, PARAMS, 25.0)
+    assert np.array_equal(plan.waypoints, plain.waypoints) and plan.reason == plain.reason
+
+
+def test_mission_replans_homing_when_the_approach_point_moves_far_from_it_only():
+    from autopilot.__main__ import mission_settings
+    from autopilot.mission import DockEstimate, Mission, Phase
+    from configs.autopilot import load_autopilot
+    from configs.docking import load_docking
+    from configs.homing import load_homing as _lh
+    from configs.los import load_los
+
+    objs = {"autopilot": load_autopilot(), "homing": _lh(), "docking": load_docking(), "los": load_los()}
+    m = Mission(mission_settings(objs), ())
+    cfg = m.s.mission
+    assert cfg.homing_replan_shift_m == 10.0 and cfg.replan_period_s == 10.0 and cfg.approach_distance_m == 100.0
+    nodes = np.array([[-150.0, -260.0], [-150.0, 260.0], [0.0, 0.0]])
+    pos = np.array([-400.0, 0.0])
+
+    def dock(h_deg: float, t: float) -> DockEstimate:
+        return DockEstimate((0.0, 0.0, 10.0), math.radians(h_deg), nodes, 2, t)
+
+    m.step(0.0, pos, 0.0, 1.5, dock(0.0, 0.0))
+    assert m.phase is Phase.HOMING and m.plans == 1 and np.allclose(m.homing_goal, (-100.0, 0.0))
+    m.step(5.0, pos, 0.0, 1.5, dock(4.0, 5.0))  # moved 7 m: below the shift
+    assert m.plans == 1
+    m.step(6.0, pos, 0.0, 1.5, dock(10.0, 6.0))  # moved 17 m, but only 6 s after the plan
+    assert m.plans == 1
+    m.step(10.0, pos, 0.0, 1.5, dock(10.0, 10.0))  # 10 s: replanned to the moved point
+    assert m.plans == 2 and np.allclose(m.homing_goal, (-100.0 * math.cos(math.radians(10.0)),
+                                                       -100.0 * math.sin(math.radians(10.0))))
+    near = m.homing_goal + np.array([-60.0, 0.0])  # within the approach distance of the point: no chasing
+    m.step(30.0, near, 0.0, 1.5, dock(30.0, 30.0))
+    assert m.plans == 2 and m.phase is Phase.HOMING

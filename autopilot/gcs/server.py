@@ -16,6 +16,9 @@ from autopilot.gcs.telemetry import MSG_IDS, MSG_NAMES, Builders, LinkStreams, O
 from drivers.gcs_link import GcsLink
 
 MAV_TYPE_GCS = 6
+# the links are served at most this often (wall s): a ground station needs no more, and a lockstep run ticking
+# every 0.4 ms of wall time must not pay a receive per link and tick
+SERVICE_PERIOD_S = 0.005
 ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
 SEV_CRITICAL, SEV_ERROR, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 3, 4, 5, 6
 FTP_NAK, FTP_ERR_UNKNOWN_COMMAND = 129, 7
@@ -77,6 +80,8 @@ class GcsServer:
         self._next_hb = 0.0
         self._last_mode = ap.mode
         self._mission_peer: Peer | None = None
+        self._next_poll = 0.0
+        self._next_service = 0.0
         self._text_id = 0
         self.load_permille = 0
         self._handlers: dict[str, Callable[[Peer, Any], None]] = {
@@ -109,6 +114,9 @@ class GcsServer:
         """Handle every message pending on every link (never blocks), run the mission protocol's timers and the
         GCS-loss failsafe."""
         now = self.clock()
+        if now < self._next_poll:
+            return
+        self._next_poll = now + SERVICE_PERIOD_S
         for peer in self.peers:
             for msg in peer.link.receive():
                 self._dispatch(peer, msg)
@@ -375,16 +383,21 @@ class GcsServer:
             sev = SEV_CRITICAL if e.startswith("FAILSAFE") else SEV_NOTICE
             self.text(sev, e)
         if self.missions is not None:
-            reached, self.ap.sequencer.reached = self.ap.sequencer.reached, []
-            for seq in reached:
-                self.missions.set_reached(seq, self.broadcast)
-            for sev, text in self.missions.pop_status():
-                self._event(text, sev)
+            if self.ap.sequencer.reached:
+                reached, self.ap.sequencer.reached = self.ap.sequencer.reached, []
+                for seq in reached:
+                    self.missions.set_reached(seq, self.broadcast)
+            if self.missions.status:
+                for sev, text in self.missions.pop_status():
+                    self._event(text, sev)
         if self.ap.mode is not self._last_mode:
             if not any(e.startswith("mode ") for e in events):
                 self.text(SEV_NOTICE, f"mode {self.ap.mode.value}")
             self._last_mode = self.ap.mode
         now = self.clock()
+        if now < self._next_service:
+            return
+        self._next_service = now + SERVICE_PERIOD_S
         if now >= self._next_hb:
             hb = self.build.heartbeat()
             for peer in self.peers:
