@@ -43,7 +43,9 @@ def run_pair(out: Path, *, time_limit_s: float | None = None, seed: int | None =
         sitl_cmd += ["--seed", str(seed)]
     ap_cmd = (ap_prefix or py) + ["autopilot", "--sim-url", f"udpout:127.0.0.1:{sim_port}", "--can-port",
                                   str(can_port), "--arm", "--mode", "AUTO", "--out", str(out), "--quiet",
-                                  "--idle-timeout", "2"]
+                                  "--idle-timeout", "2", "--no-state",
+                                  # a ground-station link as in use (1 Hz heartbeat, default telemetry rates)
+                                  "--gcs", f"udpout:127.0.0.1:{free_udp_port()}"]
     t0 = time.monotonic()
     sitl = subprocess.Popen(sitl_cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     ap = subprocess.Popen(ap_cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
