@@ -107,6 +107,14 @@ class Mission:
         f.predict(t, v_rel_ne)
         return f.position(t)
 
+    def _relative_velocity_bias(self) -> np.ndarray | None:
+        """The relative-fix filter's velocity bias (the vehicle's velocity relative to the dock minus the
+        modelled one: the error of the estimated current and dock drift), while its fixes are fresh."""
+        f = self.rel_fix
+        if f.t is None or f.t_fix is None or f.t - f.t_fix > f.params.max_age_s:
+            return None
+        return f.x[2:4]
+
     def approach_point(self, dock: DockEstimate) -> np.ndarray:
         ax = np.array([math.cos(dock.heading_rad), math.sin(dock.heading_rad)])
         return np.array(dock.position_ned[:2]) - self.s.mission.approach_distance_m * ax
@@ -196,8 +204,13 @@ class Mission:
         if current_ne is not None and water_speed_m_s is not None and water_speed_m_s > 0.1:
             wn = float(current_ne[0]) - dock.velocity_ne[0] + om_line * ry
             we = float(current_ne[1]) - dock.velocity_ne[1] - om_line * rx
+            bias = self._relative_velocity_bias()
+            if bias is not None:  # what the relative fixes say the modelled flow misses (current, dock drift)
+                g = m.terminal_bias_gain
+                wn, we = wn + g * bias[0], we + g * bias[1]
             w_perp = -wn * math.sin(chi) + we * math.cos(chi)
-            psi_d = chi - math.asin(max(-0.5, min(0.5, w_perp / water_speed_m_s)))
+            lim_crab = math.sin(m.terminal_max_crab_rad)  # the dock takes the vehicle within a heading tolerance
+            psi_d = chi - math.asin(max(-lim_crab, min(lim_crab, w_perp / water_speed_m_s)))
         return (psi_d + math.pi) % (2.0 * math.pi) - math.pi, xte
 
     def step(self, t: float, pos_ne: np.ndarray, psi: float, speed: float, dock: DockEstimate | None,

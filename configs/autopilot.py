@@ -35,6 +35,8 @@ class MissionConfig:
     terminal_fix_gate: float
     terminal_fix_max_age_s: float
     terminal_fix_sigma_floor_m: float
+    terminal_bias_gain: float
+    terminal_max_crab_rad: float
     homing_turn_radius_m: float = 25.0
     homing_heading_ref_rate_max_rad_s: float = 0.0  # 0: control.toml's heading rate limit
     homing_replan_shift_m: float = 0.0  # 0: never replan homing
@@ -150,6 +152,8 @@ def load_autopilot(path: Path | str = DEFAULT_AUTOPILOT, data: dict | None = Non
         terminal_fix_gate=ms.number("terminal_fix_gate", 0.1, 1e4),
         terminal_fix_max_age_s=ms.number("terminal_fix_max_age_s", 0.1, 600.0),
         terminal_fix_sigma_floor_m=ms.number("terminal_fix_sigma_floor_m", 0.0, 100.0),
+        terminal_bias_gain=ms.number("terminal_bias_gain", 0.0, 2.0),
+        terminal_max_crab_rad=math.radians(ms.number("terminal_max_crab_deg", 0.0, 60.0)),
         homing_turn_radius_m=ms.number("homing_turn_radius_m", 1.0, 500.0),
         homing_heading_ref_rate_max_rad_s=math.radians(ms.number("homing_heading_ref_rate_max_deg_s", 0.0, 90.0)),
         homing_replan_shift_m=ms.number("homing_replan_shift_m", 0.0, 1000.0),

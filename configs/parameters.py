@@ -72,6 +72,8 @@ _TABLE: tuple[tuple[str, str, str], ...] = (
     ("TRM_FIX_GATE", "autopilot", "mission.terminal_fix_gate"),
     ("TRM_FIX_MAX_AGE", "autopilot", "mission.terminal_fix_max_age_s"),
     ("TRM_FIX_SIG_MIN", "autopilot", "mission.terminal_fix_sigma_floor_m"),
+    ("TRM_BIAS_GAIN", "autopilot", "mission.terminal_bias_gain"),
+    ("TRM_MAX_CRAB_DEG", "autopilot", "mission.terminal_max_crab_deg"),
     ("FS_NAV_SILENCE", "autopilot", "failsafe.nav_silence_s"),
     ("FS_NAV_SIGMA", "autopilot", "failsafe.nav_sigma_m"),
     ("FS_FIN_TIMEOUT", "autopilot", "failsafe.fin_status_timeout_s"),

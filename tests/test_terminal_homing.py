@@ -78,8 +78,34 @@ def test_terminal_heading_steers_the_nose_onto_the_axis_and_crabs_against_the_fl
     # the nose counts: the origin on the axis but heading 10 deg to starboard puts the nose 0.46 m off
     _, xte = m.terminal_heading(np.array([-20.0, 0.0]), math.radians(10.0), dock, None, np.zeros(2), 1.0, 2.65)
     assert math.isclose(xte, 2.65 * math.sin(math.radians(10.0)))
-    # a 0.2 m/s current to starboard: head into it by asin(0.2 / 1.0)
-    psi_d, _ = m.terminal_heading(np.array([-20.0, 0.0]), 0.0, dock, None, np.array([0.0, 0.2]), 1.0, 0.0)
-    assert math.isclose(psi_d, -math.asin(0.2))
+    # a 0.1 m/s current to starboard: head into it by asin(0.1 / 1.0); 0.3 m/s: by the crab limit
+    cfg = m.s.mission
+    psi_d, _ = m.terminal_heading(np.array([-20.0, 0.0]), 0.0, dock, None, np.array([0.0, 0.1]), 1.0, 0.0)
+    assert math.isclose(psi_d, -min(math.asin(0.1), cfg.terminal_max_crab_rad))
+    psi_d, _ = m.terminal_heading(np.array([-20.0, 0.0]), 0.0, dock, None, np.array([0.0, 0.3]), 1.0, 0.0)
+    assert math.isclose(psi_d, -min(math.asin(0.3), cfg.terminal_max_crab_rad))
     # the nose past the entrance plane: no terminal steering
     assert m.terminal_heading(np.array([-1.0, 0.0]), 0.0, dock, None, np.zeros(2), 1.0, 2.65) is None
+
+
+def test_terminal_heading_crabs_against_the_relative_fix_velocity_bias_within_the_crab_limit():
+    from dataclasses import replace
+
+    from autopilot.mission import DockEstimate
+
+    m = _mission()
+    m.s = replace(m.s, mission=replace(m.s.mission, terminal_bias_gain=1.0))
+    dock = DockEstimate((0.0, 0.0, 10.0), 0.0, np.zeros((3, 2)), 2, 0.0)
+    # the fixes say the vehicle drifts 0.05 m/s to starboard relative to the dock (a drift the model misses)
+    f = m.rel_fix
+    for k in range(10):
+        f.predict(float(k), [1.0, 0.0])
+        f.update(float(k), [-30.0 + k, 0.05 * k], 1e-4 * np.eye(2))
+    bias = m._relative_velocity_bias()
+    assert bias is not None and abs(bias[1] - 0.05) < 0.01
+    psi_d, _ = m.terminal_heading(np.array([-20.0, 0.0]), 0.0, dock, None, np.zeros(2), 1.0, 0.0)
+    assert math.isclose(psi_d, -math.asin(bias[1]), rel_tol=1e-9)  # into the unmodelled drift
+    # the crab limit holds whatever the bias says
+    f.x[2:] = [0.0, 0.5]
+    psi_d, _ = m.terminal_heading(np.array([-20.0, 0.0]), 0.0, dock, None, np.zeros(2), 1.0, 0.0)
+    assert math.isclose(psi_d, -m.s.mission.terminal_max_crab_rad)
