@@ -72,9 +72,12 @@ def test_terminal_heading_steers_the_nose_onto_the_axis_and_crabs_against_the_fl
     # on the axis, still water: straight in
     psi_d, xte = m.terminal_heading(np.array([-20.0, 0.0]), 0.0, dock, None, np.zeros(2), 1.0, 2.65)
     assert abs(psi_d) < 1e-12 and abs(xte) < 1e-12
-    # 1 m to starboard, 20 m out: turn to port, by atan(1 / lookahead), lookahead = 0.5 * 17.35 m within [10, 20]
+    # 1 m to starboard, 20 m out: turn to port, by atan(1 / lookahead), lookahead = 0.5 * 17.35 m held within
+    # [min, max] of the configuration
+    mc = m.s.mission
+    delta = max(mc.terminal_lookahead_min_m, min(mc.terminal_lookahead_max_m, mc.terminal_lookahead_gain * 17.35))
     psi_d, xte = m.terminal_heading(np.array([-20.0, 1.0]), 0.0, dock, None, np.zeros(2), 1.0, 2.65)
-    assert math.isclose(xte, 1.0) and math.isclose(psi_d, -math.atan(1.0 / 10.0))
+    assert math.isclose(xte, 1.0) and math.isclose(psi_d, -math.atan(1.0 / delta))
     # the nose counts: the origin on the axis but heading 10 deg to starboard puts the nose 0.46 m off
     _, xte = m.terminal_heading(np.array([-20.0, 0.0]), math.radians(10.0), dock, None, np.zeros(2), 1.0, 2.65)
     assert math.isclose(xte, 2.65 * math.sin(math.radians(10.0)))
