@@ -80,12 +80,6 @@ class Sequencer:
             return self.step(t, pos_ne, phase)
         return WaypointCommand(out.psi_d_rad, wp.depth_m, cur.seq)
 
-    def leg(self) -> np.ndarray | None:
-        return self._leg
-
-
-
-
-
-
-
+    def active_leg(self) -> tuple[np.ndarray, LosState] | None:
+        """The waypoint leg being flown (start, waypoint) and its LoS state, or None."""
+        return None if self._leg is None else (self._leg, self._los)

@@ -130,13 +130,15 @@ class Builders:
         return (12, 0, base_mode(ap.armed), custom_mode(ap.mode), self.system_status())
 
     def leg(self) -> tuple[float, float, float]:
-        """(bearing to the active waypoint rad, distance to it m, cross-track m) of the path being followed."""
+        """(bearing to the active waypoint rad, distance to it m, cross-track m) of the path being followed: an
+        uploaded mission's waypoint leg in AUTO, else the homing or docking plan."""
         m = self.ap.mission
         pos, _v = self._nav()
-        path = getattr(m, "path", None)
+        seq = self.ap.sequencer.active_leg() if self.ap.mode.value == "AUTO" else None
+        path, los = seq if seq is not None else (getattr(m, "path", None), m.los_state)
         if pos is None or path is None or len(path) < 2:
             return math.nan, math.nan, 0.0
-        k = min(m.los_state.leg, len(path) - 2)
+        k = min(los.leg, len(path) - 2)
         _alpha, _s, e, _l = leg_geometry(path, k, pos)
         d = path[k + 1] - pos
         return math.atan2(d[1], d[0]), float(np.hypot(*d)), float(e)
