@@ -32,8 +32,8 @@ def pair(out: Path, sitl_extra: list[str], ap_extra: list[str], timeout_s: float
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     ap = subprocess.Popen([sys.executable, "-m", "autopilot", "--sim-url", f"udpout:127.0.0.1:{sim_port}",
                            "--can-port", str(can_port), "--arm", "--mode", "AUTO", "--out", str(out), "--quiet",
-                           "--idle-timeout", "2", "--gcs", "none", "--no-state"] + ap_extra, cwd=ROOT, stdout=subprocess.PIPE,
-                          stderr=subprocess.PIPE, text=True)
+                           "--idle-timeout", "2", "--gcs", "none", "--no-state"] + ap_extra, cwd=ROOT,
+                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         sitl.communicate(timeout=timeout_s)
         if "--realtime" in ap_extra:  # a real-time daemon runs until told to stop

@@ -53,8 +53,8 @@ class GcsLink:
 
     @property
     def signature_rejected(self) -> int:
-        s = self.mav.signing
-        return int(s.reject_count + (s.badsig_count if s.allow_unsigned_callback is None else 0)) if self.signed else 0
+        # with a key the callback is always set, so every drop (unsigned or a bad signature) is a reject
+        return int(self.mav.signing.reject_count) if self.signed else 0
 
     def receive(self) -> list[Any]:
         msgs = drain(self.link, post=False)

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable
 
 from autopilot.core import Autopilot, Mode
@@ -54,7 +54,6 @@ class Counters:
     command_unsupported: int = 0
     handler_errors: int = 0
     gcs_failsafes: int = 0
-    extra: dict[str, int] = field(default_factory=dict)
 
 
 class GcsServer:
@@ -284,10 +283,7 @@ class GcsServer:
             self._ack(peer, msg, cmd, UNSUPPORTED)
 
     def _default_interval(self, name: str) -> float:
-        from autopilot.gcs.telemetry import MSG_GROUP
-
-        hz = self.default_hz.get(MSG_GROUP.get(name, ""), 0.0)
-        return 1.0 / hz if hz > 0 else math.inf
+        return LinkStreams(self.default_hz).interval_s(name)
 
     def _refresh_streams(self, stream_hz: dict[str, float]) -> None:
         """SR_* written: the changed default rates apply to every link (as ArduPilot's SRx_ parameters do)."""
@@ -409,8 +405,7 @@ class GcsServer:
 
     def stats(self) -> dict:
         c = self.counters
-        out = {k: v for k, v in c.__dict__.items() if k != "extra"}
-        out.update(c.extra)
+        out = dict(c.__dict__)
         out["bad_packets"] = sum(p.link.bad_packets for p in self.peers)
         out["signature_rejected"] = sum(p.link.signature_rejected for p in self.peers)
         out["links"] = [{"url": p.link.url, "sent": p.link.sent, "received": p.link.received,
