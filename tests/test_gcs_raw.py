@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import struct
 import subprocess
@@ -155,15 +156,23 @@ def test_malformed_input_is_counted_and_never_crashes(tmp_path):
 def test_gcs_loss_failsafe_runs_on_the_wall_clock_in_a_fast_lockstep_run(tmp_path):
     """Lockstep runs many times faster than real time: a ground station heartbeating at 1 Hz of wall time must
     not look lost, and one that stops must trip the failsafe after FS_GCS_TIMEOUT wall seconds, with the action
-    the parameter sets."""
+    the parameter sets. The mission would dock within a few wall seconds at 100x real time, so the vehicle
+    drifts instead (MANUAL, from rest, heading away from the obstacles) on a long time limit: the run outlasts
+    the test's ten wall seconds."""
     sim_port, can_port, gcs_port = free_udp_port(), free_can_port(), free_udp_port()
+    text = (ROOT / "configs" / "scenarios" / "dock.toml").read_text()
+    drift = re.sub(r"(?m)^heading_deg = 30\.0 .*$", "heading_deg = 210.0", text, count=1)
+    drift = re.sub(r"(?m)^speed_m_s = 1\.5 .*$", "speed_m_s = 0.0", drift, count=1)
+    assert drift.count("210.0") == 1 and "speed_m_s = 0.0" in drift
+    (tmp_path / "drift.toml").write_text(drift)
     (tmp_path / "params.json").write_text(json.dumps({"parameters": {"FS_GCS_TIMEOUT": 2.0,
                                                                      "FS_GCS_ACTION": 0.0}}))  # surface
-    sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--sim-url", f"udpin:127.0.0.1:{sim_port}", "--can-port",
-                             str(can_port), "--out", str(tmp_path), "--quiet"], cwd=ROOT,
+    sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--scenario", str(tmp_path / "drift.toml"), "--sim-url",
+                             f"udpin:127.0.0.1:{sim_port}", "--can-port", str(can_port), "--out", str(tmp_path),
+                             "--quiet", "--time-limit", "20000"], cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     ap = subprocess.Popen([sys.executable, "-m", "autopilot", "--sim-url", f"udpout:127.0.0.1:{sim_port}",
-                           "--can-port", str(can_port), "--arm", "--mode", "AUTO", "--gcs",
+                           "--can-port", str(can_port), "--arm", "--mode", "MANUAL", "--gcs",
                            f"udpout:127.0.0.1:{gcs_port}", "--out", str(tmp_path), "--params",
                            str(tmp_path / "params.json"), "--no-state", "--quiet", "--idle-timeout", "2"],
                           cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
