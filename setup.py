@@ -1,5 +1,5 @@
-"""Build hook for the two optional compiled kernels: the small dense Riccati solver (autopilot/control/_care.c)
-and the 6-DOF RK4 step (sitl/vehicle/_sixdof.c).
+"""Build hook for the two optional compiled kernels: the small dense Riccati solver with the SDRE-HOSMC step
+(autopilot/control/_care.c) and the 6-DOF RK4 step (sitl/vehicle/_sixdof.c).
 
 Everything else is configured in pyproject.toml. If the compiler is missing the kernels are skipped and the
 numpy/Python paths are used (same algorithms, slower)."""
@@ -28,7 +28,8 @@ setup(
         Extension(
             "autopilot.control._care",
             sources=["autopilot/control/_care.c"],
-            extra_compile_args=["-O2"],
+            # no silent multiply-add contraction: SdreKernel reproduces the Python/numpy operations bit for bit
+            extra_compile_args=["-O2", "-ffp-contract=off"],
             optional=True,
         ),
         Extension(

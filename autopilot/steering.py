@@ -1,17 +1,28 @@
 """Heading and depth control stage of the tick: set-points through the reference models, then the configured
 control law (SMC, HOSMC or SDRE-HOSMC) for the rudder and the stern plane. Pure: state in the object, time and
-measurements as arguments."""
+measurements as arguments.
+
+With the SDRE-HOSMC law and its compiled kernel (SdreHosmc.compiled), each subsystem's reference model and law
+step is one call of the kernel's steer(): the same numbers bit for bit as reference_step, heading_desired /
+depth_desired and SdreHosmc.update, without the arrays and state objects; the Python path runs a step whenever
+the kernel declines it (no warm start yet, or a solve it cannot certify). The law and reference states are kept
+as tuples of floats; hs, ds, ref_h and ref_d are views of them (LawState, RefState) that can also be assigned."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from autopilot.control import make_law
+from autopilot.control.base import LawState
 from autopilot.control.design_model import Subsystem
-from autopilot.control.reference import RefState, depth_desired, heading_desired, reference_step
+from autopilot.control.reference import RefState, depth_desired, heading_desired, reference_step_floats
 from configs.control import ControlConfig
 from configs.vehicle import VehicleConfig
+
+if TYPE_CHECKING:
+    from autopilot.control.sdre_hosmc import SdreHosmc
 
 
 @dataclass(frozen=True)
@@ -28,9 +39,16 @@ class Steering:
         self.law_name = law or control.law
         self.heading = make_law(self.law_name, Subsystem.HEADING, vehicle, control)
         self.depth = make_law(self.law_name, Subsystem.DEPTH, vehicle, control)
+        # both laws have the compiled step (whose depth reference uses the law's min_speed): step()'s fast path
+        self._compiled = bool(getattr(self.heading, "compiled", False) and getattr(self.depth, "compiled", False)
+                              and self.depth.min_speed == control.min_speed_m_s)
+        self._hk = self.heading.kernel if self._compiled else None
+        self._dk = self.depth.kernel if self._compiled else None
+        self._hs: tuple = ()  # (t_s | None, nu, e_int, fin_rad) of a LawState
+        self._ds: tuple = ()
         self.hs, self.ds = self.heading.initial_state(), self.depth.initial_state()
-        self.ref_h: RefState | None = None
-        self.ref_d: RefState | None = None
+        self._ref_h: tuple | None = None  # (y, y_dot, y_ddot, y_dddot) of a RefState
+        self._ref_d: tuple | None = None
         self.t_prev: float | None = None
         # the heading reference model's natural frequency and rate limit when not None (a guidance phase that
         # needs a faster heading loop than the configured one: terminal homing), else control.heading's
@@ -41,22 +59,85 @@ class Steering:
         self.last_psi: float = float("nan")
         self.last_depth: float = float("nan")
 
+    # the laws' states (LawState) and the reference models' states (RefState), kept as tuples of floats
+    @property
+    def hs(self) -> LawState:
+        return LawState(*self._hs)
+
+    @hs.setter
+    def hs(self, s: LawState) -> None:
+        self._hs = (s.t_s, s.nu, s.e_int, s.fin_rad)
+
+    @property
+    def ds(self) -> LawState:
+        return LawState(*self._ds)
+
+    @ds.setter
+    def ds(self, s: LawState) -> None:
+        self._ds = (s.t_s, s.nu, s.e_int, s.fin_rad)
+
+    @property
+    def ref_h(self) -> RefState | None:
+        return None if self._ref_h is None else RefState(*self._ref_h)
+
+    @ref_h.setter
+    def ref_h(self, s: RefState | None) -> None:
+        self._ref_h = None if s is None else (s.y, s.y_dot, s.y_ddot, s.y_dddot)
+
+    @property
+    def ref_d(self) -> RefState | None:
+        return None if self._ref_d is None else RefState(*self._ref_d)
+
+    @ref_d.setter
+    def ref_d(self, s: RefState | None) -> None:
+        self._ref_d = None if s is None else (s.y, s.y_dot, s.y_ddot, s.y_dddot)
+
     def step(self, t_s: float, psi_d: float, depth_d: float, *, psi: float, r: float, theta: float, q: float,
              depth: float, v_r: float, w_r: float, u_r: float) -> SteeringOutput:
         g = self.control
-        if self.ref_h is None:
-            self.ref_h, self.ref_d = RefState(psi, 0.0), RefState(depth, 0.0)
+        rh, rd = self._ref_h, self._ref_d
+        if rh is None:
+            rh, rd = (psi, 0.0, 0.0, 0.0), (depth, 0.0, 0.0, 0.0)
         dt = 0.0 if self.t_prev is None else max(0.0, t_s - self.t_prev)
         self.t_prev = t_s
-        if dt > 0:
-            om = g.heading.ref_omega if self.heading_ref_omega is None else self.heading_ref_omega
-            rmax = g.heading.ref_rate_max if self.heading_ref_rate_max is None else self.heading_ref_rate_max
-            self.ref_h = reference_step(self.ref_h, psi_d, dt, om, rmax, angular=True)
-            self.ref_d = reference_step(self.ref_d, depth_d, dt, g.depth.ref_omega, g.depth.ref_rate_max)
-        xd_h, xdd_h = heading_desired(self.ref_h)
-        xd_d, xdd_d = depth_desired(self.ref_d, u_r, g.min_speed_m_s)
-        oh, self.hs = self.heading.update(self.hs, t_s, np.array([v_r, r, psi]), xd_h, u_r, xdd_h)
-        od, self.ds = self.depth.update(self.ds, t_s, np.array([w_r, q, theta, depth]), xd_d, u_r, xdd_d)
-        self.last = SteeringOutput(oh.fin_rad, od.fin_rad, oh.sigma, od.sigma)
+        om = g.heading.ref_omega if self.heading_ref_omega is None else self.heading_ref_omega
+        rmax = g.heading.ref_rate_max if self.heading_ref_rate_max is None else self.heading_ref_rate_max
+        hs, ds = self._hs, self._ds
+        if self._compiled:
+            # (fin, sigma, nu, e_int, *reference state); fin None: the kernel declined the law step
+            oh = self._hk.steer(t_s, hs[0], hs[1], hs[2], u_r, v_r, r, psi, rh[0], rh[1], rh[2], rh[3], psi_d, dt,
+                                om, rmax)
+            if oh[0] is None:
+                ref = RefState(*oh[4:])
+                oh = self._sdre_python(self.heading, hs, t_s, (v_r, r, psi), heading_desired(ref), u_r) + oh[4:]
+            od = self._dk.steer(t_s, ds[0], ds[1], ds[2], u_r, w_r, q, theta, depth, rd[0], rd[1], rd[2], rd[3],
+                                depth_d, dt, g.depth.ref_omega, g.depth.ref_rate_max)
+            if od[0] is None:
+                ref = RefState(*od[4:])
+                od = self._sdre_python(self.depth, ds, t_s, (w_r, q, theta, depth),
+                                       depth_desired(ref, u_r, g.min_speed_m_s), u_r) + od[4:]
+            self._ref_h, self._ref_d = oh[4:], od[4:]
+            self._hs = (t_s, oh[2], oh[3], oh[0])
+            self._ds = (t_s, od[2], od[3], od[0])
+            self.last = SteeringOutput(oh[0], od[0], oh[1], od[1])
+        else:
+            if dt > 0:
+                rh = reference_step_floats(rh[0], rh[1], rh[2], psi_d, dt, om, rmax, True)
+                rd = reference_step_floats(rd[0], rd[1], rd[2], depth_d, dt, g.depth.ref_omega,
+                                           g.depth.ref_rate_max)
+            self._ref_h, self._ref_d = rh, rd
+            xd_h, xdd_h = heading_desired(RefState(*rh))
+            xd_d, xdd_d = depth_desired(RefState(*rd), u_r, g.min_speed_m_s)
+            oh, self.hs = self.heading.update(LawState(*hs), t_s, np.array([v_r, r, psi]), xd_h, u_r, xdd_h)
+            od, self.ds = self.depth.update(LawState(*ds), t_s, np.array([w_r, q, theta, depth]), xd_d, u_r, xdd_d)
+            self.last = SteeringOutput(oh.fin_rad, od.fin_rad, oh.sigma, od.sigma)
         self.last_psi, self.last_depth = psi, depth
         return self.last
+
+    @staticmethod
+    def _sdre_python(law: SdreHosmc, s: tuple, t_s: float, x: tuple[float, ...],
+                     desired: tuple[np.ndarray, np.ndarray], u_r: float) -> tuple[float, float, float, float]:
+        """SdreHosmc.update from the state tuple s where the kernel declined: (fin, sigma, nu, e_int)."""
+        xd, xdd = desired
+        out, st = law.update(LawState(*s), t_s, np.array(x), xd, u_r, xdd)
+        return out.fin_rad, out.sigma, st.nu, st.e_int

@@ -35,14 +35,20 @@ def wrap_pi(a: float) -> float:
 def reference_step(s: RefState, target: float, dt: float, omega: float, rate_max: float,
                    angular: bool = False) -> RefState:
     """Advance the reference by dt towards target (semi-implicit Euler)."""
-    err = wrap_pi(target - s.y) if angular else target - s.y
+    return RefState(*reference_step_floats(s.y, s.y_dot, s.y_ddot, target, dt, omega, rate_max, angular))
+
+
+def reference_step_floats(y: float, y_dot: float, y_ddot: float, target: float, dt: float, omega: float,
+                          rate_max: float, angular: bool = False) -> tuple[float, float, float, float]:
+    """reference_step on floats: (y, y_dot, y_ddot) of the state in, the next (y, y_dot, y_ddot, y_dddot) out."""
+    err = wrap_pi(target - y) if angular else target - y
     rate_cmd = max(-rate_max, min(rate_max, omega * err))
-    acc_cmd = (rate_cmd - s.y_dot) * 4.0 * omega
-    jerk = (acc_cmd - s.y_ddot) * 8.0 * omega
-    acc = s.y_ddot + jerk * dt
-    y_dot = s.y_dot + acc * dt
-    y = s.y + y_dot * dt
-    return RefState(wrap_pi(y) if angular else y, y_dot, acc, jerk)
+    acc_cmd = (rate_cmd - y_dot) * 4.0 * omega
+    jerk = (acc_cmd - y_ddot) * 8.0 * omega
+    acc = y_ddot + jerk * dt
+    y_dot = y_dot + acc * dt
+    y = y + y_dot * dt
+    return wrap_pi(y) if angular else y, y_dot, acc, jerk
 
 
 def heading_desired(s: RefState) -> tuple[np.ndarray, np.ndarray]:

@@ -187,6 +187,10 @@ class CareSolver:
     (eq. (19)). Public counters: ``fast_solves``, ``fallback_solves``, ``last_path`` ("fast" or
     "scipy"; None before the first call), and for diagnostics ``last_status``, ``last_iterations``,
     ``last_residual`` of the last fast-path attempt (status -1: the kernel rejected the input).
+
+    The compiled SDRE-HOSMC step (``_care.SdreKernel``, see sdre_hosmc.py) does this fast path itself on a
+    solver it is given: it reads ``_warm``, works in place on ``_p`` and keeps the counters above as
+    ``solve`` does, so ``_p`` must stay the same array (it is only ever written in place).
     """
 
     def __init__(

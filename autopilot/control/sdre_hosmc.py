@@ -15,6 +15,9 @@ How the two are combined, exactly, at every control step:
    continuous 2-sliding term rejects the matched part of the model error and the disturbance that the
    optimal part does not see.
 Anti-windup: the output integrator and nu are held while the fin is saturated in the direction they push.
+
+update() is the reference implementation. update_floats() is the same step on plain floats, done by the compiled
+kernel autopilot.control._care.SdreKernel when it is built (bit for bit the same numbers), else by update().
 """
 from __future__ import annotations
 
@@ -26,7 +29,7 @@ import numpy as np
 from autopilot.control.base import LawOutput, LawState, elapsed
 from autopilot.control.design_model import DesignModel, Subsystem, _sinc
 from autopilot.control.hosmc import _anti_windup, super_twisting_step
-from autopilot.control.riccati import CareSolver
+from autopilot.control.riccati import CareSolver, _ckernel
 
 
 class SdreHosmc:
@@ -50,7 +53,44 @@ class SdreHosmc:
         self._a[n, model.output] = 1.0
         self._a[2, 1] = 1.0  # psi_dot = r, theta_dot = q (the rest of A_a that does not depend on x: zero)
         self._b = np.zeros((n + 1, 1))
+        self._kernel = self._make_kernel()
         self.last_gain = np.zeros(n + 1)
+
+    def _make_kernel(self) -> object | None:
+        """The compiled step (autopilot.control._care.SdreKernel) if the CARE solver uses the C kernel (so not
+        with AUV_CARE_NO_KERNEL) and the built module has it. It copies the model, weights and gains and works
+        on this law's solver object (see the C file): do not replace self.solver or change the gains later."""
+        s = self.solver
+        if s.kernel != "c" or not hasattr(_ckernel, "SdreKernel") or s.m != 1:
+            return None
+        c = self.model._c
+        return _ckernel.SdreKernel(
+            s, self.model.subsystem is Subsystem.DEPTH, c.m_inv.ravel().tolist(), c.lin.ravel().tolist(),
+            c.const.ravel().tolist(), c.fin.tolist(), c.quad.tolist(), s.q.ravel().tolist(), float(s._rinv[0, 0]),
+            s._max_iter, s._tol, s._res_limit, self.k1, self.k2, self.fin_max, self.min_speed)
+
+    @property
+    def compiled(self) -> bool:
+        """True if update_floats (and Steering) run the compiled kernel, with update() as its fallback."""
+        return self._kernel is not None
+
+    @property
+    def kernel(self) -> object | None:
+        """The compiled kernel (SdreKernel) or None."""
+        return self._kernel
+
+    @property
+    def last_gain(self) -> np.ndarray:
+        """K of eq. (19) of the last update, (n + 1,)."""
+        k = self._kernel
+        if k is not None and k.steps != self._gain_steps:  # the kernel has stepped since: its gain is the last
+            self._last_gain, self._gain_steps = np.array(k.gain), k.steps
+        return self._last_gain
+
+    @last_gain.setter
+    def last_gain(self, gain: np.ndarray) -> None:
+        self._last_gain = gain
+        self._gain_steps = 0 if self._kernel is None else self._kernel.steps
 
     def initial_state(self) -> LawState:
         return LawState()
@@ -111,3 +151,20 @@ class SdreHosmc:
         if abs(total) >= self.fin_max and push * total > 0.0:
             e_int = state.e_int
         return LawOutput(fin, sigma, u_eq, v), LawState(t_s=t_s, nu=nu_next, e_int=e_int, fin_rad=fin)
+
+    def update_floats(self, t_s: float, t_prev: float | None, nu: float, e_int: float, speed_m_s: float,
+                      *xs: float) -> tuple[float, float, float, float, float, float]:
+        """update() on plain floats: the state (t_s, nu, e_int) of LawState and the n entries of x, of x_d and
+        (optional) of x_d_dot, flattened. Returns (fin, sigma, u_eq, u_sw, nu_next, e_int_next): LawOutput, then
+        the next state's integrators. The compiled kernel computes exactly what update() computes; update()
+        itself runs when the kernel is not built, when the solver has no warm start (cold start: SciPy) and
+        when the kernel's warm-started solve is not certified (the kernel then changes nothing; update()
+        repeats the attempt and falls back to SciPy, with the solver's usual bookkeeping)."""
+        if self._kernel is not None:
+            r = self._kernel.step(t_s, t_prev, nu, e_int, speed_m_s, *xs)
+            if r is not None:
+                return r
+        n = self.model.n
+        out, st = self.update(LawState(t_s=t_prev, nu=nu, e_int=e_int), t_s, np.array(xs[:n]),
+                              np.array(xs[n:2 * n]), speed_m_s, np.array(xs[2 * n:]) if len(xs) > 2 * n else None)
+        return out.fin_rad, out.sigma, out.u_eq_rad, out.u_sw_rad, st.nu, st.e_int
