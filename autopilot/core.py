@@ -13,7 +13,7 @@ import numpy as np
 from autopilot.inputs import Snapshot
 from autopilot.mission import DockEstimate as MissionDock
 from autopilot.mission import Mission, MissionSettings, Phase
-from autopilot.nav.dock_estimator import DockEstimator, DockParams
+from autopilot.nav.dock_estimator import DockEstimator, DockParams, usbl_relative
 from autopilot.nav.ekf import EkfParams, LblEkf, body_to_ned, water_speed_from_rpm
 from autopilot.sequencer import Sequencer
 from autopilot.steering import Steering
@@ -174,23 +174,23 @@ class Autopilot:
                 self.usbl_rel = (fix.time_s, fix.relative_ned[:2].copy())
                 if self.ekf.initialised:
                     self.ekf.update_position(fix.position_ned[:2], fix.covariance[:2, :2])
-        health = self.ekf.health(t)
+        nav_ok, since_range_s, nav_sigma_m = self.ekf.failsafe_inputs(t)
         c1 = clock()
         self.stage_ns[0] = c1 - c0
 
         # failsafes and mode
         fin_fault = self.fins.check(t, self.started_s) if self.armed else None
         for name, action, reason in self.failsafes.evaluate(
-                nav_initialised=health.initialised, since_range_s=health.time_since_range_s,
-                nav_sigma_m=health.position_sigma_m, depth_m=depth, fin_fault=fin_fault):
+                nav_initialised=nav_ok, since_range_s=since_range_s, nav_sigma_m=nav_sigma_m, depth_m=depth,
+                fin_fault=fin_fault):
             events.extend(self.failsafe_action(name, action, reason))
         if not self.armed or self.mode is Mode.MANUAL:
             return self._out(self._neutral(), events)
 
         # guidance
-        pos = self.ekf.position if health.initialised else None
-        ground = self.ekf.ground_velocity if health.initialised else np.array([u_w * math.cos(att.yaw_rad),
-                                                                               u_w * math.sin(att.yaw_rad)])
+        pos = self.ekf.position if nav_ok else None
+        ground = self.ekf.ground_velocity if nav_ok else np.array([u_w * math.cos(att.yaw_rad),
+                                                                   u_w * math.sin(att.yaw_rad)])
         speed = float(np.hypot(*ground))
         rpm = self.cfg.mission.cruise_rpm
         self.steering.heading_ref_omega = self.steering.heading_ref_rate_max = None  # terminal homing sets them
@@ -206,22 +206,18 @@ class Autopilot:
             self.sequencer.finished = False
             psi_d, depth_d = self._hold(att.yaw_rad, depth)
         else:
-            est = self.dock.estimate(t)
-            mdock = None
-            if est is not None and est.docking_node_id is not None and len(est.nodes) >= 3:
-                ids = sorted(est.nodes)
-                ids.remove(est.docking_node_id)
-                ids.append(est.docking_node_id)  # the docking node last, as the weight sets expect
-                mdock = MissionDock(tuple(est.position_ned), est.heading_rad,
-                                    np.array([est.nodes[i][:2] for i in ids]), len(ids) - 1, est.time_s - est.age_s,
-                                    (float(est.rate_ned[0]), float(est.rate_ned[1])), est.heading_rate_rad_s)
-            rel = None
-            if self.usbl_rel is not None and t - self.usbl_rel[0] <= _USBL_MAX_AGE_S and est is not None:
-                # the latest terminal-homing fix, carried forward with the velocity relative to the dock
-                rel = self.usbl_rel[1] + (ground - est.rate_ned[:2]) * (t - self.usbl_rel[0])
-            current = self.ekf.current if health.initialised else None
+            dp = self.dock.pose(t)
+            mdock = v_rel = rel = None
+            if dp is not None:
+                if dp.nodes_ne is not None:  # the docking node last, as the weight sets expect
+                    mdock = MissionDock(dp.position_ned, dp.heading_rad, dp.nodes_ne, len(dp.nodes_ne) - 1,
+                                        dp.time_valid_s, dp.rate_ne, dp.heading_rate_rad_s)
+                v_rel = ground - np.array(dp.rate_ne)  # the vehicle's velocity relative to the dock
+                if self.usbl_rel is not None and t - self.usbl_rel[0] <= _USBL_MAX_AGE_S:
+                    # the latest terminal-homing fix, carried forward with the velocity relative to the dock
+                    rel = self.usbl_rel[1] + v_rel * (t - self.usbl_rel[0])
+            current = self.ekf.current if nav_ok else None
             fixes = []  # this tick's terminal-homing fixes, relative to the dock, for the mission's filter
-            from autopilot.nav.dock_estimator import usbl_relative  # (kept inside the guidance block)
             for u in snap.usbl:
                 fr = usbl_relative(u.range_m, u.bearing_rad, u.elevation_rad, u.sigma_range_m, u.sigma_bearing_rad,
                                    u.sigma_elevation_rad)
@@ -229,7 +225,7 @@ class Autopilot:
                     fixes.append((u.time_s, fr[0][:2], fr[1][:2, :2]))
             out = self.mission.step(t, pos, att.yaw_rad, speed, mdock, rel, current_ne=current, water_speed_m_s=u_w,
                                     nose_offset_m=0.5 * self.vehicle.length_m, usbl_fixes=fixes,
-                                    rel_velocity_ne=None if est is None else ground - est.rate_ned[:2])
+                                    rel_velocity_ne=v_rel)
             events.extend(out.events)
             self.sequencer.step(t, pos, out.phase)  # marks an uploaded homing / docking item reached
             psi_d, depth_d, rpm = out.psi_d_rad, out.depth_d_m, out.rpm
@@ -248,9 +244,10 @@ class Autopilot:
         c2 = clock()
         self.stage_ns[1] = c2 - c1
         # control: velocities relative to the water for the design models
-        c_body = self._current_body(att.yaw_rad)
         if self.last_dvl_body is not None:
-            u_r, v_r, w_r = (self.last_dvl_body - c_body).tolist()
+            cu, cv = self._current_body_ne(att.yaw_rad)
+            d0, d1, d2 = self.last_dvl_body.tolist()
+            u_r, v_r, w_r = d0 - cu, d1 - cv, d2 - 0.0  # the current has no vertical part
         else:
             u_r, v_r, w_r = u_w, 0.0, 0.0
         st = self.steering.step(t, psi_d, depth_d, psi=att.yaw_rad, r=att.r_rad_s, theta=att.pitch_rad, q=att.q_rad_s,
@@ -264,13 +261,14 @@ class Autopilot:
         o.nav_ne = tuple(pos) if pos is not None else o.nav_ne
         return o
 
-    def _current_body(self, yaw: float) -> np.ndarray:
-        """The estimated current in body axes (zero until the filter is initialised)."""
+    def _current_body_ne(self, yaw: float) -> tuple[float, float]:
+        """The estimated current's horizontal body components (surge, sway; zero until the filter is
+        initialised)."""
         if not self.ekf.initialised:
-            return np.zeros(3)
-        cn, ce = self.ekf.current
+            return 0.0, 0.0
+        cn, ce = self.ekf.x[2:4].tolist()
         cy, sy = math.cos(yaw), math.sin(yaw)
-        return np.array([cy * cn + sy * ce, -sy * cn + cy * ce, 0.0])
+        return cy * cn + sy * ce, -sy * cn + cy * ce
 
     def _hold(self, psi: float, depth: float) -> tuple[float, float]:
         if self.hold_psi is None:

@@ -9,13 +9,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import NamedTuple
 
 import numpy as np
 
 from autopilot.nav.dock_estimator import RelativeFixFilter, RelativeFixParams
 from configs.autopilot import MissionConfig
 from guidance.homing import Circle, Polygon, PotentialParams, Workspace, plan_home_from_pose
-from guidance.los import LosParams, LosState, los_step
+from guidance.los import LosParams, LosState, los_repeat, los_step
 from guidance.vector_field import WeightSchedule, decimate, generate_docking_path
 
 
@@ -27,8 +28,7 @@ class Phase(str, Enum):
     FAILED = "failed"
 
 
-@dataclass(frozen=True)
-class DockEstimate:
+class DockEstimate(NamedTuple):
     position_ned: tuple[float, float, float]
     heading_rad: float  # the dock axis: the heading of a vehicle entering it
     nodes_ne: np.ndarray  # (n, 2) node positions, the docking node at dock_index
@@ -232,7 +232,8 @@ class Mission:
                 self.current_lp = c.copy()
             else:
                 a = min(1.0, max(0.0, t - self._t_current) / s.mission.terminal_current_filter_s)
-                self.current_lp = self.current_lp + a * (c - self.current_lp)
+                (c0, c1), (l0, l1) = c.tolist(), self.current_lp.tolist()
+                self.current_lp = np.array((l0 + a * (c0 - l0), l1 + a * (c1 - l1)))
             self._t_current = t
             current_ne = self.current_lp
         if rel_velocity_ne is not None:
@@ -252,29 +253,38 @@ class Mission:
                                  s.mission.docking_rpm, self.phase, events=events, terminal=True)
         if self.phase is Phase.FAILED or self.path is None:
             return MissionOutput(psi, depth_d, rpm, self.phase, events=events)
-        dist_dock = float(np.hypot(*(pos_ne - np.array(dock.position_ned[:2])))) if dock is not None else math.nan
+        px, py = float(pos_ne[0]), float(pos_ne[1])
+        dist_dock = float(np.hypot(px - dock.position_ned[0], py - dock.position_ned[1])) if dock is not None else math.nan
+        homing_out = None
         if self.phase is Phase.HOMING:
             goal = self.approach_point(dock)
             shift = s.mission.homing_replan_shift_m
             # the dock has yawed: its approach point moved; replanned while still farther from it than the
             # approach distance (closer, chasing a moving point would make the vehicle loop)
-            if (shift > 0.0 and self.homing_goal is not None and float(np.hypot(*(goal - self.homing_goal))) >= shift
+            gx, gy = goal.tolist()
+            if (shift > 0.0 and self.homing_goal is not None
+                    and float(np.hypot(gx - self.homing_goal[0], gy - self.homing_goal[1])) >= shift
                     and t - self.homing_plan_t >= s.mission.replan_period_s
-                    and float(np.hypot(*(pos_ne - goal))) > s.mission.approach_distance_m):
+                    and float(np.hypot(px - gx, py - gy)) > s.mission.approach_distance_m):
                 self._plan_homing(t, pos_ne, psi, dock, events)
-            near = float(np.hypot(*(pos_ne - goal))) <= s.mission.approach_radius_m
+            near = float(np.hypot(px - gx, py - gy)) <= s.mission.approach_radius_m
             out, self.los_state = los_step(s.los, self.path, self.los_state, t, pos_ne)
             if near or out.done:
                 self.phase = Phase.DOCKING
                 events.append("mode DOCKING")
                 self._plan_docking(t, pos_ne, psi, speed, dock, events)
+            else:
+                homing_out = out  # the step below is this one again (los_repeat)
         if self.phase is Phase.DOCKING:
             if dock.time_s > self.plan_dock_time and t - self.last_plan_t >= s.mission.replan_period_s:
                 self._plan_docking(t, pos_ne, psi, speed, dock, events)  # the nodes moved: replan from here
             depth_d = dock.position_ned[2]
             if dist_dock <= s.mission.slow_down_distance_m:
                 rpm = s.mission.docking_rpm
-        out, self.los_state = los_step(s.los, self.path, self.los_state, t, pos_ne)
+        if homing_out is not None:
+            out, self.los_state = los_repeat(s.los, homing_out, self.los_state)
+        else:
+            out, self.los_state = los_step(s.los, self.path, self.los_state, t, pos_ne)
         psi_d, xte = out.psi_d_rad, out.xte_m
         terminal = self.phase is Phase.DOCKING and dist_dock <= s.mission.terminal_distance_m
         if terminal:

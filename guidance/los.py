@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -46,33 +47,35 @@ class LosParams:
             raise ValueError("integral gain and limit must be >= 0")
 
 
-@dataclass(frozen=True)
-class LosState:
+class LosState(NamedTuple):
     leg: int = 0  # active leg: from waypoint leg to leg + 1
     y_int: float = 0.0  # integral-LoS state (m)
     t_s: float | None = None
     done: bool = False  # the last waypoint has been reached
 
 
-@dataclass(frozen=True)
-class LosOutput:
+class LosOutput(NamedTuple):
     psi_d_rad: float  # desired heading
     xte_m: float  # cross-track error, positive to starboard of the leg
     along_track_m: float  # along the active leg from its start
     leg: int
     dist_to_wp_m: float  # to the end of the active leg
     done: bool
+    path_angle_rad: float = math.nan  # alpha of the active leg
 
 
 def leg_geometry(path: np.ndarray, leg: int, pos: np.ndarray) -> tuple[float, float, float, float]:
     """(alpha, s, e, leg_length) of pos relative to leg `leg` of the path."""
-    x0, y0 = path[leg]
-    x1, y1 = path[leg + 1]
+    (x0, y0), (x1, y1) = path[leg:leg + 2].tolist()
+    return _leg_geometry(x0, y0, x1, y1, pos[0], pos[1])
+
+
+def _leg_geometry(x0: float, y0: float, x1: float, y1: float, x: float, y: float) -> tuple[float, float, float, float]:
     dx, dy = x1 - x0, y1 - y0
     length = math.hypot(dx, dy)
     alpha = math.atan2(dy, dx)
     ca, sa = (dx / length, dy / length) if length > 0 else (1.0, 0.0)
-    px, py = pos[0] - x0, pos[1] - y0
+    px, py = x - x0, y - y0
     return alpha, px * ca + py * sa, -px * sa + py * ca, length
 
 
@@ -85,11 +88,15 @@ def los_step(params: LosParams, path: np.ndarray, state: LosState, t_s: float,
     last = len(path) - 2
     leg, done = min(state.leg, last), state.done
     y_int = state.y_int
-    alpha_prev = leg_geometry(path, leg, pos_xy)[0] if y_int != 0.0 else 0.0
+    alpha_prev = None  # the first leg's angle, for carrying the integral over a leg switch
     R = params.acceptance_radius_m
+    x, y = float(pos_xy[0]), float(pos_xy[1])
     while True:
-        alpha, s, e, length = leg_geometry(path, leg, pos_xy)
-        dist = math.hypot(path[leg + 1, 0] - pos_xy[0], path[leg + 1, 1] - pos_xy[1])
+        (x0, y0), (x1, y1) = path[leg:leg + 2].tolist()
+        alpha, s, e, length = _leg_geometry(x0, y0, x1, y1, x, y)
+        if alpha_prev is None:
+            alpha_prev = alpha
+        dist = math.hypot(x1 - x, y1 - y)
         if leg == last:
             done = done or s >= length
             break
@@ -109,4 +116,22 @@ def los_step(params: LosParams, path: np.ndarray, state: LosState, t_s: float,
         y_int = max(-lim, min(lim, y_int))
     psi_d = alpha - math.atan(lateral / delta)
     psi_d = (psi_d + math.pi) % (2.0 * math.pi) - math.pi
-    return LosOutput(psi_d, e, s, leg, dist, done), LosState(leg, y_int, t_s, done)
+    return LosOutput(psi_d, e, s, leg, dist, done, alpha), LosState(leg, y_int, t_s, done)
+
+
+def los_repeat(params: LosParams, out: LosOutput, state: LosState) -> tuple[LosOutput, LosState]:
+    """What los_step returns when called again with the output and state it has just returned, at the same
+    time and position, without recomputing the geometry: no leg switch, dt = 0 (the integral does not move),
+    the heading from the updated integral state; the same operations as los_step, so the same bits."""
+    e, y_int, done = out.xte_m, state.y_int, state.done
+    delta = params.lookahead_m
+    k = params.integral_gain
+    lateral = e + k * y_int
+    if k > 0.0 and not done:
+        y_int += 0.0 * delta * e / (delta * delta + lateral * lateral)
+        lim = params.integral_limit_m / k
+        y_int = max(-lim, min(lim, y_int))
+    psi_d = out.path_angle_rad - math.atan(lateral / delta)
+    psi_d = (psi_d + math.pi) % (2.0 * math.pi) - math.pi
+    return (LosOutput(psi_d, e, out.along_track_m, out.leg, out.dist_to_wp_m, done, out.path_angle_rad),
+            LosState(out.leg, y_int, state.t_s, done))

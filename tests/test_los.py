@@ -94,3 +94,29 @@ def test_integral_state_is_projected_at_a_leg_switch():
     gentle = np.array([[0.0, 0.0], [100.0, 0.0], [200.0, 100.0 * math.tan(math.radians(20.0))]])
     _, st20 = los_step(p, gentle, st, 0.0, np.array([99.0, 0.5]))
     assert st20.leg == 1 and st20.y_int == pytest.approx(4.0 * math.cos(math.radians(20.0)), rel=1e-3)
+
+
+def test_los_repeat_is_a_second_step_at_the_same_time():
+    """los_repeat gives exactly what los_step returns when called again on its own output state at the same
+    time and position (the mission's hand-over check steps the law once, the heading comes from the repeat)."""
+    from guidance.los import los_repeat
+
+    rng = np.random.default_rng(7)
+    params = LosParams(20.0, 8.0, integral_gain=0.15, integral_limit_m=10.0)
+    path = np.cumsum(rng.normal(0.0, 40.0, size=(12, 2)), axis=0)
+    state = LosState()
+    pos = path[0] + (3.0, -4.0)
+    checked = differs = 0
+    for k in range(6000):
+        t = 0.02 * k
+        leg = min(state.leg, len(path) - 2)
+        d = path[leg + 1] - pos
+        pos = pos + 0.03 * d / max(1.0, float(np.hypot(*d))) * 50.0 + rng.normal(0.0, 0.05, 2)
+        out, state = los_step(params, path, state, t, pos)
+        again = los_step(params, path, state, t, pos)
+        assert los_repeat(params, out, state) == again
+        checked += 1
+        differs += again[0].psi_d_rad != out.psi_d_rad  # the repeat sees the integral the step has just moved
+        if state.done:
+            break
+    assert state.done and state.leg == len(path) - 2 and checked > 200 and differs > 100

@@ -784,3 +784,62 @@ def test_ekf_predict_equals_the_block_formula():
     h = ekf.health(t)
     assert h.position_sigma_m == math.sqrt(float(np.linalg.eigvalsh(ekf.P[:2, :2])[-1]))
     assert h.current_sigma_m_s == math.sqrt(float(np.linalg.eigvalsh(ekf.P[2:, 2:])[-1]))
+
+
+def test_dock_pose_is_the_estimate_bit_for_bit():
+    """DockEstimator.pose (guidance's every-tick view) gives exactly the numbers of estimate(), in both modes,
+    with the nodes ordered by id and the docking node last."""
+    from configs.scenario import load_scenario
+    from sitl.dock import DockPlatform
+
+    sc = load_scenario()
+    for mode in ("filter", "latest"):
+        dock = DockPlatform(sc.dock, np.random.default_rng(43))
+        est = DockEstimator(DockParams(**{**load_navigation().dock, "mode": mode}))
+        assert est.pose(0.0) is None
+        checked = 0
+        for k in range(int(600 / 0.1)):
+            t = 0.1 * k
+            s = dock.update(t, (0.0, 0.0, 8.0))
+            if s.report is not None:
+                r = s.report
+                est.update_report(r.measured_time_s, r.position_ned, r.heading_rad, r.position_sigma_m,
+                                  r.heading_sigma_rad, r.nodes, r.docking_node_id)
+            e, p = est.estimate(t), est.pose(t)
+            if e is None:
+                assert p is None
+                continue
+            ids = [i for i in sorted(e.nodes) if i != e.docking_node_id] + [e.docking_node_id]
+            assert p.position_ned == tuple(e.position_ned.tolist()) and p.heading_rad == e.heading_rad
+            assert p.rate_ne == tuple(e.rate_ned[:2].tolist()) and p.heading_rate_rad_s == e.heading_rate_rad_s
+            assert p.time_valid_s == e.time_s - e.age_s and p.age_s == e.age_s
+            assert np.array_equal(p.nodes_ne, np.array([e.nodes[i][:2] for i in ids]))
+            checked += 1
+        assert checked > 5000
+    # fewer than three nodes, or a docking node that is not among them: no node set for the vector field
+    est = DockEstimator()
+    est.update_report(1.0, (10.0, 20.0, 8.0), 0.3, 0.5, 0.01, {1: (1.0, 2.0, 8.0), 2: (3.0, 4.0, 8.0)}, 2)
+    assert est.pose(2.0).nodes_ne is None
+    est.update_report(2.0, (10.0, 20.0, 8.0), 0.3, 0.5, 0.01, {1: (1.0, 2.0, 8.0), 2: (3.0, 4.0, 8.0),
+                                                                3: (5.0, 6.0, 8.0)}, 7)
+    assert est.pose(3.0).nodes_ne is None
+
+
+def test_failsafe_inputs_are_the_health_figures():
+    ekf = LblEkf()
+    assert ekf.failsafe_inputs(0.0) == (False, math.inf, math.inf)
+    beacons = [np.array(b) for b in ((0.0, 0.0, 20.0), (200.0, 0.0, 20.0), (0.0, 200.0, 20.0), (200.0, 200.0, 20.0))]
+    rng = np.random.default_rng(3)
+    p = np.array([50.0, 80.0])
+    for k in range(4000):
+        t = 0.02 * k
+        ekf.predict(t, 0.4, 1.2)
+        p = p + 0.02 * 1.2 * np.array([math.cos(0.4), math.sin(0.4)])
+        if k % 50 == 0:
+            b = beacons[(k // 50) % 4]
+            rng_m = float(np.linalg.norm(np.r_[p, 8.0] - b)) + 0.3 * rng.standard_normal()
+            ekf.update_range(rng_m, 0.3, b, 8.0, t, t)
+        if k % 37 == 0:
+            h = ekf.health(t)
+            assert ekf.failsafe_inputs(t) == (h.initialised, h.time_since_range_s, h.position_sigma_m)
+    assert ekf.initialised and ekf.failsafe_inputs(80.0)[2] < 5.0

@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, fields
+from typing import NamedTuple
 
 import numpy as np
 
@@ -178,6 +179,27 @@ class _Report:
     heading_sigma: float
     nodes: dict[int, np.ndarray]
     docking_node_id: int | None
+    pos_f: tuple[float, float, float] = (0.0, 0.0, 0.0)  # position as floats
+    nodes_ne: np.ndarray | None = None  # (n, 2): the nodes by id, the docking node last (DockPose.nodes_ne)
+
+    def __post_init__(self) -> None:
+        self.pos_f = tuple(self.position.tolist())
+        dock_id = self.docking_node_id
+        if dock_id is not None and dock_id in self.nodes and len(self.nodes) >= 3:
+            ids = [i for i in sorted(self.nodes) if i != dock_id] + [dock_id]
+            self.nodes_ne = np.array([self.nodes[i][:2] for i in ids])
+
+
+class DockPose(NamedTuple):
+    """The dock's pose at a time, as guidance uses it every tick (DockEstimator.pose)."""
+
+    time_valid_s: float  # the latest report's time of validity (as t - age_s)
+    age_s: float
+    position_ned: tuple[float, float, float]
+    heading_rad: float
+    rate_ne: tuple[float, float]  # drift velocity (zeros in "latest" mode)
+    heading_rate_rad_s: float
+    nodes_ne: np.ndarray | None  # (n, 2) node positions, the docking node last; None: no docking node or < 3
 
 
 class DockEstimator:
@@ -276,6 +298,28 @@ class DockEstimator:
         return DockEstimate(t, pos, heading, cov, hs, rate, hrate, age, age > p.max_report_age_s, nodes,
                             rep.docking_node_id, self.reports)
 
+    def pose(self, t: float) -> DockPose | None:
+        """What guidance needs of estimate(t) every tick, the same numbers bit for bit (filter mode: the
+        channels' f @ x, whose second row adds 0 * value as the BLAS product does), without the covariance
+        prediction and the arrays: None before the first report."""
+        rep = self._latest
+        if rep is None or self._ch is None:
+            return None
+        t = float(t)
+        age = t - rep.t_valid
+        rp0, rp1, rp2 = rep.pos_f
+        if self.params.mode == "latest":
+            n0, e0, heading, rn, re, hrate = rp0, rp1, rep.heading, 0.0, 0.0, 0.0
+        else:
+            cn, ce, chh = self._ch
+            dn, de, dh = t - cn.t, t - ce.t, t - chh.t
+            (n0, n1), (e0, e1), (h0, h1) = cn.x.tolist(), ce.x.tolist(), chh.x.tolist()
+            n0, rn = n0 + dn * n1, n1 + 0.0 * n0
+            e0, re = e0 + de * e1, e1 + 0.0 * e0
+            heading, hrate = wrap_pi(h0 + dh * h1), h1 + 0.0 * h0
+        nodes_ne = None if rep.nodes_ne is None else rep.nodes_ne + np.array((n0 - rp0, e0 - rp1))
+        return DockPose(t - age, age, (n0, e0, rp2), heading, (rn, re), hrate, nodes_ne)
+
     def vehicle_from_usbl(self, time_s: float, range_m: float, bearing_rad: float, elevation_rad: float,
                           range_sigma_m: float, bearing_sigma_rad: float,
                           elevation_sigma_rad: float) -> UsblPosition | None:
@@ -335,7 +379,8 @@ class RelativeFixFilter:
         ignored."""
         if v_rel_ne is not None:
             v = np.asarray(v_rel_ne, dtype=float).reshape(2)
-            if np.all(np.isfinite(v)):
+            v0, v1 = v.tolist()
+            if math.isfinite(v0) and math.isfinite(v1):
                 self.v_rel = v
         if self.t is None or not math.isfinite(t) or t <= self.t:
             return

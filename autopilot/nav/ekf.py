@@ -293,8 +293,8 @@ class LblEkf:
     def position_sigma(self) -> float:
         if not self.initialised:
             return math.inf
-        P = self.P
-        return float(math.sqrt(max(0.0, _eigvalsh2_max(float(P[0, 0]), float(P[1, 0]), float(P[1, 1])))))
+        item = self.P.item  # P is 4 x 4: flat 0, 4, 5 are [0, 0], [1, 0], [1, 1]
+        return math.sqrt(max(0.0, _eigvalsh2_max(item(0), item(4), item(5))))
 
     # ------------------------------------------------------------------------------------------ predict
 
@@ -650,6 +650,17 @@ class LblEkf:
             current_resets=self.current_resets,
             input_faults=self.input_faults,
         )
+
+    def failsafe_inputs(self, t: float) -> tuple[bool, float, float]:
+        """(initialised, time since the last accepted range or fix, position sigma) at time t: what the
+        failsafes read of health(t) every tick, the same numbers, without building the whole NavHealth (the
+        window of accepted range times is pruned as health does, so it stays bounded)."""
+        acc, old = self._accepted_times, t - self.params.health_window_s
+        while acc and acc[0] < old:
+            acc.popleft()
+        last = self.last_range_time_s
+        since = math.inf if last is None else max(0.0, t - last)
+        return self.initialised, since, self.position_sigma()
 
     def lost(self, t: float | None = None, max_silence_s: float | None = None,
              max_sigma_m: float | None = None) -> bool:
