@@ -31,7 +31,8 @@ def control():
 def _compiled_law(sub, vehicle, control):
     law = make_law("sdre_hosmc", sub, vehicle, control)
     if not law.compiled:
-        pytest.skip("compiled SDRE-HOSMC kernel not built (or AUV_CARE_NO_KERNEL set)")
+        pytest.skip("compiled SDRE-HOSMC step off: kernel not built, AUV_CARE_NO_KERNEL set, or numpy rounds its "
+                    "2x2 products otherwise here (sdre_hosmc.numpy_products_as_kernel)")
     return law
 
 
@@ -201,7 +202,8 @@ def test_compiled_steering_equals_the_python_steering(vehicle, control):
     """Steering.step with the kernels' steer() (reference models in C too) against the Python algorithm."""
     fast = Steering(vehicle, control, "sdre_hosmc")
     if not fast._compiled:
-        pytest.skip("compiled SDRE-HOSMC kernel not built (or AUV_CARE_NO_KERNEL set)")
+        pytest.skip("compiled SDRE-HOSMC step off: kernel not built, AUV_CARE_NO_KERNEL set, or numpy rounds its "
+                    "2x2 products otherwise here (sdre_hosmc.numpy_products_as_kernel)")
     saturated = _run_side_by_side(fast, _PythonSteering(vehicle, control), 2500, vehicle.fin_max_rad)
     assert fast.heading.solver.fast_solves > 2000 and fast.depth.solver.fast_solves > 2000
     assert fast.heading.solver.fallback_solves > 10 and fast.depth.solver.fallback_solves > 10  # via Python
@@ -250,3 +252,22 @@ def test_kernel_rejects_bad_arguments(vehicle, control):
     with pytest.raises(TypeError):
         law.kernel.step(0.0, None, "nu", 0.0, 1.5, *([0.0] * 6))
     assert len(law.kernel.gain) == 4 and law.kernel.steps == 0
+
+
+def test_the_kernel_is_used_only_where_numpy_rounds_as_it_does(vehicle, control, monkeypatch):
+    """The compiled step is bit for bit update() only where numpy's 2x2 products are the fused multiply-adds the
+    kernel uses: the probe decides, and with a numpy that sums otherwise the Python path runs (same outputs)."""
+    from autopilot.control import sdre_hosmc
+
+    if _care is None or not hasattr(_care, "SdreKernel"):
+        pytest.skip("compiled kernel not built")
+    probe = sdre_hosmc.numpy_products_as_kernel()
+    assert make_law("sdre_hosmc", Subsystem.HEADING, vehicle, control).compiled == probe
+    ref = Steering(vehicle, control, "sdre_hosmc")  # compiled where the probe says so
+    monkeypatch.setattr(sdre_hosmc, "numpy_products_as_kernel", lambda: False)
+    assert not make_law("sdre_hosmc", Subsystem.DEPTH, vehicle, control).compiled
+    off = Steering(vehicle, control, "sdre_hosmc")
+    assert not off._compiled and ref._compiled == probe
+    for k in range(50):
+        kw = dict(psi=0.01 * k, r=0.001, theta=0.0, q=0.0, depth=8.0 + 0.01 * k, v_r=0.0, w_r=0.0, u_r=1.5)
+        assert off.step(0.02 * k, 0.3, 10.0, **kw) == ref.step(0.02 * k, 0.3, 10.0, **kw)

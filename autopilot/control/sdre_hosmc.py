@@ -21,7 +21,9 @@ kernel autopilot.control._care.SdreKernel when it is built (bit for bit the same
 """
 from __future__ import annotations
 
+import functools
 import math
+from fractions import Fraction
 from operator import mul as _mul
 
 import numpy as np
@@ -30,6 +32,40 @@ from autopilot.control.base import LawOutput, LawState, elapsed
 from autopilot.control.design_model import DesignModel, Subsystem, _sinc
 from autopilot.control.hosmc import _anti_windup, super_twisting_step
 from autopilot.control.riccati import CareSolver, _ckernel
+
+
+def _fma(x: float, y: float, z: float) -> float:
+    """x * y + z rounded once (exact rational arithmetic; int / int is correctly rounded)."""
+    r = Fraction(x) * Fraction(y) + Fraction(z)
+    return r.numerator / r.denominator
+
+
+@functools.cache
+def numpy_products_as_kernel() -> bool:
+    """True if numpy computes the SDC model's small products here as SdreKernel does: M @ F (2x2 by 2x2 and by
+    2x3) as C[i][j] = fma(M[i][1], F[1][j], M[i][0] F[0][j]) and M @ v as y[i] = fma(M[i][0], v[0], M[i][1] v[1])
+    (OpenBLAS's kernels on x86-64 with FMA). Probed once on seeded values, many of which round differently
+    with and without the fused operation; if numpy's BLAS sums otherwise, the compiled step stays off (it
+    would not be bit for bit update())."""
+    rng = np.random.default_rng(20240601)
+    informative = 0
+    for _ in range(64):
+        m = rng.normal(size=(2, 2)) * rng.uniform(0.1, 1e3)
+        f = rng.normal(size=(2, 3)) * rng.uniform(1e-2, 1e2)
+        ml, fl = m.tolist(), f.tolist()
+        for got, cols in ((m @ f, 3), (m @ np.ascontiguousarray(f[:, :2]), 2)):
+            for i in range(2):
+                for j in range(cols):
+                    want = _fma(ml[i][1], fl[1][j], ml[i][0] * fl[0][j])
+                    if float(got[i, j]) != want:
+                        return False
+                    informative += want != ml[i][0] * fl[0][j] + ml[i][1] * fl[1][j]
+        v = np.ascontiguousarray(f[:, 0])
+        y = m @ v
+        for i in range(2):
+            if float(y[i]) != _fma(ml[i][0], fl[0][0], ml[i][1] * fl[1][0]):
+                return False
+    return informative > 0
 
 
 class SdreHosmc:
@@ -61,7 +97,7 @@ class SdreHosmc:
         with AUV_CARE_NO_KERNEL) and the built module has it. It copies the model, weights and gains and works
         on this law's solver object (see the C file): do not replace self.solver or change the gains later."""
         s = self.solver
-        if s.kernel != "c" or not hasattr(_ckernel, "SdreKernel") or s.m != 1:
+        if s.kernel != "c" or not hasattr(_ckernel, "SdreKernel") or s.m != 1 or not numpy_products_as_kernel():
             return None
         c = self.model._c
         return _ckernel.SdreKernel(
