@@ -786,9 +786,11 @@ def test_ekf_predict_equals_the_block_formula():
     assert h.current_sigma_m_s == math.sqrt(float(np.linalg.eigvalsh(ekf.P[2:, 2:])[-1]))
 
 
-def test_dock_pose_is_the_estimate_bit_for_bit():
-    """DockEstimator.pose (guidance's every-tick view) gives exactly the numbers of estimate(), in both modes,
-    with the nodes ordered by id and the docking node last."""
+def test_dock_pose_is_the_estimate():
+    """DockEstimator.pose (guidance's every-tick view) gives the numbers of estimate(), in both modes, with the
+    nodes ordered by id and the docking node last (bit for bit where numpy's 2x2 products are OpenBLAS's fused
+    ones, as here: pose's plain floats are what f @ x rounds to then; to 1e-12 elsewhere)."""
+    from autopilot.control.sdre_hosmc import numpy_products_as_kernel
     from configs.scenario import load_scenario
     from sitl.dock import DockPlatform
 
@@ -797,7 +799,7 @@ def test_dock_pose_is_the_estimate_bit_for_bit():
         dock = DockPlatform(sc.dock, np.random.default_rng(43))
         est = DockEstimator(DockParams(**{**load_navigation().dock, "mode": mode}))
         assert est.pose(0.0) is None
-        checked = 0
+        checked = exact = 0
         for k in range(int(600 / 0.1)):
             t = 0.1 * k
             s = dock.update(t, (0.0, 0.0, 8.0))
@@ -810,12 +812,17 @@ def test_dock_pose_is_the_estimate_bit_for_bit():
                 assert p is None
                 continue
             ids = [i for i in sorted(e.nodes) if i != e.docking_node_id] + [e.docking_node_id]
-            assert p.position_ned == tuple(e.position_ned.tolist()) and p.heading_rad == e.heading_rad
-            assert p.rate_ne == tuple(e.rate_ned[:2].tolist()) and p.heading_rate_rad_s == e.heading_rate_rad_s
+            close = dict(rtol=1e-12, atol=1e-12)
+            assert np.allclose(p.position_ned, e.position_ned, **close)
+            assert np.allclose((p.heading_rad, p.heading_rate_rad_s), (e.heading_rad, e.heading_rate_rad_s), **close)
+            assert np.allclose(p.rate_ne, e.rate_ned[:2], **close)
             assert p.time_valid_s == e.time_s - e.age_s and p.age_s == e.age_s
-            assert np.array_equal(p.nodes_ne, np.array([e.nodes[i][:2] for i in ids]))
+            assert np.allclose(p.nodes_ne, np.array([e.nodes[i][:2] for i in ids]), **close)
+            exact += p.position_ned == tuple(e.position_ned.tolist()) and p.heading_rad == e.heading_rad
             checked += 1
         assert checked > 5000
+        if numpy_products_as_kernel():  # OpenBLAS's fused 2x2 products: the same bits
+            assert exact == checked
     # fewer than three nodes, or a docking node that is not among them: no node set for the vector field
     est = DockEstimator()
     est.update_report(1.0, (10.0, 20.0, 8.0), 0.3, 0.5, 0.01, {1: (1.0, 2.0, 8.0), 2: (3.0, 4.0, 8.0)}, 2)
