@@ -83,6 +83,11 @@ class Autopilot:
         self._surge_drag = vehicle.r(2) * vehicle.prop_cd0
         self._hpa_per_m = cfg.water_density_kg_m3 * vehicle.g_m_s2 / 100.0
 
+    def set_planner(self, planner) -> None:
+        """Plan homing on this executor (submit(fn, *args) -> Future) instead of inside the tick; None: inside
+        the tick (lockstep: deterministic). See Mission."""
+        self.mission.planner = planner
+
     # -- commands from the operator (CLI now, the ground station later) --------------------------------------
     def arm(self, armed: bool = True) -> str:
         self.armed = armed

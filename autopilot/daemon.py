@@ -1,5 +1,6 @@
 """The auv-autopilot process: links, the fixed-rate loop (lockstep: one tick per HIL_SENSOR on the
-simulator's time stamps; real time: a monotonic deadline scheduler), CAN output, clean exit.
+simulator's time stamps; real time: a monotonic deadline scheduler, with the homing plans in a worker thread),
+CAN output, clean exit.
 
 Lockstep costs (benchmarks/lockstep.py): the sensors are decoded from the datagram into the collector's fields
 (drivers.mavlink_link.drain_fields, no pymavlink objects); FIN_CMD goes out through the bus's data-frame sender;
@@ -13,7 +14,9 @@ import math
 import os
 import select
 import signal
+import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -26,6 +29,7 @@ from drivers.fin_codec import FIN_CMD_ID, FIN_STATUS_ID, FinCodec, FinCommand, F
 from drivers.mavlink_link import FieldReader, drain_fields, open_link
 
 LOCKSTEP_SPIN_S = 0.0003  # lockstep: poll this long for the next sensors before sleeping (see wait_input)
+PLANNER_SWITCH_S = 0.001  # real time: the interpreter's thread switch interval while the planner thread runs
 _yield = getattr(os, "sched_yield", lambda: None)
 
 MAV_TYPE_SUBMARINE = 12
@@ -74,6 +78,12 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
         stop["sig"] = signum
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    planner = None
+    if not lockstep:  # real time: homing plans (30-60 ms) in a worker thread, not in the tick
+        planner = ThreadPoolExecutor(max_workers=1, thread_name_prefix="homing-planner")
+        ap.set_planner(planner)
+        switch = sys.getswitchinterval()
+        sys.setswitchinterval(PLANNER_SWITCH_S)  # the loop gets the interpreter back within ~1 ms of waking
     counter = 0
     next_hb = 0.0
     last_mode = None
@@ -219,6 +229,10 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+        if planner is not None:
+            ap.set_planner(None)
+            planner.shutdown(wait=False, cancel_futures=True)
+            sys.setswitchinterval(switch)
         try:  # fins neutral, propeller stopped, before anything else
             send_command((0.0, 0.0, 0.0, 0.0, 0.0))
         except Exception as exc:  # noqa: BLE001 - the bus may already be gone

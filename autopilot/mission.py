@@ -7,9 +7,10 @@ to the dock's) -> ARRIVED (the plan's end plane crossed)."""
 from __future__ import annotations
 
 import math
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -70,9 +71,15 @@ class MissionOutput:
 
 
 class Mission:
-    """One mission run; `step` is called every tick with the navigation solution."""
+    """One mission run; `step` is called every tick with the navigation solution.
 
-    def __init__(self, settings: MissionSettings, obstacles: tuple) -> None:
+    planner: None (the default, lockstep and tests) plans homing inside `step`, deterministic. An executor
+    (`submit(fn, *args) -> Future`, e.g. a one-thread ThreadPoolExecutor: the real-time daemon's) plans it in
+    the background instead, so that the 30-60 ms of a plan do not hold up the control loop: the request is
+    made at the tick that needs it, the plan adopted at the first tick after it is done (the vehicle holds its
+    course, or keeps the plan in progress, meanwhile); a result that arrives after homing ended is dropped."""
+
+    def __init__(self, settings: MissionSettings, obstacles: tuple, planner: Any = None) -> None:
         self.s = settings
         self.obstacles = tuple(
             Circle(o.center, o.radius_m) if hasattr(o, "radius_m") else Polygon(tuple(o.vertices)) for o in obstacles)
@@ -89,6 +96,8 @@ class Mission:
         self._fix_settings = settings
         self.homing_goal: np.ndarray | None = None  # the approach point the homing plan goes to
         self.homing_plan_t = -math.inf
+        self.planner = planner
+        self._homing_job: tuple[Future, np.ndarray] | None = None  # a background plan and its goal
 
     def _fix_params(self) -> RelativeFixParams:
         m = self.s.mission
@@ -127,10 +136,34 @@ class Mission:
         lo = np.minimum(pos, goal) - self.s.mission.planning_margin_m
         hi = np.maximum(pos, goal) + self.s.mission.planning_margin_m
         ws = Workspace(lo[0], hi[0], lo[1], hi[1], self.s.homing_resolution_m)
-        plan = plan_home_from_pose(tuple(pos), psi, tuple(goal), self.obstacles, ws, self.s.safety_radius_m,
-                                   self.s.potential, self.s.mission.homing_turn_radius_m)
+        args = (tuple(pos), psi, tuple(goal), self.obstacles, ws, self.s.safety_radius_m, self.s.potential,
+                self.s.mission.homing_turn_radius_m)
         self.plans += 1
         self.homing_plan_t = t
+        if self.planner is None:
+            self._adopt_homing(plan_home_from_pose(*args), goal, events)
+        else:
+            self._homing_job = (self.planner.submit(plan_home_from_pose, *args), goal)
+
+    def _collect_homing(self, events: list[str]) -> None:
+        """A background homing plan that is done: adopted while homing, else dropped; a planner that raised
+        counts as a plan that found no path."""
+        job = self._homing_job
+        if job is None or not job[0].done():
+            return
+        self._homing_job = None
+        if self.phase is not Phase.HOMING:
+            return
+        try:
+            plan = job[0].result()
+        except Exception as exc:  # noqa: BLE001 - the planner's failure must not stop the vehicle's loop
+            events.append(f"homing: the planner failed ({type(exc).__name__}: {exc})")
+            if self.path is None:
+                self.phase = Phase.FAILED
+            return
+        self._adopt_homing(plan, job[1], events)
+
+    def _adopt_homing(self, plan, goal: np.ndarray, events: list[str]) -> None:
         if not plan.found:
             if self.path is None:
                 self.phase = Phase.FAILED
@@ -241,6 +274,8 @@ class Mission:
             if filtered is not None:
                 rel_dock_ne = filtered
         depth_d, rpm = s.mission.cruise_depth_m, s.mission.cruise_rpm
+        if self._homing_job is not None:
+            self._collect_homing(events)
         if self.phase is Phase.WAIT_DOCK:
             if dock is None:
                 return MissionOutput(psi, depth_d, rpm, self.phase, events=events)
@@ -262,7 +297,7 @@ class Mission:
             # the dock has yawed: its approach point moved; replanned while still farther from it than the
             # approach distance (closer, chasing a moving point would make the vehicle loop)
             gx, gy = goal.tolist()
-            if (shift > 0.0 and self.homing_goal is not None
+            if (shift > 0.0 and self.homing_goal is not None and self._homing_job is None
                     and float(np.hypot(gx - self.homing_goal[0], gy - self.homing_goal[1])) >= shift
                     and t - self.homing_plan_t >= s.mission.replan_period_s
                     and float(np.hypot(px - gx, py - gy)) > s.mission.approach_distance_m):

@@ -185,11 +185,12 @@ def test_daemon_kept_its_deadlines_and_the_tlog_reads(session):
     assert session["ap_rc"] == 0, session["ap_err"]
     summary = json.loads((session["out"] / "autopilot.json").read_text())
     # deadlines: ticks start on time (p99 within 5 ms of the 20 ms period) while MAVProxy fetches, sets, uploads
-    # and downloads. An overrun (a tick more than a period late) comes only from a homing (re)plan, which runs in
-    # the tick and takes 30-60 ms: at most two per plan
+    # and downloads, and while homing is planned (30-60 ms, in the real-time daemon's planner thread, not in a
+    # tick: when it ran in the tick it cost one or two overruns, ticks more than a period late). At most one
+    # overrun, for a hiccup of the shared host
     assert summary["ticks"] > 1000 and summary["jitter_p99_ms"] < 5.0, summary["jitter_p99_ms"]
     plans = sum(1 for _, e in summary["events"] if e.startswith("homing: ") and "waypoints" in e)
-    assert summary["overruns"] <= 2 * plans, (summary["overruns"], plans, summary["late_max_ms"])
+    assert plans >= 1 and summary["overruns"] <= 1, (summary["overruns"], plans, summary["late_max_ms"])
     assert summary["gcs"]["handler_errors"] == 0
     dump = subprocess.run([sys.executable, "-m", "pymavlink.tools.mavlogdump", "--types", "HEARTBEAT,PARAM_SET",
                            str(session["out"] / "gcs.tlog")], capture_output=True, text=True, timeout=60)

@@ -338,3 +338,74 @@ def test_mission_replans_homing_when_the_approach_point_moves_far_from_it_only()
     near = m.homing_goal + np.array([-60.0, 0.0])  # within the approach distance of the point: no chasing
     m.step(30.0, near, 0.0, 1.5, dock(30.0, 30.0))
     assert m.plans == 2 and m.phase is Phase.HOMING
+
+
+class _HeldPlanner:
+    """An executor whose jobs run only when released: a plan that takes as long as the test wants."""
+
+    def __init__(self) -> None:
+        self.jobs: list = []
+
+    def submit(self, fn, *args):
+        from concurrent.futures import Future
+
+        fut: Future = Future()
+        self.jobs.append((fut, fn, args))
+        return fut
+
+    def release(self, exc: Exception | None = None) -> None:
+        for fut, fn, args in self.jobs:
+            if exc is not None:
+                fut.set_exception(exc)
+            else:
+                fut.set_result(fn(*args))
+        self.jobs.clear()
+
+
+def test_mission_plans_homing_in_the_background_with_a_planner():
+    """With a planner (the real-time daemon's worker thread) the tick that needs a plan only asks for it: the
+    vehicle holds its course until the plan is done, then flies the same plan the tick would have made; a
+    result that comes after homing ended is dropped; a planner that fails fails the mission, not the loop."""
+    from autopilot.__main__ import mission_settings
+    from autopilot.mission import DockEstimate, Mission, Phase
+    from configs.autopilot import load_autopilot
+    from configs.docking import load_docking
+    from configs.homing import load_homing as _lh
+    from configs.los import load_los
+
+    objs = {"autopilot": load_autopilot(), "homing": _lh(), "docking": load_docking(), "los": load_los()}
+    settings = mission_settings(objs)
+    obstacles = (Circle((-250.0, 20.0), 30.0),)
+    nodes = np.array([[-150.0, -260.0], [-150.0, 260.0], [0.0, 0.0]])
+    pos = np.array([-400.0, 0.0])
+
+    def dock(h_deg: float, t: float) -> DockEstimate:
+        return DockEstimate((0.0, 0.0, 10.0), math.radians(h_deg), nodes, 2, t)
+
+    sync = Mission(settings, obstacles)
+    sync.step(0.0, pos, 0.3, 1.5, dock(0.0, 0.0))
+    held = _HeldPlanner()
+    m = Mission(settings, obstacles, planner=held)
+    out = m.step(0.0, pos, 0.3, 1.5, dock(0.0, 0.0))
+    assert m.phase is Phase.HOMING and m.plans == 1 and len(held.jobs) == 1 and m.path is None
+    assert out.psi_d_rad == 0.3 and not any("waypoints" in e for e in out.events)  # holds its course
+    out = m.step(0.02, pos, 0.31, 1.5, dock(0.0, 0.02))
+    assert m.path is None and out.psi_d_rad == 0.31 and m.plans == 1  # still planning: no second request
+    held.release()
+    out = m.step(0.04, pos, 0.31, 1.5, dock(0.0, 0.04))
+    assert np.array_equal(m.path, sync.path) and np.array_equal(m.homing_goal, sync.homing_goal)
+    assert any(e.startswith("homing: ") and "waypoints" in e for e in out.events)
+    # a replan that finishes after the vehicle has gone on to docking is not adopted
+    m.step(10.0, pos, 0.3, 1.5, dock(20.0, 10.0))
+    assert m.plans == 2 and len(held.jobs) == 1
+    path = m.path
+    m.phase = Phase.DOCKING
+    held.release()
+    m._collect_homing([])
+    assert m.path is path and m._homing_job is None
+    # the planner raises: the first plan's failure fails the mission, with the reason
+    failing = Mission(settings, obstacles, planner=(bad := _HeldPlanner()))
+    failing.step(0.0, pos, 0.3, 1.5, dock(0.0, 0.0))
+    bad.release(RuntimeError("grid too large"))
+    out = failing.step(0.02, pos, 0.3, 1.5, dock(0.0, 0.02))
+    assert failing.phase is Phase.FAILED and any("planner failed" in e and "grid too large" in e for e in out.events)
