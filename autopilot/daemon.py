@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import collections
 import json
-import math
 import os
 import select
 import signal
@@ -23,7 +22,7 @@ from typing import Callable
 
 import numpy as np
 
-from autopilot.core import Autopilot, Mode
+from autopilot.core import Autopilot
 from autopilot.inputs import FIELDS, InputCollector
 from drivers.fin_codec import FIN_CMD_ID, FIN_STATUS_ID, FinCodec, FinCommand, FrameError, next_counter
 from drivers.mavlink_link import FieldReader, drain_fields, open_link

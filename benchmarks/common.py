@@ -1,12 +1,18 @@
-"""Small helpers every benchmark script uses: writing its JSON and ending the processes it started."""
+"""Small helpers the benchmark scripts (and the end-to-end tests) use: writing their JSON, starting the
+simulator and the autopilot as a lockstep pair, and ending the processes they started."""
 from __future__ import annotations
 
 import json
 import os
 import signal
 import subprocess
+import sys
+import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def write_json(path: Path, result: Any, *, allow_nan: bool = True) -> None:
@@ -24,3 +30,53 @@ def stop(proc: subprocess.Popen, grace_s: float = 5.0) -> None:
         except subprocess.TimeoutExpired:
             os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
+
+
+@dataclass
+class PairRun:
+    """How a pair run ended: return codes and stderr of both processes, and the wall time from their start to
+    the simulator's exit."""
+
+    sitl_rc: int
+    sitl_err: str
+    ap_rc: int
+    ap_err: str
+    launch_wall_s: float
+
+    def check(self) -> None:
+        """Raise unless both processes exited 0 (with the end of the failing one's stderr)."""
+        for name, rc, err in (("auv-sitl", self.sitl_rc, self.sitl_err), ("auv-autopilot", self.ap_rc, self.ap_err)):
+            if rc != 0:
+                raise RuntimeError(f"{name} exited with {rc}: {err[-2000:]}")
+
+
+def run_pair(out: Path, *, sitl_args: Sequence[str] = (), ap_args: Sequence[str] = (), gcs: str = "none",
+             sitl_prefix: Sequence[str] | None = None, ap_prefix: Sequence[str] | None = None,
+             timeout_s: float = 900.0, stop_autopilot: bool = False) -> PairRun:
+    """auv-sitl (listening) and auv-autopilot (armed, AUTO, no saved state, ground-station link `gcs`) on free
+    loopback ports, both writing into `out`; waits for the simulator's end, then the autopilot's (sent SIGTERM
+    first when stop_autopilot: a real-time daemon runs until told to stop); both are stopped by pid in any
+    case. `*_prefix` replaces [python, -m] for one side (e.g. a profiler)."""
+    from drivers.can_loopback import free_port as free_can_port
+    from drivers.mavlink_link import free_udp_port
+
+    sim_port, can_port = free_udp_port(), free_can_port()
+    py = [sys.executable, "-m"]
+    sitl_cmd = list(sitl_prefix or py) + ["sitl", "--sim-url", f"udpin:127.0.0.1:{sim_port}", "--can-port",
+                                          str(can_port), "--out", str(out), "--quiet", *sitl_args]
+    ap_cmd = list(ap_prefix or py) + ["autopilot", "--sim-url", f"udpout:127.0.0.1:{sim_port}", "--can-port",
+                                      str(can_port), "--arm", "--mode", "AUTO", "--out", str(out), "--quiet",
+                                      "--idle-timeout", "2", "--no-state", "--gcs", gcs, *ap_args]
+    t0 = time.monotonic()
+    sitl = subprocess.Popen(sitl_cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    ap = subprocess.Popen(ap_cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        _, sitl_err = sitl.communicate(timeout=timeout_s)
+        launch_wall = time.monotonic() - t0
+        if stop_autopilot and ap.poll() is None:
+            os.kill(ap.pid, signal.SIGTERM)
+        _, ap_err = ap.communicate(timeout=60)
+    finally:
+        for p in (sitl, ap):
+            stop(p)
+    return PairRun(sitl.returncode, sitl_err, ap.returncode, ap_err, launch_wall)

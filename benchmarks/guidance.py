@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.common import write_json
-from benchmarks.flight import Flight, flight_metrics, fly_path
+from benchmarks.flight import flight_metrics, fly_path
 from configs.control import load_control
 from configs.docking import DockingConfig, load_docking
 from configs.homing import HomingConfig, load_homing

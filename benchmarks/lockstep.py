@@ -15,17 +15,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
-from benchmarks.common import stop, write_json
-from drivers.can_loopback import free_port as free_can_port
+from benchmarks.common import run_pair as pair_run
+from benchmarks.common import write_json
 from drivers.mavlink_link import free_udp_port
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def run_pair(out: Path, *, time_limit_s: float | None = None, seed: int | None = None,
@@ -33,33 +29,16 @@ def run_pair(out: Path, *, time_limit_s: float | None = None, seed: int | None =
              timeout_s: float = 900.0) -> dict:
     """Run auv-sitl and auv-autopilot in lockstep once; returns the figures. `*_prefix` replaces
     [python, -m] for one side (e.g. [python, -m, cProfile, -o, FILE, -m] to profile it)."""
-    sim_port, can_port = free_udp_port(), free_can_port()
-    py = [sys.executable, "-m"]
-    sitl_cmd = (sitl_prefix or py) + ["sitl", "--sim-url", f"udpin:127.0.0.1:{sim_port}", "--can-port",
-                                      str(can_port), "--out", str(out), "--quiet", "--connect-timeout", "60"]
+    sitl_args = ["--connect-timeout", "60"]
     if time_limit_s is not None:
-        sitl_cmd += ["--time-limit", str(time_limit_s)]
+        sitl_args += ["--time-limit", str(time_limit_s)]
     if seed is not None:
-        sitl_cmd += ["--seed", str(seed)]
-    ap_cmd = (ap_prefix or py) + ["autopilot", "--sim-url", f"udpout:127.0.0.1:{sim_port}", "--can-port",
-                                  str(can_port), "--arm", "--mode", "AUTO", "--out", str(out), "--quiet",
-                                  "--idle-timeout", "2", "--no-state",
-                                  # a ground-station link as in use (1 Hz heartbeat, default telemetry rates)
-                                  "--gcs", f"udpout:127.0.0.1:{free_udp_port()}"]
-    t0 = time.monotonic()
-    sitl = subprocess.Popen(sitl_cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    ap = subprocess.Popen(ap_cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        _, sitl_err = sitl.communicate(timeout=timeout_s)
-        launch_wall = time.monotonic() - t0
-        _, ap_err = ap.communicate(timeout=60)
-    finally:
-        for p in (sitl, ap):
-            stop(p)
-    if sitl.returncode != 0:
-        raise RuntimeError(f"auv-sitl exited with {sitl.returncode}: {sitl_err[-2000:]}")
-    if ap.returncode != 0:
-        raise RuntimeError(f"auv-autopilot exited with {ap.returncode}: {ap_err[-2000:]}")
+        sitl_args += ["--seed", str(seed)]
+    # a ground-station link as in use (1 Hz heartbeat, default telemetry rates)
+    run = pair_run(out, sitl_args=sitl_args, gcs=f"udpout:127.0.0.1:{free_udp_port()}", sitl_prefix=sitl_prefix,
+                   ap_prefix=ap_prefix, timeout_s=timeout_s)
+    run.check()
+    launch_wall = run.launch_wall_s
     res = json.loads((out / "sitl_result.json").read_text())
     apj = json.loads((out / "autopilot.json").read_text())
     sim_s, wall_s = res["sim_time_s"], res["wall_s"]

@@ -11,37 +11,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import signal
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
-from benchmarks.common import stop, write_json
-from drivers.can_loopback import free_port as free_can_port
-from drivers.mavlink_link import free_udp_port
-
-ROOT = Path(__file__).resolve().parents[1]
+from benchmarks.common import run_pair, write_json
 
 
 def pair(out: Path, sitl_extra: list[str], ap_extra: list[str], timeout_s: float) -> dict:
-    sim_port, can_port = free_udp_port(), free_can_port()
-    sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--sim-url", f"udpin:127.0.0.1:{sim_port}", "--can-port",
-                             str(can_port), "--out", str(out), "--quiet"] + sitl_extra, cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    ap = subprocess.Popen([sys.executable, "-m", "autopilot", "--sim-url", f"udpout:127.0.0.1:{sim_port}",
-                           "--can-port", str(can_port), "--arm", "--mode", "AUTO", "--out", str(out), "--quiet",
-                           "--idle-timeout", "2", "--gcs", "none", "--no-state"] + ap_extra, cwd=ROOT,
-                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        sitl.communicate(timeout=timeout_s)
-        if "--realtime" in ap_extra:  # a real-time daemon runs until told to stop
-            os.kill(ap.pid, signal.SIGTERM)
-        ap.communicate(timeout=60)
-    finally:
-        for p in (sitl, ap):
-            stop(p)
+    run = run_pair(out, sitl_args=sitl_extra, ap_args=ap_extra, timeout_s=timeout_s,
+                   stop_autopilot="--realtime" in ap_extra)  # a real-time daemon runs until told to stop
+    run.check()
     return json.loads((out / "autopilot.json").read_text())
 
 

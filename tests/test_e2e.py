@@ -3,45 +3,23 @@ UDP and the loopback CAN bus), the default scenario. Processes are ended by pid.
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
 
-from drivers.can_loopback import free_port as free_can_port
-from drivers.mavlink_link import free_udp_port
-
-ROOT = Path(__file__).resolve().parents[1]
+from benchmarks.common import run_pair
 
 
 def mission(out: Path, *, seed: int | None = None, time_limit: float | None = None,
             sitl_extra: list[str] | None = None, ap_extra: list[str] | None = None) -> tuple[dict, dict]:
-    sim_port, can_port = free_udp_port(), free_can_port()
-    sitl_cmd = [sys.executable, "-m", "sitl", "--sim-url", f"udpin:127.0.0.1:{sim_port}", "--can-port", str(can_port),
-                "--out", str(out), "--quiet", "--connect-timeout", "30"] + (sitl_extra or [])
+    sitl_args = ["--connect-timeout", "30"] + (sitl_extra or [])
     if seed is not None:
-        sitl_cmd += ["--seed", str(seed)]
+        sitl_args += ["--seed", str(seed)]
     if time_limit is not None:
-        sitl_cmd += ["--time-limit", str(time_limit)]
-    ap_cmd = [sys.executable, "-m", "autopilot", "--sim-url", f"udpout:127.0.0.1:{sim_port}", "--can-port",
-              str(can_port), "--arm", "--mode", "AUTO", "--out", str(out), "--quiet", "--idle-timeout", "2",
-              "--gcs", "none", "--no-state"] + (ap_extra or [])
-    sitl = subprocess.Popen(sitl_cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    ap = subprocess.Popen(ap_cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        _, sitl_err = sitl.communicate(timeout=600)
-        _, ap_err = ap.communicate(timeout=60)
-    finally:
-        for p in (sitl, ap):
-            if p.poll() is None:
-                os.kill(p.pid, signal.SIGKILL)
-                p.wait()
-    assert sitl.returncode == 0, sitl_err
-    assert ap.returncode == 0, ap_err
+        sitl_args += ["--time-limit", str(time_limit)]
+    run = run_pair(out, sitl_args=sitl_args, ap_args=ap_extra or [], timeout_s=600)
+    assert run.sitl_rc == 0, run.sitl_err
+    assert run.ap_rc == 0, run.ap_err
     return (json.loads((out / "sitl_result.json").read_text()), json.loads((out / "autopilot.json").read_text()))
 
 

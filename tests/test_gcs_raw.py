@@ -13,8 +13,6 @@ import sys
 import time
 from pathlib import Path
 
-import pytest
-
 os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil  # noqa: E402
 
