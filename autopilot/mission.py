@@ -289,7 +289,8 @@ class Mission:
         if self.phase is Phase.FAILED or self.path is None:
             return MissionOutput(psi, depth_d, rpm, self.phase, events=events)
         px, py = float(pos_ne[0]), float(pos_ne[1])
-        dist_dock = float(np.hypot(px - dock.position_ned[0], py - dock.position_ned[1])) if dock is not None else math.nan
+        dist_dock = (float(np.hypot(px - dock.position_ned[0], py - dock.position_ned[1])) if dock is not None
+                     else math.nan)
         homing_out = None
         if self.phase is Phase.HOMING:
             goal = self.approach_point(dock)

@@ -70,7 +70,8 @@ def leg_geometry(path: np.ndarray, leg: int, pos: np.ndarray) -> tuple[float, fl
     return _leg_geometry(x0, y0, x1, y1, pos[0], pos[1])
 
 
-def _leg_geometry(x0: float, y0: float, x1: float, y1: float, x: float, y: float) -> tuple[float, float, float, float]:
+def _leg_geometry(x0: float, y0: float, x1: float, y1: float, x: float,
+                  y: float) -> tuple[float, float, float, float]:
     dx, dy = x1 - x0, y1 - y0
     length = math.hypot(dx, dy)
     alpha = math.atan2(dy, dx)

@@ -299,9 +299,10 @@ class DockEstimator:
                             rep.docking_node_id, self.reports)
 
     def pose(self, t: float) -> DockPose | None:
-        """What guidance needs of estimate(t) every tick, the same numbers bit for bit (filter mode: the
-        channels' f @ x, whose second row adds 0 * value as the BLAS product does), without the covariance
-        prediction and the arrays: None before the first report."""
+        """What guidance needs of estimate(t) every tick, without the covariance prediction and the arrays; None
+        before the first report. The same numbers: the filter channels' f @ x on floats as OpenBLAS's fused
+        2x2 product rounds it (x0 + dt x1; the second row adds 0 * x0), bit for bit where numpy's products are
+        those (sdre_hosmc.numpy_products_as_kernel), to the last bit or so elsewhere."""
         rep = self._latest
         if rep is None or self._ch is None:
             return None
