@@ -248,7 +248,11 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
                    "timing": timing, "modes": stats.modes,
                    "events": stats.events, "bad_fin_frames": stats.bad_frames, "armed": ap.armed,
                    "final_mode": ap.mode.value, "failsafes": ap.failsafes.active,
-                   "nav": {"initialised": ap.ekf.initialised}}
+                   "nav": {"initialised": ap.ekf.initialised},
+                   "control": {"law": ap.steering.law_name, **{
+                       f"{name}_held_solves": law.held_solves for name, law in (("heading", ap.steering.heading),
+                                                                               ("depth", ap.steering.depth))
+                       if hasattr(law, "held_solves")}}}
         if gcs is not None:
             summary["gcs"] = gcs.stats()
         tmp = out_dir / "autopilot.json.tmp"

@@ -31,6 +31,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="run variation INDEX of sweep SEED of the scenario (sitl.variations.vary_scenario)")
     ap.add_argument("--command-timeout", type=float, default=2.0,
                     help="lockstep: wall seconds to wait for a command before stepping without it")
+    ap.add_argument("--silence-stop", type=float, default=10.0, metavar="S",
+                    help="lockstep: end the run after S wall seconds without a command (0: never)")
     ap.add_argument("--connect-timeout", type=float, default=60.0, help="wall seconds to wait for the autopilot")
     ap.add_argument("--out", type=Path, default=None, help="write truth.npz and sitl_result.json here")
     ap.add_argument("--lbl-off-after", type=float, default=None, metavar="S",
@@ -62,8 +64,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.speedup <= 0:
         print("auv-sitl: --speedup must be positive", file=sys.stderr)
         return 2
+    if not args.silence_stop >= 0:
+        print("auv-sitl: --silence-stop must be >= 0", file=sys.stderr)
+        return 2
     opts = SitlOptions(sim_url=args.sim_url, can_profile=profile, lockstep=not args.realtime, speedup=args.speedup,
-                       command_timeout_s=args.command_timeout, connect_timeout_s=args.connect_timeout,
+                       command_timeout_s=args.command_timeout, silence_stop_s=args.silence_stop,
+                       connect_timeout_s=args.connect_timeout,
                        out_dir=args.out, progress=None if args.quiet else (lambda s: print(s, flush=True)),
                        lbl_off_after_s=args.lbl_off_after, fin_silent_after_s=args.fin_silent_after)
     try:

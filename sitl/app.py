@@ -5,7 +5,7 @@ Lockstep, as PX4 and ArduPilot SITL do it: the simulator owns time. Each step it
 messages with HIL_SENSOR last (time_usec = simulated time), waits for the autopilot's FIN_CMD on CAN, and only
 then integrates the step. A command that does not come within command_timeout_s (wall clock) is counted as
 late, and the step runs with the last valid command (the fin node's own timeout, in simulated time, then
-takes over). Start-up: the simulator listens on the sim link and starts once the autopilot has sent anything
+takes over); after silence_stop_s of wall time without a command the run ends ("autopilot silent"). Start-up: the simulator listens on the sim link and starts once the autopilot has sent anything
 (its HEARTBEAT), so neither process has to be started first.
 """
 from __future__ import annotations
@@ -42,6 +42,7 @@ class SitlOptions:
     lockstep: bool = True
     speedup: float = 1.0  # real-time mode: simulated seconds per wall second
     command_timeout_s: float = 2.0  # lockstep: wall time to wait for a command before stepping without it
+    silence_stop_s: float = 10.0  # lockstep: end the run after this long without a command (0: never)
     connect_timeout_s: float = 60.0  # wall time to wait for the autopilot to appear
     out_dir: Path | None = None
     progress: Callable[[str], None] | None = None
@@ -68,6 +69,7 @@ def run(scenario: Scenario, opts: SitlOptions) -> dict:
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     late = 0
+    silence_reason: str | None = None  # the run ended without the judge: the autopilot stopped answering
     wall0 = time.monotonic()
     frozen = False
     try:
@@ -85,6 +87,7 @@ def run(scenario: Scenario, opts: SitlOptions) -> dict:
         dt = world.dt
         next_status_t = 0.0
         pending = None  # the last step's truth (parts) and LBL replies: logged while the autopilot works
+        silent_since = None  # lockstep: wall time of the first of the late commands in a row
         while world.result is None and stopping["signal"] is None:
             t = world.t_s
             sensed = world.sense()
@@ -103,8 +106,16 @@ def run(scenario: Scenario, opts: SitlOptions) -> dict:
                 log.add_parts(*pending)
                 pending = None
             if opts.lockstep:
-                if not _await_command(bus, node, t, opts.command_timeout_s):
+                if _await_command(bus, node, t, opts.command_timeout_s):
+                    silent_since = None
+                else:
                     late += 1
+                    now = time.monotonic()
+                    if silent_since is None:  # when the first of these waits began
+                        silent_since = now - opts.command_timeout_s
+                    if 0.0 < opts.silence_stop_s <= now - silent_since:
+                        silence_reason = f"autopilot silent (no command for {now - silent_since:.1f} s)"
+                        break
             else:
                 _pace(bus, node, t, wall0 + (world.step_index + 1) * dt / opts.speedup)
             command = node.actuator_command(t)
@@ -139,7 +150,8 @@ def run(scenario: Scenario, opts: SitlOptions) -> dict:
     r = world.result
     result = {
         "docked": bool(r.docked) if r is not None else False,
-        "reason": (r.reason if r is not None else f"stopped by signal {stopping['signal']}"),
+        "reason": (r.reason if r is not None else silence_reason if silence_reason is not None
+                   else f"stopped by signal {stopping['signal']}"),
         "time_s": r.time_s if r is not None else world.t_s,
         "entrance": None if r is None else {
             "lateral_err_m": r.lateral_err_m, "vertical_err_m": r.vertical_err_m,

@@ -3,6 +3,7 @@ UDP and the loopback CAN bus), the default scenario. Processes are ended by pid.
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -74,3 +75,20 @@ def test_fin_node_silence_trips_the_fin_failsafe(tmp_path):
     assert "fin" in ap["failsafes"] and ap["final_mode"] == "SURFACE"
     t_fs = _failsafe_time(ap, "fin")
     assert 30.0 < t_fs <= 30.0 + 0.5 + 0.1  # fin_status_timeout_s = 0.5
+
+
+def test_surfacing_from_rest_does_not_stop_the_autopilot(tmp_path):
+    """SURFACE from rest: at a few tenths of a metre per second the depth model's CARE can have no certified
+    solution (it crashed the daemon at ~78 s); the law holds the last one and the vehicle keeps rising."""
+    text = (Path(__file__).resolve().parents[1] / "configs" / "scenarios" / "dock.toml").read_text()
+    rest = re.sub(r"(?m)^heading_deg = 30\.0 .*$", "heading_deg = 210.0", text, count=1)
+    rest = re.sub(r"(?m)^speed_m_s = 1\.5 .*$", "speed_m_s = 0.0", rest, count=1)
+    assert "speed_m_s = 0.0" in rest
+    (tmp_path / "rest.toml").write_text(rest)
+    res, ap = mission(tmp_path, time_limit=150.0, sitl_extra=["--scenario", str(tmp_path / "rest.toml")],
+                      ap_extra=["--mode", "SURFACE"])
+    assert res["reason"] == "time_limit" and res["late_commands"] == 0 and ap["final_mode"] == "SURFACE"
+    assert ap["control"]["law"] == "sdre_hosmc" and ap["control"]["depth_held_solves"] >= 0
+    truth, cols = _truth(tmp_path)
+    depth = truth[:, cols.index("x8")]
+    assert depth[0] == 8.0 and depth[-1] < 7.0  # rising

@@ -271,3 +271,33 @@ def test_the_kernel_is_used_only_where_numpy_rounds_as_it_does(vehicle, control,
     for k in range(50):
         kw = dict(psi=0.01 * k, r=0.001, theta=0.0, q=0.0, depth=8.0 + 0.01 * k, v_r=0.0, w_r=0.0, u_r=1.5)
         assert off.step(0.02 * k, 0.3, 10.0, **kw) == ref.step(0.02 * k, 0.3, 10.0, **kw)
+
+
+def test_a_step_without_a_certified_care_solution_holds_the_last_one(vehicle, control, monkeypatch):
+    """Surfacing from rest (the depth model at 0.4 m/s, B ~ u^2 tiny, 7 m of depth error) SciPy's CARE solution
+    can fail the eigenvalue check: the law then holds the last certified solution (or, before any, the linear
+    design at min speed) instead of raising in the tick, and counts it."""
+    law = make_law("sdre_hosmc", Subsystem.DEPTH, vehicle, control)
+    ref = make_law("sdre_hosmc", Subsystem.DEPTH, vehicle, control)
+    x, xd = np.array([-0.03, -0.001, -0.045, 7.09]), np.array([0.0, 0.0, 0.0003, 0.0008])
+    s = r = LawState()
+    for k in range(5):
+        _, s = law.update(s, 0.02 * k, x, xd, 0.4)
+        _, r = ref.update(r, 0.02 * k, x, xd, 0.4)
+    gain = law.last_gain.copy()
+
+    def no_solution(a, b):
+        raise RuntimeError("CARE fallback: SciPy's solution does not stabilise A - B K")
+
+    monkeypatch.setattr(law.solver, "solve", no_solution)
+    out, s2 = law.update(s, 0.1, x, xd, 0.4)
+    assert law.held_solves == 1 and np.array_equal(law.last_gain, gain)
+    # the same step as the law that solved, with the last certified P and K (the state did not move)
+    want, r2 = ref.update(r, 0.1, x, xd, 0.4)
+    assert out.fin_rad == pytest.approx(want.fin_rad, rel=1e-9, abs=1e-12) and s2.e_int == r2.e_int
+    # no solution ever: the min-speed linear design, a finite command
+    fresh = make_law("sdre_hosmc", Subsystem.DEPTH, vehicle, control)
+    monkeypatch.setattr(fresh.solver, "solve", no_solution)
+    out, _ = fresh.update(LawState(), 0.0, x, xd, 0.4)
+    assert fresh.held_solves == 1 and math.isfinite(out.fin_rad) and abs(out.fin_rad) <= fresh.fin_max
+    assert np.all(np.isfinite(fresh.last_gain)) and np.any(fresh.last_gain != 0.0)

@@ -152,6 +152,18 @@ def test_fin_node_goes_neutral_when_commands_stop(tmp_path):
     assert np.all(rpm[t > 4.0 + 0.2 + 0.021] == 0.0)
 
 
+def test_a_silent_autopilot_ends_the_lockstep_run(tmp_path):
+    """An autopilot that stops answering (it crashed, say) does not keep the simulator stepping at one step per
+    command timeout for ever: after --silence-stop wall seconds without a command the run ends, and says so."""
+    res, _, out = run_sitl(tmp_path, seed=7, time_limit=600.0, peer_kw={"stop_after": 100},
+                           extra=["--command-timeout", "0.05", "--silence-stop", "1.0"])
+    assert res["reason"].startswith("autopilot silent (no command for ") and not res["docked"]
+    # 100 commanded steps, then about 1 s / 0.05 s = 20 late ones (the last cut short by the stop)
+    assert 100 + 15 <= res["steps"] <= 100 + 25 and 15 <= res["late_commands"] <= 25
+    with np.load(out / "truth.npz") as z:
+        assert z["truth"].shape[0] == res["steps"]  # every step taken is in the truth log
+
+
 def test_bad_and_stale_frames_are_rejected_and_counted(tmp_path):
     res, peer, _ = run_sitl(tmp_path, seed=6, time_limit=10.0, peer_kw={"corrupt_every": 10, "repeat_every": 25},
                             extra=["--command-timeout", "0.05"])

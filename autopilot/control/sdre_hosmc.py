@@ -31,7 +31,7 @@ import numpy as np
 from autopilot.control.base import LawOutput, LawState, elapsed
 from autopilot.control.design_model import DesignModel, Subsystem, _sinc
 from autopilot.control.hosmc import _anti_windup, super_twisting_step
-from autopilot.control.riccati import CareSolver, _ckernel
+from autopilot.control.riccati import CareSolver, _ckernel, solve_care_scipy
 
 
 def _fma(x: float, y: float, z: float) -> float:
@@ -91,6 +91,8 @@ class SdreHosmc:
         self._b = np.zeros((n + 1, 1))
         self._kernel = self._make_kernel()
         self.last_gain = np.zeros(n + 1)
+        self.held_solves = 0  # steps whose CARE had no certified solution: the last one held (_held_solution)
+        self._design: tuple[np.ndarray, np.ndarray] | None = None  # the min-speed linear design, made if needed
 
     def _make_kernel(self) -> object | None:
         """The compiled step (autopilot.control._care.SdreKernel) if the CARE solver uses the C kernel (so not
@@ -131,6 +133,22 @@ class SdreHosmc:
     def initial_state(self) -> LawState:
         return LawState()
 
+    def _held_solution(self) -> tuple[np.ndarray, np.ndarray]:
+        """(P, K) for a step whose CARE has no certified stabilising solution (SciPy's fails the eigenvalue
+        check: e.g. surfacing from rest, the depth model at a few tenths of a metre per second with B ~ u^2
+        tiny and a large depth error): the last certified solution (the solver keeps it in _p; the gain of
+        that step), or before any, the design at the linear model (x = 0) at min_speed. Counted in
+        held_solves; the next step tries again (SciPy, since the failure dropped the warm start)."""
+        self.held_solves += 1
+        s = self.solver
+        if s.fast_solves + s.fallback_solves > 0:
+            return s._p.copy(), np.asarray(self.last_gain, dtype=float).reshape(1, -1).copy()
+        if self._design is None:
+            a, b, _, _ = self._augmented([0.0] * self.model.n, self.min_speed)
+            p = solve_care_scipy(a.copy(), b.copy(), s.q, s.r)
+            self._design = (p, s._rinv @ (b.T @ p))
+        return self._design[0].copy(), self._design[1].copy()
+
     def augmented(self, x: np.ndarray, speed_m_s: float) -> tuple[np.ndarray, np.ndarray]:
         """A_a(x), B_a(x): the SDC model at max(speed, min_speed) with the output integrator appended."""
         a, b, _, _ = self._augmented(np.asarray(x, dtype=float).tolist(), max(speed_m_s, self.min_speed))
@@ -163,7 +181,10 @@ class SdreHosmc:
             e[2] = (e[2] + math.pi) % (2.0 * math.pi) - math.pi
         xa = e + [state.e_int]
         a, b, a_dyn, b_dyn = self._augmented(xs, max(speed_m_s, self.min_speed))
-        p, k = self.solver.solve(a, b)
+        try:
+            p, k = self.solver.solve(a, b)
+        except RuntimeError:  # no certified stabilising solution at this state: hold the last one
+            p, k = self._held_solution()
         kr = k[0]
         self.last_gain = kr.copy()
         kl = kr.tolist()
