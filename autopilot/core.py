@@ -120,6 +120,18 @@ class Autopilot:
         fs.actions.update({"nav": f.action_nav, "fin": f.action_fin, "depth": f.action_depth})
         return []
 
+    def tick_failed(self, t: float, exc: BaseException, first: bool) -> TickOutput:
+        """The output of a tick that raised (a defect, not an input: inputs are validated where they enter): fins
+        neutral and the propeller stopped (the fin node's own safe state), and, at the first of a run of such
+        ticks, the "tick" failsafe: SURFACE, whose simpler path may work where the failing one did not."""
+        self.last_t = t
+        events: list[str] = []
+        if first:
+            reason = f"tick error: {type(exc).__name__}: {exc}"
+            self.failsafes.active.setdefault("tick", reason)
+            events = self.failsafe_action("tick", "surface", reason)
+        return self._out(self._neutral(), events)
+
     def failsafe_action(self, name: str, action: str, reason: str) -> list[str]:
         """Carry out a failsafe's configured action (surface | hold | continue); the events it caused."""
         events = [f"FAILSAFE {name}: {reason} -> {action}"]

@@ -15,6 +15,7 @@ import select
 import signal
 import sys
 import time
+import traceback
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,6 +44,8 @@ class LoopStats:
     events: list[tuple[float, str]] = field(default_factory=list)
     modes: list[tuple[float, str]] = field(default_factory=list)
     bad_frames: int = 0
+    tick_errors: int = 0  # ticks that raised (Autopilot.tick_failed answered them)
+    failing: bool = False  # the last tick raised
     late_ms: list[float] = field(default_factory=list)  # real time: how late each tick started
     stage_us: dict[str, list[float]] = field(default_factory=lambda: {k: [] for k in ("nav", "guidance", "control",
                                                                                        "io", "tick")})
@@ -151,7 +154,15 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
         if gcs is not None:  # commands, parameter writes and mission changes take effect at this tick
             serve_gcs(t)
         c1 = time.perf_counter_ns()
-        out = ap.tick(t, snap)
+        try:
+            out = ap.tick(t, snap)
+            stats.failing = False
+        except Exception as exc:  # noqa: BLE001 - a defect in the tick must not leave the vehicle without a loop
+            stats.tick_errors += 1
+            if not stats.failing:
+                log(f"[{t:8.2f}] tick error:\n{traceback.format_exc()}")
+            out = ap.tick_failed(t, exc, first=not stats.failing)
+            stats.failing = True
         c2 = time.perf_counter_ns()
         send_command(out.command)
         c3 = time.perf_counter_ns()
@@ -246,7 +257,8 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
         summary = {"ticks": stats.ticks, "overruns": stats.overruns, "late_max_ms": stats.late_s_max * 1e3,
                    "jitter_p99_ms": float(np.percentile(stats.late_ms, 99)) if stats.late_ms else None,
                    "timing": timing, "modes": stats.modes,
-                   "events": stats.events, "bad_fin_frames": stats.bad_frames, "armed": ap.armed,
+                   "events": stats.events, "bad_fin_frames": stats.bad_frames, "tick_errors": stats.tick_errors,
+                   "armed": ap.armed,
                    "final_mode": ap.mode.value, "failsafes": ap.failsafes.active,
                    "nav": {"initialised": ap.ekf.initialised},
                    "control": {"law": ap.steering.law_name, **{

@@ -66,8 +66,8 @@ class LosOutput(NamedTuple):
 
 def leg_geometry(path: np.ndarray, leg: int, pos: np.ndarray) -> tuple[float, float, float, float]:
     """(alpha, s, e, leg_length) of pos relative to leg `leg` of the path."""
-    (x0, y0), (x1, y1) = path[leg:leg + 2].tolist()
-    return _leg_geometry(x0, y0, x1, y1, pos[0], pos[1])
+    (x0, y0), (x1, y1) = np.asarray(path, dtype=float)[leg:leg + 2].tolist()
+    return _leg_geometry(x0, y0, x1, y1, float(pos[0]), float(pos[1]))
 
 
 def _leg_geometry(x0: float, y0: float, x1: float, y1: float, x: float,

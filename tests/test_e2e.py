@@ -92,3 +92,58 @@ def test_surfacing_from_rest_does_not_stop_the_autopilot(tmp_path):
     truth, cols = _truth(tmp_path)
     depth = truth[:, cols.index("x8")]
     assert depth[0] == 8.0 and depth[-1] < 7.0  # rising
+
+
+def test_a_tick_that_raises_gets_a_safe_command_and_the_loop_goes_on(tmp_path, monkeypatch):
+    """A defect that makes the tick raise (injected here for five ticks at t = 20 s) must not end the daemon:
+    those ticks command fins neutral and the propeller stopped, the first trips the "tick" failsafe (SURFACE)
+    with the error's text, and the loop keeps answering the simulator. The daemon runs in this process against
+    the real auv-sitl process over the loopback sockets."""
+    import subprocess
+    import sys
+
+    import numpy as np
+
+    from autopilot.daemon import run as run_daemon
+    from benchmarks.common import ROOT, stop
+    from benchmarks.inproc import build_autopilot
+    from configs.can import load_can_profile
+    from drivers.can_bus import open_bus
+    from drivers.can_loopback import free_port as free_can_port
+    from drivers.mavlink_link import free_udp_port
+
+    sim_port, can_port = free_udp_port(), free_can_port()
+    sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--sim-url", f"udpin:127.0.0.1:{sim_port}", "--can-port",
+                             str(can_port), "--out", str(tmp_path), "--quiet", "--time-limit", "40"], cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    ap = build_autopilot()
+    step = ap.steering.step
+
+    def faulty(t_s, *args, **kw):
+        if 20.0 - 1e-9 <= t_s < 20.1 - 1e-9:
+            raise ZeroDivisionError("injected")
+        return step(t_s, *args, **kw)
+
+    monkeypatch.setattr(ap.steering, "step", faulty)
+    bus = open_bus(load_can_profile("default", port=can_port))
+    lines: list[str] = []
+    try:
+        stats = run_daemon(ap, sim_url=f"udpout:127.0.0.1:{sim_port}", can_bus=bus, lockstep=True, rate_hz=50.0,
+                           idle_timeout_s=2.0, log=lines.append)
+        _, err = sitl.communicate(timeout=60)
+    finally:
+        bus.shutdown()
+        stop(sitl)
+    assert sitl.returncode == 0, err
+    res = json.loads((tmp_path / "sitl_result.json").read_text())
+    assert res["reason"] == "time_limit" and res["late_commands"] == 0  # the loop kept answering
+    assert stats.tick_errors == 5 and ap.mode.value == "SURFACE" and "tick" in ap.failsafes.active
+    fs = [(t, e) for t, e in stats.events if e.startswith("FAILSAFE tick")]
+    assert len(fs) == 1 and abs(fs[0][0] - 20.0) < 1e-6 and "ZeroDivisionError: injected" in fs[0][1]
+    assert sum("tick error" in ln and "Traceback" in ln for ln in lines) == 1  # the traceback, once
+    truth, cols = _truth(tmp_path)
+    t, rpm = truth[:, cols.index("t_s")], truth[:, cols.index("cmd_prop_rpm")]
+    rudder = truth[:, cols.index("cmd_rudder_rad")]
+    bad = (t > 20.0 - 1e-6) & (t < 20.1 - 1e-6)
+    assert bad.sum() == 5 and np.all(rpm[bad] == 0.0) and np.all(rudder[bad] == 0.0)
+    assert np.all(rpm[(t > 10.0) & (t < 19.9)] > 0.0) and np.all(rpm[t > 20.2] > 0.0)  # cruising, then surfacing
