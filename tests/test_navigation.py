@@ -600,10 +600,7 @@ def test_usbl_fix_against_the_simulators_dock_and_into_the_ekf():
         p = start + vel * t
         ekf.predict(t, heading, 0.5)
         step = dock.update(t, (p[0], p[1], 8.0))
-        if step.report is not None:
-            r = step.report
-            est.update_report(r.measured_time_s, r.position_ned, r.heading_rad, r.position_sigma_m,
-                              r.heading_sigma_rad, r.nodes, r.docking_node_id)
+        _feed_report(est, step.report)
         if step.usbl is not None:
             u = step.usbl
             fix = est.vehicle_from_usbl(u.time_s, u.range_m, u.bearing_rad, u.elevation_rad, u.range_sigma_m,
@@ -633,10 +630,7 @@ def test_dock_filter_tracks_the_wander_better_than_the_latest_report():
         for k in range(int(2000 / 0.2)):
             t = 0.2 * k
             s = dock.update(t, (0.0, 0.0, 8.0))
-            if s.report is not None:
-                r = s.report
-                est.update_report(r.measured_time_s, r.position_ned, r.heading_rad, r.position_sigma_m,
-                                  r.heading_sigma_rad, r.nodes, r.docking_node_id)
+            _feed_report(est, s.report)
             if k % 5 == 0 and t > 30.0:
                 e = est.estimate(t)
                 dp = float(np.hypot(*(e.position_ned[:2] - s.pose.position_ned[:2])))
@@ -803,10 +797,7 @@ def test_dock_pose_is_the_estimate():
         for k in range(int(600 / 0.1)):
             t = 0.1 * k
             s = dock.update(t, (0.0, 0.0, 8.0))
-            if s.report is not None:
-                r = s.report
-                est.update_report(r.measured_time_s, r.position_ned, r.heading_rad, r.position_sigma_m,
-                                  r.heading_sigma_rad, r.nodes, r.docking_node_id)
+            _feed_report(est, s.report)
             e, p = est.estimate(t), est.pose(t)
             if e is None:
                 assert p is None
@@ -850,3 +841,10 @@ def test_failsafe_inputs_are_the_health_figures():
             h = ekf.health(t)
             assert ekf.failsafe_inputs(t) == (h.initialised, h.time_since_range_s, h.position_sigma_m)
     assert ekf.initialised and ekf.failsafe_inputs(80.0)[2] < 5.0
+
+
+def _feed_report(est: DockEstimator, report) -> None:
+    """A simulated dock report (sitl.dock DockReport, or None) into the estimator, as the tick passes it."""
+    if report is not None:
+        est.update_report(report.measured_time_s, report.position_ned, report.heading_rad, report.position_sigma_m,
+                          report.heading_sigma_rad, report.nodes, report.docking_node_id)
