@@ -5,8 +5,9 @@ Lockstep, as PX4 and ArduPilot SITL do it: the simulator owns time. Each step it
 messages with HIL_SENSOR last (time_usec = simulated time), waits for the autopilot's FIN_CMD on CAN, and only
 then integrates the step. A command that does not come within command_timeout_s (wall clock) is counted as
 late, and the step runs with the last valid command (the fin node's own timeout, in simulated time, then
-takes over); after silence_stop_s of wall time without a command the run ends ("autopilot silent"). Start-up: the simulator listens on the sim link and starts once the autopilot has sent anything
-(its HEARTBEAT), so neither process has to be started first.
+takes over); after silence_stop_s of wall time without a command the run ends ("autopilot silent").
+Start-up: the simulator listens on the sim link and starts once the autopilot has sent anything (its
+HEARTBEAT), so neither process has to be started first.
 """
 from __future__ import annotations
 
