@@ -25,6 +25,27 @@ if TYPE_CHECKING:
     from autopilot.control.sdre_hosmc import SdreHosmc
 
 
+class _TupleView:
+    """An attribute kept as the tuple of a state dataclass's fields (the form the compiled path reads and
+    writes), read and assigned as the dataclass (None stays None)."""
+
+    def __init__(self, cls: type, fields: tuple[str, ...], store: str) -> None:
+        self.cls, self.fields, self.store = cls, fields, store
+
+    def __get__(self, obj: object, owner: type | None = None):
+        if obj is None:
+            return self
+        v = getattr(obj, self.store)
+        return None if v is None else self.cls(*v)
+
+    def __set__(self, obj: object, state) -> None:
+        setattr(obj, self.store, None if state is None else tuple(getattr(state, f) for f in self.fields))
+
+
+_LAW_FIELDS = ("t_s", "nu", "e_int", "fin_rad")
+_REF_FIELDS = ("y", "y_dot", "y_ddot", "y_dddot")
+
+
 @dataclass(frozen=True)
 class SteeringOutput:
     rudder_rad: float
@@ -34,6 +55,12 @@ class SteeringOutput:
 
 
 class Steering:
+    # the laws' states (LawState) and the reference models' states (RefState), kept as tuples of floats
+    hs = _TupleView(LawState, _LAW_FIELDS, "_hs")
+    ds = _TupleView(LawState, _LAW_FIELDS, "_ds")
+    ref_h = _TupleView(RefState, _REF_FIELDS, "_ref_h")
+    ref_d = _TupleView(RefState, _REF_FIELDS, "_ref_d")
+
     def __init__(self, vehicle: VehicleConfig, control: ControlConfig, law: str | None = None) -> None:
         self.control = control
         self.law_name = law or control.law
@@ -58,39 +85,6 @@ class Steering:
         self.last: SteeringOutput | None = None
         self.last_psi: float = float("nan")
         self.last_depth: float = float("nan")
-
-    # the laws' states (LawState) and the reference models' states (RefState), kept as tuples of floats
-    @property
-    def hs(self) -> LawState:
-        return LawState(*self._hs)
-
-    @hs.setter
-    def hs(self, s: LawState) -> None:
-        self._hs = (s.t_s, s.nu, s.e_int, s.fin_rad)
-
-    @property
-    def ds(self) -> LawState:
-        return LawState(*self._ds)
-
-    @ds.setter
-    def ds(self, s: LawState) -> None:
-        self._ds = (s.t_s, s.nu, s.e_int, s.fin_rad)
-
-    @property
-    def ref_h(self) -> RefState | None:
-        return None if self._ref_h is None else RefState(*self._ref_h)
-
-    @ref_h.setter
-    def ref_h(self, s: RefState | None) -> None:
-        self._ref_h = None if s is None else (s.y, s.y_dot, s.y_ddot, s.y_dddot)
-
-    @property
-    def ref_d(self) -> RefState | None:
-        return None if self._ref_d is None else RefState(*self._ref_d)
-
-    @ref_d.setter
-    def ref_d(self, s: RefState | None) -> None:
-        self._ref_d = None if s is None else (s.y, s.y_dot, s.y_ddot, s.y_dddot)
 
     def step(self, t_s: float, psi_d: float, depth_d: float, *, psi: float, r: float, theta: float, q: float,
              depth: float, v_r: float, w_r: float, u_r: float) -> SteeringOutput:
