@@ -12,18 +12,24 @@ The truth log is the simulator's, so `truth_sha256` can be compared with a two-p
 
     python -m benchmarks.inproc                       # the default scenario
     python -m benchmarks.inproc --sweep 20 --seed 1 [--jobs 2] [--json PATH]
+
+`run_many` is the one engine for many runs (this script's --sweep and benchmarks.docking): jobs of
+(family, sweep seed, index, base scenario, sweep ranges, law) on a pool of worker processes, results as
+they finish.
 """
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterable, Iterator, NamedTuple
 
 from benchmarks.common import write_json
 from configs.scenario import DEFAULT_SCENARIO, Scenario, load_scenario
+from configs.sweep import DEFAULT_SWEEP
 
 Probe = Callable[[Any, Any, Any], None]  # probe(world, autopilot, tick_output) after every tick
 
@@ -69,6 +75,9 @@ def run_scenario(scenario: Scenario, *, law: str | None = None, probe: Probe | N
     modes: list[tuple[float, str]] = []
     events: list[tuple[float, str]] = []
     ticks = 0
+    # total variation of the commanded rudder and stern plane (what reaches the servos, after the DBC)
+    fin_tv = [0.0, 0.0]
+    last_fins: tuple[float, float] | None = None
     while world.result is None:
         t = world.t_s
         sensed = world.sense()
@@ -100,10 +109,15 @@ def run_scenario(scenario: Scenario, *, law: str | None = None, probe: Probe | N
             if probe is not None:
                 probe(world, ap, out)
         command = node.actuator_command(t)
+        fins = (float(command[0]), float(command[1]))
+        if last_fins is not None:
+            fin_tv[0] += abs(fins[0] - last_fins[0])
+            fin_tv[1] += abs(fins[1] - last_fins[1])
+        last_fins = fins
         if log is not None:
             log.add_parts(world.truth_parts(command), sensed.ranges)
         world.advance(command)
-        f = node.status_frame(world.x[12:17], world.t_s)
+        f = node.status_frame(world.measured_actuators(), world.t_s)
         if f.arbitration_id == FIN_STATUS_ID:
             status_frames.append(f)
         node.heartbeat_frame(world.t_s)  # the node's heartbeat (the autopilot does not read it)
@@ -114,22 +128,48 @@ def run_scenario(scenario: Scenario, *, law: str | None = None, probe: Probe | N
                      "heading_err_deg": r.heading_err_deg, "pitch_err_deg": r.pitch_err_deg,
                      "speed_m_s": r.speed_m_s},
         "detail": r.detail, "steps": world.step_index, "ticks": ticks, "seed": scenario.run.seed,
+        "fin_tv_deg_s": {"rudder": math.degrees(fin_tv[0]) / max(r.time_s, 1e-9),
+                         "stern": math.degrees(fin_tv[1]) / max(r.time_s, 1e-9)},
         "modes": modes, "events": events, "final_mode": ap.mode.value, "failsafes": dict(ap.failsafes.active),
         "truth_sha256": log.sha256() if log is not None else None, "wall_s": time.perf_counter() - wall0,
     }
 
 
-def sweep_scenario(sweep_seed: int, index: int, base_path: Path = DEFAULT_SCENARIO) -> Scenario:
+def sweep_scenario(sweep_seed: int, index: int, base_path: Path = DEFAULT_SCENARIO,
+                   sweep_path: Path = DEFAULT_SWEEP) -> Scenario:
+    from configs.sweep import load_sweep
     from sitl.variations import vary_scenario
 
-    return vary_scenario(load_scenario(base_path), sweep_seed, index)
+    return vary_scenario(load_scenario(base_path), sweep_seed, index, load_sweep(sweep_path))
 
 
-def _sweep_job(job: tuple[int, int, str, str | None]) -> dict:
-    sweep_seed, index, base, law = job
-    res = run_scenario(sweep_scenario(sweep_seed, index, Path(base)), law=law, truth=False)
-    res["index"] = index
+class Job(NamedTuple):
+    """One run of many: variation `index` of sweep `sweep_seed` of a base scenario and sweep ranges."""
+
+    family: str
+    sweep_seed: int
+    index: int
+    scenario: str
+    sweep: str
+    law: str | None = None
+
+
+def run_job(job: Job) -> dict:
+    """One run of a Job in this process (no truth log); the result carries the job's family and index."""
+    res = run_scenario(sweep_scenario(job.sweep_seed, job.index, Path(job.scenario), Path(job.sweep)), law=job.law,
+                       truth=False)
+    res["family"], res["index"], res["sweep_seed"] = job.family, job.index, job.sweep_seed
     return res
+
+
+def run_many(jobs: Iterable[Job], workers: int = 1) -> Iterator[dict]:
+    """The results of the jobs, in order, each as soon as it and those before it are done; `workers` > 1
+    runs them in that many processes."""
+    if workers <= 1:
+        yield from map(run_job, jobs)
+        return
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        yield from pool.map(run_job, jobs)
 
 
 def _line(label: str, res: dict) -> str:
@@ -145,6 +185,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--sweep", type=int, default=0, metavar="N", help="run N seeded variations (sitl.variations)")
     p.add_argument("--seed", type=int, default=1, help="the sweep seed")
     p.add_argument("--start", type=int, default=0, help="first variation index")
+    p.add_argument("--sweep-ranges", type=Path, default=DEFAULT_SWEEP, help="the sweep ranges file")
     p.add_argument("--jobs", type=int, default=1, choices=(1, 2), help="worker processes (at most 2)")
     p.add_argument("--law", default=None, help="control law (default from configs/control.toml)")
     p.add_argument("--json", type=Path, default=None, help="write the results here")
@@ -156,21 +197,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.json is not None:
             write_json(args.json, {"runs": [res]})
         return 0 if res["docked"] else 1
-    jobs = [(args.seed, i, str(args.scenario), args.law) for i in range(args.start, args.start + args.sweep)]
+    jobs = [Job("sweep", args.seed, i, str(args.scenario), str(args.sweep_ranges), args.law)
+            for i in range(args.start, args.start + args.sweep)]
     results: list[dict] = []
-    if args.jobs == 1:
-        it = map(_sweep_job, jobs)
-        pool = None
-    else:
-        pool = ProcessPoolExecutor(max_workers=args.jobs)
-        it = pool.map(_sweep_job, jobs)
-    try:
-        for res in it:
-            results.append(res)
-            print(_line(f"#{res['index']}", res), flush=True)
-    finally:
-        if pool is not None:
-            pool.shutdown()
+    for res in run_many(jobs, args.jobs):
+        results.append(res)
+        print(_line(f"#{res['index']}", res), flush=True)
     docked = sum(r["docked"] for r in results)
     lat = [abs(r["entrance"]["lateral_err_m"]) for r in results]
     print(f"docked {docked} of {len(results)} ({100.0 * docked / len(results):.0f} %), sweep seed {args.seed}; "

@@ -19,13 +19,13 @@ from __future__ import annotations
 
 import math
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Union
 
 import numpy as np
 
-from configs.schema import CONFIG_DIR, ConfigError, Table, read_toml
+from configs.schema import CONFIG_DIR, ConfigError, Table, read_toml_extending
 from configs.vehicle import VehicleConfig, load_vehicle
 
 DEFAULT_SCENARIO = CONFIG_DIR / "scenarios" / "dock.toml"
@@ -49,6 +49,8 @@ __all__ = [
     "UsblConfig",
     "DockConfig",
     "JudgeConfig",
+    "PLANT_GROUPS",
+    "PlantConfig",
     "Scenario",
     "component_rng",
     "dock_to_ned",
@@ -237,6 +239,10 @@ class LblConfig:
     outlier_max_m: float = 700.0
     dropout_rate: float = 0.10
     max_range_m: float = 4000.0
+    # share of the outliers that are a surface- or seabed-reflected reply (the rest: uniform gross errors);
+    # the reflection's extra path follows from the geometry (image method, flat surface and floor)
+    multipath_share: float = 0.0
+    water_depth_m: float = 50.0  # the floor of the seabed reflection: [sensors.dvl] water_depth_m
 
 
 @dataclass(frozen=True)
@@ -300,6 +306,10 @@ class UsblConfig:
     bearing_sigma_rad: float = math.radians(1.0)
     elevation_sigma_rad: float = math.radians(1.0)
     dropout_rate: float = 0.0
+    outlier_rate: float = 0.0  # share of the fixes with a gross error: range + U(0, outlier_range_m), bearing
+    outlier_range_m: float = 10.0  # + U(-outlier_bearing, +outlier_bearing) (a reflected or mistaken reply)
+    outlier_bearing_rad: float = math.radians(20.0)
+    latency_s: float = 0.0  # a fix reaches the vehicle this long after it was measured (stamped when measured)
 
 
 @dataclass(frozen=True)
@@ -322,6 +332,7 @@ class DockConfig:
     report_position_sigma_m: float = 0.3
     report_heading_sigma_rad: float = math.radians(0.5)
     usbl: UsblConfig = UsblConfig()
+    report_loss_rate: float = 0.0  # share of the acoustic pose reports that never arrive
 
     @property
     def mean_position_ned(self) -> np.ndarray:
@@ -362,6 +373,57 @@ class FinNodeConfig:
     heartbeat_period_s: float = 1.0
 
 
+# Hydrodynamic derivatives of each [plant] group (configs/vehicles/nps_auv.toml names): the linear terms of the
+# decoupled models of eqs. (11)-(12) that the laws are designed on, with their propeller-coupling twins.
+PLANT_GROUPS: dict[str, tuple[str, ...]] = {
+    "yaw_sway_scale": ("Yv", "Yr", "Nv", "Nr"),
+    "pitch_heave_scale": ("Zw", "Zq", "Muw", "Muq", "Zwn", "Zqn", "Mwn", "Mqn"),
+    "rudder_scale": ("Ydr", "Ndr"),
+    "stern_plane_scale": ("Zds", "Mds", "Zdsn", "Mdsn"),
+}
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """How the simulated vehicle differs from its vehicle file (the autopilot designs on the file and never
+    sees this): factors on groups of derivatives (PLANT_GROUPS) and on single ones, on the hull's surge drag
+    (the |u| u part of the propeller-hull surge force), a net buoyancy (N, positive = heavy: W - B) and a
+    fixed offset of each fin (rudder, stern plane, bow port, bow starboard; rad) between the angle the servo
+    reports and the angle the water sees."""
+
+    derivative_scale: tuple[tuple[str, float], ...] = ()
+    surge_drag_scale: float = 1.0
+    net_buoyancy_n: float = 0.0
+    fin_offset_rad: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+
+    @property
+    def nominal(self) -> bool:
+        return (all(f == 1.0 for _, f in self.derivative_scale) and self.surge_drag_scale == 1.0
+                and self.net_buoyancy_n == 0.0 and not any(self.fin_offset_rad))
+
+    @staticmethod
+    def from_groups(groups: dict[str, float], derivatives: dict[str, float] | None = None,
+                    surge_drag_scale: float = 1.0, net_buoyancy_n: float = 0.0,
+                    fin_offset_rad: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)) -> "PlantConfig":
+        """Group factors ({"rudder_scale": 0.8, ...}) expanded to their derivatives; single-derivative factors
+        multiply on top."""
+        scale: dict[str, float] = {}
+        for g, f in groups.items():
+            for name in PLANT_GROUPS[g]:
+                scale[name] = scale.get(name, 1.0) * f
+        for name, f in (derivatives or {}).items():
+            scale[name] = scale.get(name, 1.0) * f
+        changed = tuple(sorted((n, f) for n, f in scale.items() if f != 1.0))
+        return PlantConfig(changed, surge_drag_scale, net_buoyancy_n, fin_offset_rad)
+
+    def apply(self, vehicle: VehicleConfig) -> VehicleConfig:
+        """The simulated vehicle: the file's data with these deviations (the fin offset is the world's)."""
+        if self.nominal:
+            return vehicle
+        out = vehicle.with_scaled_derivatives(dict(self.derivative_scale))
+        return replace(out, buoyancy_n=vehicle.weight_n - self.net_buoyancy_n, surge_drag_scale=self.surge_drag_scale)
+
+
 @dataclass(frozen=True)
 class Scenario:
     path: str
@@ -374,6 +436,7 @@ class Scenario:
     dock: DockConfig
     judge: JudgeConfig
     fin_node: FinNodeConfig = FinNodeConfig()
+    plant: PlantConfig = PlantConfig()
 
     def rng(self, name: str) -> np.random.Generator:
         """The independent random stream of component `name` (e.g. "current", "lbl", "ahrs", "depth",
@@ -531,6 +594,10 @@ def _dock(root: Table, path: Path, current: CurrentConfig, step_s: float) -> Doc
         bearing_sigma_rad=math.radians(u.number("bearing_sigma_deg", 0.0, 90.0)),
         elevation_sigma_rad=math.radians(u.number("elevation_sigma_deg", 0.0, 90.0)),
         dropout_rate=u.number("dropout_rate", 0.0, 1.0, default=0.0),
+        outlier_rate=u.number("outlier_rate", 0.0, 1.0, default=0.0),
+        outlier_range_m=u.number("outlier_range_m", 0.0, 1e3, default=10.0),
+        outlier_bearing_rad=math.radians(u.number("outlier_bearing_deg", 0.0, 180.0, default=20.0)),
+        latency_s=u.number("latency_s", 0.0, 10.0, default=0.0),
     )
     u.finish()
     cfg = DockConfig(
@@ -548,12 +615,13 @@ def _dock(root: Table, path: Path, current: CurrentConfig, step_s: float) -> Doc
         report_position_sigma_m=t.number("report_position_sigma_m", 0.0, 100.0),
         report_heading_sigma_rad=math.radians(t.number("report_heading_sigma_deg", 0.0, 45.0)),
         usbl=usbl,
+        report_loss_rate=t.number("report_loss_rate", 0.0, 1.0, default=0.0),
     )
     t.finish()
     return cfg
 
 
-def _lbl(root: Table, path: Path, dock: DockConfig) -> LblConfig:
+def _lbl(root: Table, path: Path, dock: DockConfig, water_depth_m: float) -> LblConfig:
     t = root.table("lbl")
     beacons: list[BeaconConfig] = []
     if _boolean(t, "dock_beacons", default=True):
@@ -581,6 +649,8 @@ def _lbl(root: Table, path: Path, dock: DockConfig) -> LblConfig:
         outlier_max_m=t.number("outlier_max_m", 0.0, 1e4),
         dropout_rate=t.number("dropout_rate", 0.0, 1.0),
         max_range_m=t.number("max_range_m", 1.0, 1e5, default=4000.0),
+        multipath_share=t.number("outlier_multipath_share", 0.0, 1.0, default=0.0),
+        water_depth_m=water_depth_m,
     )
     if cfg.outlier_max_m < cfg.outlier_min_m:
         raise ConfigError(path, t.key("outlier_max_m"), "must be >= outlier_min_m")
@@ -651,16 +721,43 @@ def _judge(root: Table, path: Path, run: RunConfig, length_m: float, obstacles: 
     return cfg
 
 
+def _plant(root: Table, path: Path, vehicle: VehicleStart) -> PlantConfig:
+    """[plant] (optional): the simulated vehicle's deviations from its file."""
+    if not root.has("plant"):
+        return PlantConfig()
+    t = root.table("plant")
+    groups = {g: t.number(g, 0.1, 10.0, default=1.0) for g in PLANT_GROUPS}
+    singles: dict[str, float] = {}
+    if t.has("derivatives"):
+        d = t.table("derivatives")
+        known = set(vehicle.config.hydro) | set(vehicle.config.added_mass)
+        for name in list(d.data):
+            if name not in known:
+                raise ConfigError(path, d.key(name), "not a derivative of the vehicle file")
+            singles[name] = d.number(name, 0.1, 10.0)
+        d.finish()
+    w = vehicle.config.weight_n
+    offsets = t.vector("fin_offset_deg", 4, -10.0, 10.0) if t.has("fin_offset_deg") else [0.0] * 4
+    cfg = PlantConfig.from_groups(
+        groups, singles,
+        surge_drag_scale=t.number("surge_drag_scale", 0.1, 10.0, default=1.0),
+        net_buoyancy_n=t.number("net_buoyancy_n", -0.1 * w, 0.1 * w, default=0.0),
+        fin_offset_rad=tuple(math.radians(x) for x in offsets),  # type: ignore[arg-type]
+    )
+    t.finish()
+    return cfg
+
+
 def load_chart_obstacles(path: Path | str) -> tuple[Obstacle, ...]:
     """Only the [[obstacles]] of a scenario file: the chart of known obstacles an autopilot plans around."""
     path = Path(path)
-    return _obstacles(Table(read_toml(path), path), path)
+    return _obstacles(Table(read_toml_extending(path), path), path)
 
 
 def load_scenario(path: Path | str = DEFAULT_SCENARIO) -> Scenario:
     """Read and validate a scenario file; every problem raises ConfigError naming the key and the file."""
     path = Path(path)
-    root = Table(read_toml(path), path)
+    root = Table(read_toml_extending(path), path)
     r = root.table("run")
     run = RunConfig(
         seed=r.integer("seed", 0, 2**63 - 1),
@@ -679,8 +776,9 @@ def load_scenario(path: Path | str = DEFAULT_SCENARIO) -> Scenario:
     c.finish()
     obstacles = _obstacles(root, path)
     dock = _dock(root, path, current, run.step_s)
-    lbl = _lbl(root, path, dock)
     sensors = _sensors(root, path, run.step_s)
+    lbl = _lbl(root, path, dock, sensors.dvl.water_depth_m)
+    plant = _plant(root, path, vehicle)
     judge = _judge(root, path, run, vehicle.length_m, obstacles)
     fn = root.table("fin_node")
     fin_node = FinNodeConfig(
@@ -703,4 +801,4 @@ def load_scenario(path: Path | str = DEFAULT_SCENARIO) -> Scenario:
     start_dock = ned_to_dock(vehicle.position_ned, dock.mean_position_ned, dock.axis_heading_rad)
     if np.hypot(start_dock[0], start_dock[1]) < vehicle.length_m + judge.platform_length_m:
         raise ConfigError(path, "vehicle.north_m", "the vehicle starts on the dock")
-    return Scenario(str(path), run, vehicle, current, obstacles, lbl, sensors, dock, judge, fin_node)
+    return Scenario(str(path), run, vehicle, current, obstacles, lbl, sensors, dock, judge, fin_node, plant)

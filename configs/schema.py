@@ -31,6 +31,35 @@ def read_toml(path: Path | str) -> dict[str, Any]:
         raise ConfigError(p, "<file>", f"not valid TOML: {exc}") from None
 
 
+def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """`over` on top of `base`: tables merge key by key, everything else (arrays included) is replaced."""
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def read_toml_extending(path: Path | str, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
+    """read_toml, where a top-level `extends = "file.toml"` (or a list of them, merged in order; relative to
+    this file's folder) names files whose contents this file's keys override: tables merge key by key,
+    arrays (e.g. [[obstacles]]) are replaced whole. A file that extends itself, directly or not, is an
+    error."""
+    p = Path(path).resolve()
+    if p in _seen:
+        raise ConfigError(path, "extends", "the files extend each other in a circle")
+    doc = read_toml(p)
+    ext = doc.pop("extends", None)
+    if ext is None:
+        return doc
+    names = [ext] if isinstance(ext, str) else ext
+    if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
+        raise ConfigError(path, "extends", f"expected a file name or a list of them, got {ext!r}")
+    base: dict[str, Any] = {}
+    for n in names:
+        base = _merge(base, read_toml_extending(p.parent / n, _seen + (p,)))
+    return _merge(base, doc)
+
+
 class Table:
     """A view of one TOML table that tracks which keys were read, so leftovers (misspelt keys) are errors."""
 

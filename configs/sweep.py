@@ -5,10 +5,36 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-from configs.schema import CONFIG_DIR, ConfigError, Table, read_toml
+from configs.schema import CONFIG_DIR, ConfigError, Table, read_toml_extending
 
 DEFAULT_SWEEP = CONFIG_DIR / "scenarios" / "sweep.toml"
+
+
+@dataclass(frozen=True)
+class PlantRanges:
+    """[plant]: the simulated vehicle's deviations (configs.scenario.PlantConfig), each drawn uniformly and
+    independently: one factor per derivative group, the surge drag factor, the net buoyancy as a share of
+    the weight (positive = heavy) and an offset of each fin within +- fin_offset_rad."""
+
+    group_scale: tuple[float, float] = (1.0, 1.0)
+    surge_drag_scale: tuple[float, float] = (1.0, 1.0)
+    net_buoyancy_frac: tuple[float, float] = (0.0, 0.0)
+    fin_offset_rad: float = 0.0
+
+
+@dataclass(frozen=True)
+class AcousticRanges:
+    """[acoustics]: terminal-sensor and acoustic faults, each uniform in its interval: USBL dropouts,
+    outliers and latency, lost dock reports, and the share of LBL outliers that are surface / floor
+    reflections (sitl.lbl)."""
+
+    usbl_dropout_rate: tuple[float, float] = (0.0, 0.0)
+    usbl_outlier_rate: tuple[float, float] = (0.0, 0.0)
+    usbl_latency_s: tuple[float, float] = (0.0, 0.0)
+    report_loss_rate: tuple[float, float] = (0.0, 0.0)
+    lbl_multipath_share: tuple[float, float] = (0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -29,6 +55,10 @@ class SweepRanges:
     approach_clearance_m: float
     max_draws: int
     path: str = ""
+    # across the dock's axis (m/s, magnitude, either side); None: the direction range above applies
+    current_cross_m_s: tuple[float, float] | None = None
+    plant: PlantRanges | None = None
+    acoustics: AcousticRanges | None = None
 
 
 def _interval(t: Table, name: str, lo: float, hi: float) -> tuple[float, float]:
@@ -45,11 +75,39 @@ def _boolean(t: Table, name: str) -> bool:
     return v
 
 
+def _optional(root: Table, name: str, build: Any) -> Any:
+    if not root.has(name):
+        return None
+    t = root.table(name)
+    out = build(t)
+    t.finish()
+    return out
+
+
+def _plant(t: Table) -> PlantRanges:
+    return PlantRanges(
+        group_scale=_interval(t, "derivative_scale", 0.1, 10.0),
+        surge_drag_scale=_interval(t, "surge_drag_scale", 0.1, 10.0),
+        net_buoyancy_frac=_interval(t, "net_buoyancy_frac", -0.1, 0.1),
+        fin_offset_rad=math.radians(t.number("fin_offset_deg", 0.0, 10.0)),
+    )
+
+
+def _acoustics(t: Table) -> AcousticRanges:
+    return AcousticRanges(
+        usbl_dropout_rate=_interval(t, "usbl_dropout_rate", 0.0, 1.0),
+        usbl_outlier_rate=_interval(t, "usbl_outlier_rate", 0.0, 1.0),
+        usbl_latency_s=_interval(t, "usbl_latency_s", 0.0, 10.0),
+        report_loss_rate=_interval(t, "report_loss_rate", 0.0, 1.0),
+        lbl_multipath_share=_interval(t, "lbl_multipath_share", 0.0, 1.0),
+    )
+
+
 def load_sweep(path: Path | str = DEFAULT_SWEEP) -> SweepRanges:
     """Read the sweep ranges; a missing, misspelt or out-of-range entry raises ConfigError naming the file and
     the key."""
     path = Path(path)
-    root = Table(read_toml(path), path)
+    root = Table(read_toml_extending(path), path)
     st, cu, lb, dk, va = (root.table(k) for k in ("start", "current", "lbl", "dock", "validity"))
     cfg = SweepRanges(
         start_radius_m=st.number("radius_m", 0.0, 1000.0),
@@ -68,7 +126,12 @@ def load_sweep(path: Path | str = DEFAULT_SWEEP) -> SweepRanges:
         approach_clearance_m=va.number("approach_clearance_m", 0.0, 1000.0),
         max_draws=va.integer("max_draws", 1, 1_000_000),
         path=str(path),
+        current_cross_m_s=_interval(cu, "cross_m_s", 0.0, 5.0) if cu.has("cross_m_s") else None,
+        plant=_optional(root, "plant", _plant),
+        acoustics=_optional(root, "acoustics", _acoustics),
     )
+    if cfg.current_cross_m_s is not None and cfg.current_cross_m_s[1] > cfg.current_speed_m_s[0]:
+        raise ConfigError(path, cu.key("cross_m_s"), "the cross component cannot exceed the lowest current speed")
     for t in (st, cu, lb, dk, va, root):
         t.finish()
     return cfg

@@ -84,6 +84,9 @@ class VehicleConfig:
     cf_strips: int
     added_mass: dict[str, Derivative] = field(repr=False)
     hydro: dict[str, Derivative] = field(repr=False)
+    # factor on the hull's |u| u surge drag in the propeller-hull surge force (1 for a vehicle file; the
+    # simulator's plant deviations set it, configs.scenario.PlantConfig)
+    surge_drag_scale: float = 1.0
 
     @property
     def mass_kg(self) -> float:

@@ -38,9 +38,15 @@ USBL: at rate_hz, when enabled and the vehicle is within max_range_m of the dock
 bearing from north (from the dock towards the vehicle) and elevation (positive when the vehicle is above the
 dock, i.e. shallower), each with Gaussian noise; lost in a share dropout_rate of the fixes.
 
+Faults (all off by default): a share report_loss_rate of the reports never arrives; a share of the USBL
+fixes outlier_rate carries a gross error (range + U(0, outlier_range_m), bearing + U(-b, b) with b =
+outlier_bearing); a fix reaches the vehicle latency_s after it was measured, stamped with its measurement
+time (as an acoustic modem delivers it), so a navigator can account for the delay.
+
 Random streams: the wander parameters and the report noise from `rng` ("dock"), the USBL noise from
-`usbl_rng` ("usbl"); fixed numbers of draws per event (three normals per report; three normals and one
-uniform, made from a normal, per USBL slot).
+`usbl_rng` ("usbl"), the faults from `fault_rng` ("dock_faults": one uniform per report when reports can be
+lost, three per delivered fix when fixes can be outliers); fixed numbers of draws per event (three normals
+per report; three normals and one uniform, made from a normal, per USBL slot).
 
 Speed: `update` evaluates the twelve sinusoids with plain floats (no numpy per step), builds the node
 positions as float triples (BeaconPositions: numpy arrays only when read) and does report and USBL work
@@ -164,10 +170,15 @@ class DockPlatform:
     """`update(t, vehicle_pos_ned)` once per step (t non-decreasing); `pose(t)` is a pure function."""
 
     def __init__(
-        self, config: DockConfig, rng: np.random.Generator, usbl_rng: np.random.Generator | None = None
+        self, config: DockConfig, rng: np.random.Generator, usbl_rng: np.random.Generator | None = None,
+        fault_rng: np.random.Generator | None = None,
     ) -> None:
         self.config = config
         self._rng = rng
+        self._fault_rng = fault_rng if fault_rng is not None else np.random.default_rng(0)
+        self._usbl_delayed: deque[UsblFix] = deque()
+        self.reports_lost = 0
+        self.usbl_outliers = 0
         self._usbl_rng = usbl_rng if usbl_rng is not None else rng
         T = float(config.wander_time_s)
         # three channels (north, east, yaw) x four sinusoids
@@ -203,7 +214,7 @@ class DockPlatform:
 
     @classmethod
     def from_scenario(cls, scenario: Scenario) -> "DockPlatform":
-        return cls(scenario.dock, scenario.rng("dock"), scenario.rng("usbl"))
+        return cls(scenario.dock, scenario.rng("dock"), scenario.rng("usbl"), scenario.rng("dock_faults"))
 
     # -------------------------------------------------------------------------------------------- pose
 
@@ -267,9 +278,16 @@ class DockPlatform:
             return None
         bearing = math.atan2(de, dn) + u.bearing_sigma_rad * z[1]
         elevation = math.atan2(-dd, horiz) + u.elevation_sigma_rad * z[2]
+        measured = rng + u.range_sigma_m * z[0]
+        if u.outlier_rate > 0.0:
+            f = self._fault_rng.random(3)
+            if f[0] < u.outlier_rate:
+                self.usbl_outliers += 1
+                measured += f[1] * u.outlier_range_m
+                bearing += (2.0 * f[2] - 1.0) * u.outlier_bearing_rad
         return UsblFix(
             t,
-            max(0.0, rng + u.range_sigma_m * z[0]),
+            max(0.0, measured),
             (bearing + _PI) % _TWO_PI - _PI,
             min(_HALF_PI, max(-_HALF_PI, elevation)),
             u.range_sigma_m,
@@ -285,7 +303,12 @@ class DockPlatform:
         pose = self.pose(t)
         rs = self._report_sched
         if t >= rs._skip_below and rs.due(t):
-            self._reports.append(self._measure_report(pose))
+            rep = self._measure_report(pose)
+            loss = self.config.report_loss_rate
+            if loss > 0.0 and self._fault_rng.random() < loss:
+                self.reports_lost += 1
+            else:
+                self._reports.append(rep)
         report = None
         reps = self._reports
         if reps and reps[0].time_s <= t + _EPS_S:
@@ -296,5 +319,11 @@ class DockPlatform:
         us = self._usbl_sched
         if self.config.usbl.enabled and t >= us._skip_below and us.due(t):
             usbl = self._usbl(t, pose, vehicle_pos_ned)
+        latency = self.config.usbl.latency_s
+        if latency > 0.0:  # measured now, delivered later (one fix per step at most)
+            q = self._usbl_delayed
+            if usbl is not None:
+                q.append(usbl)
+            usbl = q.popleft() if q and q[0].time_s + latency <= t + _EPS_S else None
         nodes = BeaconPositions((pose.north_m, pose.east_m, pose.down_m), self._node_off, self._node_ids)
         return DockStep(pose, nodes, report, usbl)

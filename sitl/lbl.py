@@ -17,7 +17,12 @@ delivered in the step in which it arrives, stamped with that step's time (recept
 after the true arrival t_r), and TWTT = t_r - t_p.
 
 Measurement: one-way range c TWTT / 2 + N(0, sigma^2), plus, in a share outlier_rate of the delivered
-replies, a gross error uniform in [outlier_min_m, outlier_max_m] (DUNE style: multipath, always long);
+replies, a gross error uniform in [outlier_min_m, outlier_max_m] (DUNE style: multipath, always long), or,
+in a share multipath_share of those outliers, the reply's reflection off the sea surface (z = 0) or the
+flat floor (z = water_depth_m), half each: the reply leg travels the image beacon's path, so the one-way
+range grows by (|p - b'| - |p - b|) / 2 with b' the beacon mirrored in the surface or the floor (at the
+ping's geometry). These are the outliers a gate cannot reject by size: 0.1-1 m (surface) and 2-25 m
+(floor, at 50-500 m in 50 m of water), shortest at long range;
 a share dropout_rate of the replies is lost, and beacons farther than max_range_m at the ping do not answer.
 Every (ping, beacon) pair draws the same four random numbers whether or not it is used, so streams stay
 aligned when rates change.
@@ -148,6 +153,16 @@ def _position(p: object) -> tuple[float, float, float]:
     return (float(p[0]), float(p[1]), float(p[2]))  # type: ignore[index]
 
 
+def _multipath(u: float, share: float, b: tuple, p: tuple, d: float, water_depth_m: float, lo: float,
+               span: float) -> float:
+    """The error of one outlier from its uniform draw u: u < share/2 a surface reflection of the reply,
+    u < share a floor reflection, else a uniform gross error (u rescaled to [0, 1))."""
+    if u >= share:
+        return lo + (u - share) / (1.0 - share) * span
+    mirror_z = -b[2] if u < 0.5 * share else 2.0 * water_depth_m - b[2]
+    return 0.5 * (_dist((b[0], b[1], mirror_z), p) - d)
+
+
 class LblNetwork:
     """`update(t, vehicle_pos_ned)` once per step (t non-decreasing) -> the replies delivered at t."""
 
@@ -276,6 +291,7 @@ class LblNetwork:
             take = self._noise.take
             drop, out_rate, sigma = cfg.dropout_rate, cfg.outlier_rate, cfg.range_sigma_m
             lo, span = cfg.outlier_min_m, cfg.outlier_max_m - cfg.outlier_min_m
+            share = cfg.multipath_share
             for bid in self._ids:
                 z_drop, n, z_out, z_mag = take(4)  # four numbers per (ping, beacon), used or not
                 b = true[bid]
@@ -283,6 +299,11 @@ class LblNetwork:
                 if d > cfg.max_range_m or (drop > 0.0 and uniform(z_drop) < drop):
                     continue
                 is_out = out_rate > 0.0 and uniform(z_out) < out_rate
-                gross = lo + uniform(z_mag) * span if is_out else 0.0
+                if not is_out:
+                    gross = 0.0
+                elif share > 0.0:
+                    gross = _multipath(uniform(z_mag), share, b, p, d, cfg.water_depth_m, lo, span)
+                else:
+                    gross = lo + uniform(z_mag) * span
                 self._pending.append(_Pending(bid, t, p, sigma * n, gross, is_out, -d, b))
         return out

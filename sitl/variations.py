@@ -12,6 +12,12 @@ one range never changes another quantity's draw. What varies (ranges: configs/sc
   drawn again while an obstacle comes within approach_clearance_m of the final approach corridor;
 - LBL: range noise sigma, outlier and dropout rates, each uniform in its interval;
 - the dock's motion: drift bound, heading wander bound and wander time scale, each the base's times a factor;
+- optionally ([current] cross_m_s) a current across a dock whose axis stays put: the cross component's size
+  uniform in an interval, on either side, the rest against the entrance;
+- optionally ([plant]) the simulated vehicle's deviations from its file: a factor per derivative group, the
+  surge drag, the net buoyancy and the four fin offsets (configs.scenario.PlantConfig);
+- optionally ([acoustics]) USBL dropouts, outliers and latency, lost dock reports and the share of LBL outliers
+  that are surface or floor reflections;
 - the run seed (every simulator random stream, among them the dock's wander sinusoids and all sensor noise).
 
 The result passes the same geometry checks as load_scenario (the vehicle starts clear of every obstacle and
@@ -25,8 +31,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from configs.scenario import BeaconConfig, Scenario, dock_to_ned, ned_to_dock
-from configs.sweep import SweepRanges, load_sweep
+from configs.scenario import PLANT_GROUPS, BeaconConfig, PlantConfig, Scenario, dock_to_ned, ned_to_dock
+from configs.sweep import AcousticRanges, PlantRanges, SweepRanges, load_sweep
 
 __all__ = ["vary_scenario", "variation_rng"]
 
@@ -85,8 +91,13 @@ def vary_scenario(base: Scenario, sweep_seed: int, index: int, ranges: SweepRang
     g = rng("current")
     for _ in range(r.max_draws):
         speed = _uniform(g, r.current_speed_m_s)
-        direction = _wrap(cur.direction_rad + float(g.uniform(-1.0, 1.0)) * r.current_direction_rad)
-        axis = _wrap(direction + math.pi) if weathervanes else dk.axis_heading_rad
+        if r.current_cross_m_s is not None:  # across an axis that stays put, the rest against the entrance
+            cross = _uniform(g, r.current_cross_m_s) * (1.0 if g.uniform() < 0.5 else -1.0)
+            axis = dk.axis_heading_rad
+            direction = _wrap(axis + math.pi + math.asin(cross / speed))
+        else:
+            direction = _wrap(cur.direction_rad + float(g.uniform(-1.0, 1.0)) * r.current_direction_rad)
+            axis = _wrap(direction + math.pi) if weathervanes else dk.axis_heading_rad
         if _approach_ok(base, axis, r.approach_length_m, r.approach_clearance_m):
             break
     else:
@@ -123,5 +134,26 @@ def vary_scenario(base: Scenario, sweep_seed: int, index: int, ranges: SweepRang
                          f"{r.start_min_clearance_m} m clear of the obstacles in {r.max_draws} draws ({r.path})")
     vehicle = replace(v, north_m=north, east_m=east, heading_rad=heading)
 
+    plant = base.plant if r.plant is None else _plant(rng("plant"), r.plant, base.vehicle.config.weight_n)
+    if r.acoustics is not None:
+        dock, lbl = _acoustics(rng("acoustics"), r.acoustics, dock, lbl)
+
     seed = int(rng("run").integers(0, 2**31 - 1))
-    return replace(base, run=replace(base.run, seed=seed), vehicle=vehicle, current=current, lbl=lbl, dock=dock)
+    return replace(base, run=replace(base.run, seed=seed), vehicle=vehicle, current=current, lbl=lbl, dock=dock,
+                   plant=plant)
+
+
+def _plant(g: np.random.Generator, r: PlantRanges, weight_n: float) -> PlantConfig:
+    groups = {name: _uniform(g, r.group_scale) for name in PLANT_GROUPS}
+    drag = _uniform(g, r.surge_drag_scale)
+    net = _uniform(g, r.net_buoyancy_frac) * weight_n
+    offsets = tuple(float(x) * r.fin_offset_rad for x in g.uniform(-1.0, 1.0, 4))
+    return PlantConfig.from_groups(groups, surge_drag_scale=drag, net_buoyancy_n=net,
+                                   fin_offset_rad=offsets)  # type: ignore[arg-type]
+
+
+def _acoustics(g: np.random.Generator, r: AcousticRanges, dock, lbl):
+    usbl = replace(dock.usbl, dropout_rate=_uniform(g, r.usbl_dropout_rate),
+                   outlier_rate=_uniform(g, r.usbl_outlier_rate), latency_s=_uniform(g, r.usbl_latency_s))
+    dock = replace(dock, usbl=usbl, report_loss_rate=_uniform(g, r.report_loss_rate))
+    return dock, replace(lbl, multipath_share=_uniform(g, r.lbl_multipath_share))

@@ -28,12 +28,18 @@ class Sensed:
 
 
 class World:
-    """The simulated sea and vehicle. `x` is the true 17-state (nu, eta, actuators)."""
+    """The simulated sea and vehicle. `x` is the true 17-state (nu, eta, actuators); the actuator part holds
+    the angles the water sees, which differ from what the servos report (`measured_actuators`) by the plant's
+    fin offsets."""
 
     def __init__(self, scenario: Scenario) -> None:
         self.scenario = scenario
         self.dt = scenario.run.step_s
-        self.model = SixDofModel(scenario.vehicle.config)
+        plant = scenario.plant
+        self.model = SixDofModel(plant.apply(scenario.vehicle.config))
+        # a fin offset: the servo drives to command + offset (what the water sees) and reports the angle less
+        # the offset (what its encoder reads); None keeps the nominal arithmetic untouched
+        self._fin_offset = np.array([*plant.fin_offset_rad, 0.0]) if any(plant.fin_offset_rad) else None
         self.ocean = OceanCurrent.from_scenario(scenario)
         self.lbl = LblNetwork.from_scenario(scenario)
         self.sensors = SensorSuite.from_scenario(scenario)
@@ -68,6 +74,8 @@ class World:
     def advance(self, actuator_command: np.ndarray) -> JudgeResult | None:
         """Integrate one step with the given actuator set-points, then let the judge look at the result."""
         self._env.current_ned_m_s = self.current_ned
+        if self._fin_offset is not None:
+            actuator_command = actuator_command + self._fin_offset
         self.x = self.model.step(self.x, actuator_command, self._env, self.dt)
         if not math.isfinite(sum(self.x.tolist())):
             raise FloatingPointError(f"the vehicle state diverged at t = {self.t_s:.2f} s")
@@ -75,6 +83,12 @@ class World:
         if self.result is None and self.last_dock is not None:
             self.result = self.judge.update(self.t_s, self.x, self.last_dock.pose)
         return self.result
+
+    def measured_actuators(self) -> np.ndarray:
+        """The fin and propeller positions the fin node measures and reports (x[12:17] less the offsets)."""
+        if self._fin_offset is None:
+            return self.x[12:17]
+        return self.x[12:17] - self._fin_offset
 
     def truth_row(self, command: np.ndarray) -> list[float]:
         """One truth-log row: t, x (17), command (5), current (3), dock pose (north, east, down, heading)."""

@@ -19,7 +19,7 @@
  * ----------
  *     m = Model(m_inv, m_rb, m_a3, coeff, dof, idx, cf_x, cf_k, cf_cdy_h, cf_cdz_w,
  *               prop_k, prop_r2_cd0, prop_ct, prop_sqrt_ct1, weight, buoyancy, r_g, r_b,
- *               limit, inv_lag, rate)
+ *               limit, inv_lag, rate, prop_u_min[, prop_drag_scale])
  *     m.step(x, command, current_ned, tau_ext, dt, out) -> out
  *         one RK4 step; the command is saturated to +-limit and held over the step.
  *     m.derivative(x, command_sat, current_ned, tau_ext, out) -> out
@@ -39,6 +39,7 @@
  *     cf_x (ns)    strip centres                    cf_k  0.5 rho dx
  *     cf_cdy_h     cdy * height                     cf_cdz_w  cdz * width
  *     prop_k       advance k [m]                    prop_r2_cd0  r2 * cd0
+ *     prop_drag_scale  factor on the |u| u hull drag (optional, 1)
  *     prop_ct      ct_coeff L^2 / 2                 prop_sqrt_ct1  sqrt(ct + 1) - 1
  *     weight, buoyancy [N], r_g (3), r_b (3) [m]
  *     limit (5), inv_lag (5), rate (5)             actuator saturation, 1/lag, rate limit
@@ -81,7 +82,7 @@ typedef struct {
     double *cf_x;     /* n_strips */
     double *scratch;  /* 4 * n_strips: fy, fz, x fy, x fz */
     double cf_k, cf_cdy_h, cf_cdz_w;
-    double prop_k, prop_r2_cd0, prop_ct, prop_sqrt_ct1, prop_u_min;
+    double prop_k, prop_r2_cd0, prop_ct, prop_sqrt_ct1, prop_u_min, prop_drag_scale;
     double wb;        /* W - B */
     double gw[3];     /* r_g[i] W - r_b[i] B */
     double limit[N_ACT], inv_lag[N_ACT], rate[N_ACT];
@@ -130,7 +131,7 @@ static inline double clip(double v, double lo, double hi)
 static void propeller_factor(const ModelObject *m, double u_r, double n_rpm, double *x_prop, double *eps)
 {
     const double kn = m->prop_k * n_rpm * 2.0 * M_PI / 60.0;
-    *x_prop = m->prop_r2_cd0 * (fabs(kn) * kn - fabs(u_r) * u_r);
+    *x_prop = m->prop_r2_cd0 * (fabs(kn) * kn - m->prop_drag_scale * fabs(u_r) * u_r);
     if (n_rpm == 0.0) {
         *eps = -1.0;
         return;
@@ -423,19 +424,21 @@ static PyObject *Model_new(PyTypeObject *type, PyObject *args, PyObject *kwargs)
 {
     static char *kwlist[] = {"m_inv", "m_rb", "m_a3", "coeff", "dof", "idx", "cf_x", "cf_k", "cf_cdy_h",
                              "cf_cdz_w", "prop_k", "prop_r2_cd0", "prop_ct", "prop_sqrt_ct1", "weight",
-                             "buoyancy", "r_g", "r_b", "limit", "inv_lag", "rate", "prop_u_min", NULL};
+                             "buoyancy", "r_g", "r_b", "limit", "inv_lag", "rate", "prop_u_min", "prop_drag_scale",
+                             NULL};
     PyObject *o_minv, *o_mrb, *o_ma3, *o_coeff, *o_dof, *o_idx, *o_cfx, *o_rg, *o_rb, *o_lim, *o_lag, *o_rate;
     double cf_k, cf_cdy_h, cf_cdz_w, prop_k, prop_r2_cd0, prop_ct, prop_sqrt_ct1, weight, buoyancy, prop_u_min;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "OOOOOOOdddddddddOOOOOd:Model", kwlist, &o_minv, &o_mrb, &o_ma3,
+    double prop_drag_scale = 1.0;
+    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "OOOOOOOdddddddddOOOOOd|d:Model", kwlist, &o_minv, &o_mrb, &o_ma3,
                                      &o_coeff, &o_dof, &o_idx, &o_cfx, &cf_k, &cf_cdy_h, &cf_cdz_w, &prop_k,
                                      &prop_r2_cd0, &prop_ct, &prop_sqrt_ct1, &weight, &buoyancy, &o_rg, &o_rb,
-                                     &o_lim, &o_lag, &o_rate, &prop_u_min))
+                                     &o_lim, &o_lag, &o_rate, &prop_u_min, &prop_drag_scale))
         return NULL;
     if (finite_scalar(cf_k, "cf_k") || finite_scalar(cf_cdy_h, "cf_cdy_h") || finite_scalar(cf_cdz_w, "cf_cdz_w") ||
         finite_scalar(prop_k, "prop_k") || finite_scalar(prop_r2_cd0, "prop_r2_cd0") ||
         finite_scalar(prop_ct, "prop_ct") || finite_scalar(prop_sqrt_ct1, "prop_sqrt_ct1") ||
         finite_scalar(weight, "weight") || finite_scalar(buoyancy, "buoyancy") ||
-        finite_scalar(prop_u_min, "prop_u_min"))
+        finite_scalar(prop_u_min, "prop_u_min") || finite_scalar(prop_drag_scale, "prop_drag_scale"))
         return NULL;
     if (!(prop_u_min > 0.0)) {
         PyErr_SetString(PyExc_ValueError, "prop_u_min must be > 0");
@@ -526,6 +529,7 @@ static PyObject *Model_new(PyTypeObject *type, PyObject *args, PyObject *kwargs)
     self->prop_ct = prop_ct;
     self->prop_sqrt_ct1 = prop_sqrt_ct1;
     self->prop_u_min = prop_u_min;
+    self->prop_drag_scale = prop_drag_scale;
     self->wb = weight - buoyancy;
     for (int i = 0; i < 3; i++)
         self->gw[i] = rg[i] * weight - rb[i] * buoyancy;
@@ -653,7 +657,8 @@ static PyGetSetDef Model_getset[] = {
 
 PyDoc_STRVAR(Model_doc,
 "Model(m_inv, m_rb, m_a3, coeff, dof, idx, cf_x, cf_k, cf_cdy_h, cf_cdz_w, prop_k,\n"
-"      prop_r2_cd0, prop_ct, prop_sqrt_ct1, weight, buoyancy, r_g, r_b, limit, inv_lag, rate, prop_u_min)\n"
+"      prop_r2_cd0, prop_ct, prop_sqrt_ct1, weight, buoyancy, r_g, r_b, limit, inv_lag, rate, prop_u_min,\n"
+"      prop_drag_scale=1.0)\n"
 "\n"
 "The NPS AUV 6-DOF model of sitl.vehicle.dynamics.SixDofModel with its parameters parsed\n"
 "once into a C struct.  See the module source for the meaning of each array.");

@@ -118,6 +118,7 @@ class SixDofModel:
             cf_cdz_w=cfg.cf_cdz * cfg.cf_width_m,
             prop_k=float(cfg.prop_advance_k_m),
             prop_r2_cd0=self._r2 * cfg.prop_cd0,
+            prop_drag_scale=float(cfg.surge_drag_scale),
             prop_ct=float(self._ct),
             prop_sqrt_ct1=float(self._sqrt_ct1),
             weight=float(self._w),
@@ -148,7 +149,7 @@ class SixDofModel:
         """Thrust-deduction surge force X_prop and the propeller factor eps (0 at the equilibrium speed)."""
         cfg = self.cfg
         kn = cfg.prop_advance_k_m * n_rpm * 2.0 * math.pi / 60.0
-        x_prop = self._r2 * cfg.prop_cd0 * (abs(kn) * kn - abs(u_r) * u_r)
+        x_prop = self._r2 * cfg.prop_cd0 * (abs(kn) * kn - cfg.surge_drag_scale * abs(u_r) * u_r)
         if n_rpm == 0.0:
             return x_prop, -1.0
         u_eff = math.copysign(max(abs(u_r), cfg.prop_min_advance_speed_m_s), u_r if u_r != 0.0 else 1.0)
