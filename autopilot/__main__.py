@@ -69,9 +69,9 @@ def build(args: argparse.Namespace):
     obj = params.objects
     cfg = obj["autopilot"]
     vehicle = load_vehicle(cfg.vehicle_file)
-    ekf_params, dock_params = _navigation_params()
+    ekf_params, dock_params, motion_params = _navigation_params()
     ap = Autopilot(cfg, vehicle, obj["control"], mission_settings(obj), load_chart_obstacles(cfg.chart_file),
-                   ekf_params, dock_params)
+                   ekf_params, dock_params, motion=motion_params)
     ap.params = params
     if args.arm:
         ap.arm(True)
@@ -94,11 +94,12 @@ def apply_params(ap, params, source: str) -> list[str]:
 def _navigation_params():
     from autopilot.nav.dock_estimator import DockParams
     from autopilot.nav.ekf import EkfParams
+    from autopilot.nav.motion_filter import MotionFilterParams
 
     from configs.navigation import load_navigation
 
     nav = load_navigation()
-    return EkfParams(**nav.ekf), DockParams(**nav.dock)
+    return EkfParams(**nav.ekf), DockParams(**nav.dock), MotionFilterParams(**nav.motion)
 
 
 def make_gcs(args: argparse.Namespace, cfg, ap, rate_hz: float, log):

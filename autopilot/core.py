@@ -15,6 +15,7 @@ from autopilot.mission import DockEstimate as MissionDock
 from autopilot.mission import Mission, MissionSettings, Phase
 from autopilot.nav.dock_estimator import DockEstimator, DockParams, usbl_relative
 from autopilot.nav.ekf import EkfParams, LblEkf, body_to_ned, water_speed_from_rpm
+from autopilot.nav.motion_filter import MotionFilter, MotionFilterParams
 from autopilot.sequencer import Sequencer
 from autopilot.steering import Steering
 from autopilot.supervision import Failsafes, FinSupervisor
@@ -47,7 +48,8 @@ class TickOutput:
 
 class Autopilot:
     def __init__(self, cfg: AutopilotConfig, vehicle: VehicleConfig, control: ControlConfig, mission: MissionSettings,
-                 obstacles: tuple, ekf_params: EkfParams, dock_params: DockParams, *, law: str | None = None) -> None:
+                 obstacles: tuple, ekf_params: EkfParams, dock_params: DockParams, *, law: str | None = None,
+                 motion: MotionFilterParams | None = None) -> None:
         self.cfg = cfg
         self.vehicle = vehicle
         self.steering = Steering(vehicle, control, law)
@@ -55,6 +57,8 @@ class Autopilot:
         self.sequencer = Sequencer(mission.los, mission.los.acceptance_radius_m)
         self.ekf = LblEkf(ekf_params)
         self.dock = DockEstimator(dock_params)
+        # what the laws are given of the motion (configs/navigation.toml [motion]); None: the raw samples
+        self.motion = MotionFilter(motion) if motion is not None else None
         f = cfg.failsafe
         self.fins = FinSupervisor(f.fin_status_timeout_s, f.fin_mismatch_rad, f.fin_mismatch_s)
         self.failsafes = Failsafes(f.nav_silence_s, f.nav_sigma_m, f.max_depth_m,
@@ -267,8 +271,13 @@ class Autopilot:
             u_r, v_r, w_r = d0 - cu, d1 - cv, d2 - 0.0  # the current has no vertical part
         else:
             u_r, v_r, w_r = u_w, 0.0, 0.0
-        st = self.steering.step(t, psi_d, depth_d, psi=att.yaw_rad, r=att.r_rad_s, theta=att.pitch_rad, q=att.q_rad_s,
-                                depth=depth, v_r=v_r, w_r=w_r, u_r=max(u_r, 0.0))
+        u_r = max(u_r, 0.0)
+        psi, theta, z, q, r = att.yaw_rad, att.pitch_rad, depth, att.q_rad_s, att.r_rad_s
+        if self.motion is not None:
+            est = self.motion.update(t, att.roll_rad, theta, psi, q, r, z, u_r, v_r, w_r)
+            psi, theta, z, v_r, w_r, q, r = est
+        st = self.steering.step(t, psi_d, depth_d, psi=psi, r=r, theta=theta, q=q, depth=z, v_r=v_r, w_r=w_r,
+                                u_r=u_r)
         cmd = (st.rudder_rad, st.stern_rad, 0.0, 0.0, rpm)
         self.last_steering = st
         self.last_psi_d_rad, self.last_depth_d_m = psi_d, depth_d

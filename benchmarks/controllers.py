@@ -2,6 +2,11 @@
 sdre_hosmc on the nonlinear 6-DOF NPS AUV, plus the Riccati solver timing.
 
     python -m benchmarks.controllers --json out/controllers.json --plots out/plots
+
+Two comparisons: "heading" / "depth" feed the laws the true state (as the paper's figures do), "noisy"
+feeds them what the vehicle flies on in the SITL: the default scenario's AHRS, depth and DVL noise on the
+measured states (configs/scenarios/dock.toml [sensors]), through the autopilot's motion filter
+(autopilot/nav/motion_filter.py, configs/navigation.toml [motion]).
 """
 from __future__ import annotations
 
@@ -104,9 +109,37 @@ class Run:
     sdre_solver: dict | None
 
 
+@dataclass(frozen=True)
+class SensorNoise:
+    """White noise on the measured states (the SITL's sensors) and the filter the autopilot puts after them."""
+
+    yaw_rad: float
+    pitch_rad: float
+    rate_rad_s: float
+    depth_m: float
+    dvl_m_s: float
+    motion: object  # autopilot.nav.motion_filter.MotionFilterParams
+    seed: int
+
+
+def sitl_noise(seed: int) -> SensorNoise:
+    """The default scenario's sensor noise (white parts) and the autopilot's motion-filter settings."""
+    from autopilot.nav.motion_filter import MotionFilterParams
+    from configs.navigation import load_navigation
+    from configs.scenario import load_scenario as load_sitl_scenario
+
+    s = load_sitl_scenario().sensors
+    d = s.depth
+    return SensorNoise(s.ahrs.angle_sigma_rad[2], s.ahrs.angle_sigma_rad[1], s.ahrs.rate_sigma_rad_s[2],
+                       d.sigma_hpa * 100.0 / (d.rho_kg_m3 * d.g_m_s2), s.dvl.sigma_m_s,
+                       MotionFilterParams(**load_navigation().motion), seed)
+
+
 def simulate_step(law_name: str, channel: Subsystem, sc: Scenario, vehicle: VehicleConfig,
-                  truth: VehicleConfig, control: ControlConfig, duration_s: float | None = None) -> Run:
-    """Closed loop: both channels run the same law; the stepped channel is recorded at the control rate."""
+                  truth: VehicleConfig, control: ControlConfig, duration_s: float | None = None,
+                  noise: SensorNoise | None = None) -> Run:
+    """Closed loop: both channels run the same law; the stepped channel is recorded at the control rate. With
+    `noise`, the laws see noisy measurements through the motion filter (the same noise for every law)."""
     model = SixDofModel(truth)
     heading = make_law(law_name, Subsystem.HEADING, vehicle, control)
     depth = make_law(law_name, Subsystem.DEPTH, vehicle, control)
@@ -127,16 +160,28 @@ def simulate_step(law_name: str, channel: Subsystem, sc: Scenario, vehicle: Vehi
     ref_h, ref_d = RefState(psi0, 0.0), RefState(z0, 0.0)
     gh, gd = control.heading, control.depth
     dt = 1.0 / sc.control_rate_hz
+    if noise is not None:
+        from autopilot.nav.motion_filter import MotionFilter
+
+        rng = np.random.default_rng(noise.seed)
+        mf = MotionFilter(noise.motion)  # type: ignore[arg-type]
     for i in range(n):
         t = i * dt
         # The comparison feeds true state, as the paper's; the autopilot uses its estimates. The design models
         # are written in velocities relative to the water, so the laws get u_r, v_r, w_r.
         nu_r = water_relative(x, sc.current_ned)
         speed = nu_r[0]
+        v, w, q, r, theta, psi, z = nu_r[1], nu_r[2], x[4], x[5], x[10], x[11], x[8]
+        if noise is not None:
+            e = rng.standard_normal(7)
+            est = mf.update(t, x[9], theta + noise.pitch_rad * e[0], psi + noise.yaw_rad * e[1],
+                            q + noise.rate_rad_s * e[2], r + noise.rate_rad_s * e[3], z + noise.depth_m * e[4],
+                            speed, v + noise.dvl_m_s * e[5], w + noise.dvl_m_s * e[6])
+            psi, theta, z, v, w, q, r = est
         xd_h, xdd_h = heading_desired(ref_h)
         xd_d, xdd_d = depth_desired(ref_d, speed, control.min_speed_m_s)
-        oh, hs = heading.update(hs, t, np.array([nu_r[1], x[5], x[11]]), xd_h, speed, xdd_h)
-        od, ds = depth.update(ds, t, np.array([nu_r[2], x[4], x[10], x[8]]), xd_d, speed, xdd_d)
+        oh, hs = heading.update(hs, t, np.array([v, r, psi]), xd_h, speed, xdd_h)
+        od, ds = depth.update(ds, t, np.array([w, q, theta, z]), xd_d, speed, xdd_d)
         ref_h = reference_step(ref_h, psi_d, dt, gh.ref_omega, gh.ref_rate_max, angular=True)
         ref_d = reference_step(ref_d, z_d, dt, gd.ref_omega, gd.ref_rate_max)
         cmd[0], cmd[1] = oh.fin_rad, od.fin_rad
@@ -250,19 +295,24 @@ def main(argv: list[str] | None = None) -> int:
     control = load_control(args.control) if args.control else load_control()
     truth = perturbed_truth(vehicle, sc.seed, sc.spread)
     laws = [s for s in args.laws.split(",") if s]
-    result: dict = {"heading": {}, "depth": {}}
+    result: dict = {"heading": {}, "depth": {}, "noisy": {"heading": {}, "depth": {}}}
     runs: dict = {Subsystem.HEADING: {}, Subsystem.DEPTH: {}}
-    for ch in (Subsystem.HEADING, Subsystem.DEPTH):
-        for law in laws:
-            t0 = time.perf_counter()
-            run = simulate_step(law, ch, sc, vehicle, truth, control)
-            runs[ch][law] = run
-            result[ch.value][law] = metrics(run, ch, sc)
-            if run.sdre_solver:
-                result[ch.value][law]["riccati"] = run.sdre_solver
-            m = result[ch.value][law]
-            settle = "never" if m["settling_time_s"] is None else f"{m['settling_time_s']:5.1f} s"
-            print(f"{ch.value:8s} {law:11s} iae {m['iae']:7.1f} (ref {m['iae_ref']:6.1f})  settle {settle:>7s}  "
+    noise = sitl_noise(sc.seed)
+    for noisy in (False, True):
+        for ch in (Subsystem.HEADING, Subsystem.DEPTH):
+            for law in laws:
+                t0 = time.perf_counter()
+                run = simulate_step(law, ch, sc, vehicle, truth, control, noise=noise if noisy else None)
+                table = result["noisy"][ch.value] if noisy else result[ch.value]
+                if not noisy:
+                    runs[ch][law] = run
+                table[law] = metrics(run, ch, sc)
+                if run.sdre_solver:
+                    table[law]["riccati"] = run.sdre_solver
+                m = table[law]
+                settle = "never" if m["settling_time_s"] is None else f"{m['settling_time_s']:5.1f} s"
+                label = ("noisy " if noisy else "") + ch.value
+                print(f"{label:14s} {law:11s} iae {m['iae']:7.1f} (ref {m['iae_ref']:6.1f})  settle {settle:>7s}  "
                   f"overshoot {m['overshoot_pct']:5.1f} %  sse {m['steady_state_error']:.4f}  "
                   f"tv {m['fin_tv_deg_per_s']:8.2f} deg/s  hf {m['fin_hf_power_fraction']:.3f}  "
                   f"max {m['max_fin_deg']:5.1f} deg  ({time.perf_counter() - t0:.1f} s)", flush=True)

@@ -144,11 +144,11 @@ def sweep_scenario(sweep_seed: int, index: int, base_path: Path = DEFAULT_SCENAR
 
 
 class Job(NamedTuple):
-    """One run of many: variation `index` of sweep `sweep_seed` of a base scenario and sweep ranges."""
+    """One run of many: variation `variation` of sweep `sweep_seed` of a base scenario and sweep ranges."""
 
     family: str
     sweep_seed: int
-    index: int
+    variation: int
     scenario: str
     sweep: str
     law: str | None = None
@@ -156,9 +156,9 @@ class Job(NamedTuple):
 
 def run_job(job: Job) -> dict:
     """One run of a Job in this process (no truth log); the result carries the job's family and index."""
-    res = run_scenario(sweep_scenario(job.sweep_seed, job.index, Path(job.scenario), Path(job.sweep)), law=job.law,
-                       truth=False)
-    res["family"], res["index"], res["sweep_seed"] = job.family, job.index, job.sweep_seed
+    res = run_scenario(sweep_scenario(job.sweep_seed, job.variation, Path(job.scenario), Path(job.sweep)),
+                       law=job.law, truth=False)
+    res["family"], res["index"], res["sweep_seed"] = job.family, job.variation, job.sweep_seed
     return res
 
 

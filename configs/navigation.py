@@ -18,6 +18,7 @@ class NavigationConfig:
     path: str
     ekf: dict[str, float | int] = field(repr=False)
     dock: dict[str, float | str] = field(repr=False)
+    motion: dict[str, float] = field(repr=False, default_factory=dict)  # autopilot.nav.MotionFilterParams
 
     @property
     def max_silence_s(self) -> float:
@@ -77,6 +78,12 @@ def load_navigation(path: Path | str = DEFAULT_NAVIGATION) -> NavigationConfig:
     ekf["max_sigma_m"] = health.number("max_sigma_m", 0.01, 1e4)
     health.finish()
 
+    m = root.table("motion")
+    motion = {k: m.number(k, 0.0, 100.0) for k in ("heading_gain_1_s", "pitch_gain_1_s", "depth_gain_1_s",
+                                                     "velocity_tau_s", "rate_tau_s")}
+    motion["max_step_s"] = m.number("max_step_s", 0.01, 10.0)
+    m.finish()
+
     d = root.table("dock")
     deg = math.pi / 180.0
     dock: dict[str, float | str] = {
@@ -98,4 +105,4 @@ def load_navigation(path: Path | str = DEFAULT_NAVIGATION) -> NavigationConfig:
         raise ConfigError(path, "init.max_sigma_m",
                           f"{ekf['init_max_sigma_m']} exceeds health.max_sigma_m = {ekf['max_sigma_m']}: a fresh fix "
                           "would already count as lost")
-    return NavigationConfig(str(path), ekf, dock)
+    return NavigationConfig(str(path), ekf, dock, motion)

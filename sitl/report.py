@@ -70,6 +70,39 @@ def phase_times(modes: list, end_s: float) -> dict[str, float]:
     return out
 
 
+HF_HZ = 1.0  # above this a fin command's motion counts as high frequency (no servo follows it usefully)
+
+
+def fin_activity(t: np.ndarray, cmd_rad: np.ndarray) -> dict[str, float] | None:
+    """How much a commanded fin moves: total variation (sum of |step to step change|) per second, deg/s, and
+    the share of the command's power (linear trend removed) above HF_HZ."""
+    t, c = np.asarray(t, dtype=float), np.asarray(cmd_rad, dtype=float)
+    if c.size < 4 or t[-1] <= t[0]:
+        return None
+    tv = float(np.degrees(np.sum(np.abs(np.diff(c)))) / (t[-1] - t[0]))
+    x = c - np.polyval(np.polyfit(t - t[0], c, 1), t - t[0])
+    power = np.abs(np.fft.rfft(x)) ** 2
+    f = np.fft.rfftfreq(c.size, d=float(np.median(np.diff(t))))
+    total = float(power[1:].sum())
+    hf = float(power[f > HF_HZ].sum()) / total if total > 0.0 else 0.0
+    return {"total_variation_deg_s": tv, "hf_share": hf}
+
+
+def fin_activity_by_phase(t: np.ndarray, cmd_rad: np.ndarray, modes: list, end_s: float) -> dict[str, Any]:
+    """fin_activity over the whole run ("all") and over each mode's time (autopilot.json's transitions;
+    a mode entered more than once: its longest stretch)."""
+    out: dict[str, Any] = {"all": fin_activity(t, cmd_rad)}
+    spans: dict[str, tuple[float, float]] = {}
+    for i, (t0, m) in enumerate(modes):
+        t1 = float(modes[i + 1][0]) if i + 1 < len(modes) else end_s
+        if t1 - float(t0) > (spans[m][1] - spans[m][0] if m in spans else -1.0):
+            spans[m] = (float(t0), t1)
+    for m, (t0, t1) in spans.items():
+        sel = (t >= t0) & (t <= t1)
+        out[m] = fin_activity(t[sel], cmd_rad[sel])
+    return out
+
+
 def _fin_max(scenario_path: str | None) -> float:
     try:
         from configs.scenario import load_scenario
@@ -118,6 +151,7 @@ def build_report(run_dir: Path, launch: dict | None = None) -> dict:
             ctl[f"{name}_cmd_rms_deg"] = float(np.degrees(np.sqrt(np.mean(c * c))))
             ctl[f"{name}_saturated_fraction"] = float(np.mean(np.abs(c) >= fmax * 0.999))
             ctl[f"{name}_cmd_rate_rms_deg_s"] = float(np.degrees(np.sqrt(np.mean(rate * rate))))
+            ctl.setdefault("fins", {})[name] = fin_activity_by_phase(t, c, apj.get("modes", []), end_s)
     else:
         rep["distance_flown_m"] = None
     nav: dict[str, Any] = {}

@@ -46,3 +46,18 @@ def test_sdre_hosmc_steady_state_error_under_constant_disturbance(figures):
     assert figures[Subsystem.HEADING]["smc_tanh"]["steady_state_error"] > 0.5
     for ch in figures:
         assert figures[ch]["sdre_hosmc"]["max_fin_deg"] <= 20.0 + 1e-9
+
+
+@pytest.mark.parametrize("ch", [Subsystem.HEADING, Subsystem.DEPTH])
+def test_sdre_hosmc_removes_chattering_with_the_sitl_sensor_noise(vehicle, ch):
+    """The comparison as flown: the SITL's sensor noise on the measured states, through the autopilot's motion
+    filter. SDRE-HOSMC's fin total variation stays under a tenth of SMC-sign's (0.08 measured in both)."""
+    from benchmarks.controllers import sitl_noise
+
+    sc, control = load_scenario(), load_control()
+    truth = perturbed_truth(vehicle, sc.seed, sc.spread)
+    noise = sitl_noise(sc.seed)
+    tv = {law: metrics(simulate_step(law, ch, sc, vehicle, truth, control, noise=noise), ch, sc)["fin_tv_deg_per_s"]
+          for law in ("smc_sign", "sdre_hosmc")}
+    assert tv["sdre_hosmc"] <= 0.10 * tv["smc_sign"]
+    assert tv["sdre_hosmc"] < 3.0  # and it moves the fin a few degrees per second at most

@@ -16,7 +16,6 @@ from configs.scenario import (
     BeaconConfig,
     LblConfig,
     PlantConfig,
-    UsblConfig,
     component_rng,
     load_scenario,
 )
