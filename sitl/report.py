@@ -75,7 +75,9 @@ HF_HZ = 1.0  # above this a fin command's motion counts as high frequency (no se
 
 def fin_activity(t: np.ndarray, cmd_rad: np.ndarray) -> dict[str, float] | None:
     """How much a commanded fin moves: total variation (sum of |step to step change|) per second, deg/s, and
-    the share of the command's power (linear trend removed) above HF_HZ."""
+    the share of the command's power (linear trend removed) above HF_HZ, from the whole record: a phase's
+    slow manoeuvres (periods of tens of seconds) would leak into every band of short segments, which is why
+    this does not use benchmarks.controllers' Welch estimate (5 s segments, right for its step responses)."""
     t, c = np.asarray(t, dtype=float), np.asarray(cmd_rad, dtype=float)
     if c.size < 4 or t[-1] <= t[0]:
         return None

@@ -31,7 +31,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from configs.scenario import PLANT_GROUPS, BeaconConfig, PlantConfig, Scenario, dock_to_ned, ned_to_dock
+from configs.scenario import (PLANT_GROUPS, BeaconConfig, DockConfig, LblConfig, PlantConfig, Scenario, dock_to_ned,
+                              ned_to_dock)
 from configs.sweep import AcousticRanges, PlantRanges, SweepRanges, load_sweep
 
 __all__ = ["vary_scenario", "variation_rng"]
@@ -152,7 +153,8 @@ def _plant(g: np.random.Generator, r: PlantRanges, weight_n: float) -> PlantConf
                                    fin_offset_rad=offsets)  # type: ignore[arg-type]
 
 
-def _acoustics(g: np.random.Generator, r: AcousticRanges, dock, lbl):
+def _acoustics(g: np.random.Generator, r: AcousticRanges, dock: DockConfig,
+               lbl: LblConfig) -> tuple[DockConfig, LblConfig]:
     usbl = replace(dock.usbl, dropout_rate=_uniform(g, r.usbl_dropout_rate),
                    outlier_rate=_uniform(g, r.usbl_outlier_rate), latency_s=_uniform(g, r.usbl_latency_s))
     dock = replace(dock, usbl=usbl, report_loss_rate=_uniform(g, r.report_loss_rate))

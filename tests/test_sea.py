@@ -111,7 +111,7 @@ def test_fin_offset_turns_the_vehicle_and_the_servo_reports_without_it(base):
     assert world.x[12] == pytest.approx(math.radians(1.0), abs=1e-6)  # the water sees the offset
     assert world.measured_actuators()[0] == pytest.approx(0.0, abs=1e-6)  # the servo reads zero
     assert abs(world.x[11] - ref.x[11]) > math.radians(5.0)  # and the heading walks away
-    assert ref.measured_actuators() is not None and ref.x[12] == 0.0
+    assert ref.measured_actuators()[0] == ref.x[12] == 0.0  # no offset: the servo reads what the water sees
 
 
 # ------------------------------------------------------------------------------------------------ acoustics
@@ -157,7 +157,7 @@ def test_lbl_multipath_outliers_follow_the_reflection_geometry():
     surface = 0.5 * (math.hypot(d, 20.0) - d)  # the beacon mirrored in the surface: 20 m of height
     floor = 0.5 * (math.hypot(d, 80.0) - d)  # mirrored in the floor at 50 m: 80 m
     near_s, near_f = np.isclose(err, surface, atol=1e-6), np.isclose(err, floor, atol=1e-6)
-    assert near_s.all() == False and (near_s | near_f).all()  # noqa: E712 - both kinds, nothing else
+    assert near_s.any() and near_f.any() and (near_s | near_f).all()  # both kinds, nothing else
     assert abs(near_s.mean() - 0.5) < 0.1 and 2.0 < floor < 20.0 and surface < 1.0
     # share 0: the uniform gross errors of before, bit for bit the same stream
     legacy = LblNetwork(replace(cfg, multipath_share=0.0), component_rng(7, "lbl"))
