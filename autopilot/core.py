@@ -73,6 +73,8 @@ class Autopilot:
         self.last_dvl_body: np.ndarray | None = None
         self.u_water: float | None = None  # speed through the water, m/s
         self.usbl_rel: tuple[float, np.ndarray] | None = None  # (time, vehicle minus dock origin, NE)
+        # position fixes (the start's prior) received before the filter could take them (no speed yet)
+        self.pending_fixes: list[tuple[float, float, float, float]] = []
         self.stage_ns = [0, 0, 0]  # bookkeeping of the last tick: navigation, guidance (with modes), control
         self.t_prev: float | None = None
         # the latest inputs and outputs, for the ground station's telemetry (read-only outside the tick)
@@ -153,6 +155,8 @@ class Autopilot:
         events: list[str] = []
         if self.started_s is None:
             self.started_s = t
+        if snap.position_fixes:
+            self.pending_fixes.extend(snap.position_fixes)
         att = snap.attitude
         depth = None if snap.pressure_hpa is None else (snap.pressure_hpa - self.cfg.surface_pressure_hpa) / self._hpa_per_m
         self.last_t = t
@@ -181,6 +185,9 @@ class Autopilot:
         self.ekf.predict(t, att.yaw_rad, u_w)
         if snap.dvl_body is not None:
             self.ekf.update_dvl(body_to_ned(snap.dvl_body, att.roll_rad, att.pitch_rad, att.yaw_rad))
+        for ft, fn, fe, fs in self.pending_fixes:  # a prior: initialises the filter (or is gated against it)
+            self.ekf.update_position((fn, fe), ((fs * fs, 0.0), (0.0, fs * fs)), time_s=ft)
+        self.pending_fixes.clear()
         for r in snap.ranges:
             self.ekf.update_range(r.range_m, r.sigma_m, r.beacon_ned, depth, r.ping_time_s, r.rx_time_s,
                                   beacon_id=r.beacon_id)

@@ -59,6 +59,7 @@ class Snapshot:
     ranges: list[Range] = field(default_factory=list)
     dock_reports: list[DockReportMsg] = field(default_factory=list)
     usbl: list[UsblMsg] = field(default_factory=list)
+    position_fixes: list[tuple[float, float, float, float]] = field(default_factory=list)  # (t, north, east, sigma)
     rejected: int = 0  # messages with values that make no sense (NaN where not allowed, ...)
 
 
@@ -75,6 +76,7 @@ FIELDS: dict[str, tuple[str, ...]] = {
                          "position_sigma_m", "heading_sigma_rad"),
     "AUV_DOCK_USBL": ("valid", "range_m", "time_usec", "bearing_rad", "elevation_rad", "sigma_range_m",
                       "sigma_bearing_rad", "sigma_elevation_rad"),
+    "AUV_POSITION_FIX": ("time_usec", "north", "east", "sigma_m"),
     "HIL_SENSOR": ("time_usec",),
 }
 
@@ -91,7 +93,8 @@ class InputCollector:
         self.last_sensor_t: float | None = None  # the sensors' clock (HIL_SENSOR time_usec)
         self._handlers = {"ATTITUDE": self._attitude, "SCALED_PRESSURE": self._pressure, "AUV_DVL": self._dvl,
                           "AUV_LBL_RANGE": self._range, "AUV_DOCK_BEACONS": self._beacons,
-                          "AUV_DOCK_USBL": self._usbl, "HIL_SENSOR": self._hil_sensor}
+                          "AUV_DOCK_USBL": self._usbl, "AUV_POSITION_FIX": self._position_fix,
+                          "HIL_SENSOR": self._hil_sensor}
 
     def feed(self, m: Any) -> None:
         t = m.get_type()
@@ -144,6 +147,13 @@ class InputCollector:
         valid, range_m, t_us, bearing, elevation, s_range, s_bearing, s_elevation = vals
         if valid and range_m == range_m and range_m > 0:
             self._cur.usbl.append(UsblMsg(t_us * 1e-6, range_m, bearing, elevation, s_range, s_bearing, s_elevation))
+
+    def _position_fix(self, vals: tuple) -> None:
+        t_us, north, east, sigma = vals
+        if north == north and east == east and abs(north) < 1e7 and abs(east) < 1e7 and sigma > 0 and sigma < 1e4:
+            self._cur.position_fixes.append((t_us * 1e-6, north, east, sigma))
+        else:
+            self._cur.rejected += 1
 
     def _hil_sensor(self, vals: tuple) -> None:
         self._cur.t_s = self.last_sensor_t = vals[0] * 1e-6

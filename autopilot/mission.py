@@ -25,6 +25,7 @@ class Phase(str, Enum):
     WAIT_DOCK = "wait_dock"
     HOMING = "homing"
     DOCKING = "docking"
+    BACKOFF = "backoff"  # an aborted approach: turning away from the dock's axis before homing again
     ARRIVED = "arrived"
     FAILED = "failed"
 
@@ -98,6 +99,8 @@ class Mission:
         self.homing_plan_t = -math.inf
         self.planner = planner
         self._homing_job: tuple[Future, np.ndarray] | None = None  # a background plan and its goal
+        self.approach = 1  # the approach to the entrance now flown (1 + aborted ones)
+        self._backoff_side = 1.0  # +1: turning away to the axis' starboard side, -1: to port
 
     def _fix_params(self) -> RelativeFixParams:
         m = self.s.mission
@@ -178,7 +181,9 @@ class Mission:
                       f"{plan.min_clearance_m:.1f} m")
 
     def _plan_docking(self, t: float, pos: np.ndarray, psi: float, speed: float, dock: DockEstimate,
-                      events: list[str]) -> None:
+                      events: list[str]) -> bool:
+        """Plan (or replan) the docking path from the vehicle's pose; False when the field path does not reach
+        the dock (the plan in progress, if any, is kept)."""
         since = None if self.t_switch is None else t - self.t_switch
         path = generate_docking_path(tuple(pos), psi, dock.nodes_ne, self.s.schedule, dock.dock_index,
                                      dock.heading_rad, max(speed, 0.5), self.s.path_step_s, self.s.turn_radius_m,
@@ -188,11 +193,62 @@ class Mission:
         self.last_plan_t, self.plan_dock_time = t, dock.time_s
         if not path.reached:
             events.append("docking: the field path does not reach the dock from here; keeping the last plan")
-            return
+            return False
         if path.switch_index is not None and self.t_switch is None:
             self.t_switch = t + path.times[path.switch_index]  # when the plan reaches the valley
         self.path = decimate(path.points, self.s.waypoint_spacing_m)
         self.los_state = LosState(y_int=self.los_state.y_int)
+        return True
+
+    def _relative_nose(self, pos_ne: np.ndarray, psi: float, dock: DockEstimate, rel_dock_ne: np.ndarray | None,
+                       nose_offset_m: float) -> tuple[float, float]:
+        """The nose in the dock frame of the current axis: (along, across), along < 0 in front of the entrance."""
+        if rel_dock_ne is not None:
+            rx, ry = float(rel_dock_ne[0]), float(rel_dock_ne[1])
+        else:
+            rx, ry = float(pos_ne[0]) - dock.position_ned[0], float(pos_ne[1]) - dock.position_ned[1]
+        nx, ny = rx + nose_offset_m * math.cos(psi), ry + nose_offset_m * math.sin(psi)
+        ax, ay = math.cos(dock.heading_rad), math.sin(dock.heading_rad)
+        return nx * ax + ny * ay, -nx * ay + ny * ax
+
+    def _abort_reason(self, along: float, across: float, psi: float, dock: DockEstimate) -> str | None:
+        """Why this approach should be given up (the nose outside the funnel between abort_check_distance_m and
+        abort_commit_distance_m of the entrance plane), or None."""
+        m = self.s.mission
+        if self.approach >= m.max_approaches or not -m.abort_check_distance_m <= along <= -m.abort_commit_distance_m:
+            return None
+        if abs(across) > m.abort_lateral_m:
+            return f"the nose {across:+.2f} m off the axis {-along:.1f} m out"
+        err = (psi - dock.heading_rad + math.pi) % (2.0 * math.pi) - math.pi
+        if abs(err) > m.abort_heading_rad:
+            return f"heading {math.degrees(err):+.1f} deg off the axis {-along:.1f} m out"
+        return None
+
+    def _abort(self, why: str, across: float, events: list[str]) -> None:
+        """Give up this approach: turn away from the axis on the side the vehicle is on, then home again."""
+        events.append(f"docking abort (approach {self.approach} of {self.s.mission.max_approaches}): {why} -> back off")
+        self.approach += 1
+        self._backoff_side = 1.0 if across >= 0.0 else -1.0
+        self.phase = Phase.BACKOFF
+        self.path = None
+        self.t_switch = None
+        self.rel_fix = RelativeFixFilter(self._fix_params())
+
+    def _backoff(self, t: float, pos_ne: np.ndarray, psi: float, dock: DockEstimate, nose_offset_m: float,
+                 events: list[str]) -> MissionOutput | None:
+        """The back-off of an aborted approach: square to the axis, away on the vehicle's side, at docking speed,
+        until backoff_lateral_m off the axis; then (None) homing again from there."""
+        m = self.s.mission
+        _, across = self._relative_nose(pos_ne, psi, dock, None, nose_offset_m)
+        if abs(across) < m.backoff_lateral_m:
+            away = dock.heading_rad + self._backoff_side * 0.5 * math.pi
+            return MissionOutput((away + math.pi) % (2.0 * math.pi) - math.pi, dock.position_ned[2], m.docking_rpm,
+                                 self.phase, events=events, heading_rate_max_rad_s=m.homing_heading_ref_rate_max_rad_s
+                                 or None)
+        self.phase = Phase.HOMING
+        events.append(f"approach {self.approach}: homing again to the approach point")
+        self._plan_homing(t, pos_ne, psi, dock, events)
+        return None
 
     def terminal_heading(self, pos_ne: np.ndarray, psi: float, dock: DockEstimate, rel_dock_ne: np.ndarray | None,
                          current_ne: np.ndarray | None, water_speed_m_s: float | None,
@@ -282,7 +338,18 @@ class Mission:
             self.phase = Phase.HOMING
             events.append("mode HOMING")
             self._plan_homing(t, pos_ne, psi, dock, events)
+        if self.phase is Phase.BACKOFF and dock is not None:
+            back = self._backoff(t, pos_ne, psi, dock, nose_offset_m, events)
+            if back is not None:
+                return back
         if self.phase is Phase.ARRIVED and dock is not None:  # keep entering along the axis until told to stop
+            along, across = self._relative_nose(pos_ne, psi, dock, rel_dock_ne, nose_offset_m)
+            why = self._abort_reason(along, across, psi, dock)
+            if why is not None:
+                self._abort(why, across, events)
+                return self._backoff(t, pos_ne, psi, dock, nose_offset_m, events) or self.step(
+                    t, pos_ne, psi, speed, dock, rel_dock_ne, current_ne=current_ne, water_speed_m_s=water_speed_m_s,
+                    nose_offset_m=nose_offset_m)
             term = self.terminal_heading(pos_ne, psi, dock, rel_dock_ne, current_ne, water_speed_m_s, nose_offset_m)
             return MissionOutput(dock.heading_rad if term is None else term[0], dock.position_ned[2],
                                  s.mission.docking_rpm, self.phase, events=events, terminal=True)
@@ -308,7 +375,15 @@ class Mission:
             if near or out.done:
                 self.phase = Phase.DOCKING
                 events.append("mode DOCKING")
-                self._plan_docking(t, pos_ne, psi, speed, dock, events)
+                if not self._plan_docking(t, pos_ne, psi, speed, dock, events) and self.approach < s.mission.max_approaches:
+                    # no field path from where homing ended (the approach point moved since the plan): home
+                    # again to where it is now instead of entering along the axis from far off it
+                    events.append(f"docking abort (approach {self.approach} of {s.mission.max_approaches}): "
+                                  "no docking path from here -> homing again to the approach point")
+                    self.approach += 1
+                    self.phase = Phase.HOMING
+                    self._plan_homing(t, pos_ne, psi, dock, events)
+                    return MissionOutput(psi, depth_d, rpm, self.phase, events=events)
             else:
                 homing_out = out  # the step below is this one again (los_repeat)
         if self.phase is Phase.DOCKING:
@@ -324,6 +399,13 @@ class Mission:
         psi_d, xte = out.psi_d_rad, out.xte_m
         terminal = self.phase is Phase.DOCKING and dist_dock <= s.mission.terminal_distance_m
         if terminal:
+            along, across = self._relative_nose(pos_ne, psi, dock, rel_dock_ne, nose_offset_m)
+            why = self._abort_reason(along, across, psi, dock)
+            if why is not None:
+                self._abort(why, across, events)
+                return self._backoff(t, pos_ne, psi, dock, nose_offset_m, events) or self.step(
+                    t, pos_ne, psi, speed, dock, rel_dock_ne, current_ne=current_ne, water_speed_m_s=water_speed_m_s,
+                    nose_offset_m=nose_offset_m)
             # terminal homing on the live dock estimate, however the dock has yawed since the last plan
             term = self.terminal_heading(pos_ne, psi, dock, rel_dock_ne, current_ne, water_speed_m_s, nose_offset_m)
             psi_d, xte = (dock.heading_rad, 0.0) if term is None else term

@@ -1,6 +1,7 @@
 """Load and validate configs/autopilot.toml (loop, links, mission, failsafes)."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,6 +41,12 @@ class MissionConfig:
     homing_turn_radius_m: float = 25.0
     homing_heading_ref_rate_max_rad_s: float = 0.0  # 0: control.toml's heading rate limit
     homing_replan_shift_m: float = 0.0  # 0: never replan homing
+    max_approaches: int = 1  # approaches to the entrance before the last one is flown whatever it predicts
+    abort_check_distance_m: float = 0.0  # the nose this close to the entrance plane: the funnel is checked ...
+    abort_commit_distance_m: float = 0.0  # ... until this close (then committed)
+    abort_lateral_m: float = math.inf  # the nose this far off the axis (m) in that stretch: abort
+    abort_heading_rad: float = math.inf  # or the heading this far off the axis
+    backoff_lateral_m: float = 30.0  # an aborted approach turns away until this far off the axis, then homes again
 
 
 @dataclass(frozen=True)
@@ -123,7 +130,6 @@ def _gcs(t: Table) -> GcsConfig:
 
 
 def load_autopilot(path: Path | str = DEFAULT_AUTOPILOT, data: dict | None = None) -> AutopilotConfig:
-    import math
 
     path = Path(path)
     root = Table(read_toml(path) if data is None else data, path)
@@ -157,7 +163,15 @@ def load_autopilot(path: Path | str = DEFAULT_AUTOPILOT, data: dict | None = Non
         homing_turn_radius_m=ms.number("homing_turn_radius_m", 1.0, 500.0),
         homing_heading_ref_rate_max_rad_s=math.radians(ms.number("homing_heading_ref_rate_max_deg_s", 0.0, 90.0)),
         homing_replan_shift_m=ms.number("homing_replan_shift_m", 0.0, 1000.0),
+        max_approaches=ms.integer("max_approaches", 1, 20),
+        abort_check_distance_m=ms.number("abort_check_distance_m", 0.0, 200.0),
+        abort_commit_distance_m=ms.number("abort_commit_distance_m", 0.0, 200.0),
+        abort_lateral_m=ms.number("abort_lateral_m", 0.01, 100.0),
+        abort_heading_rad=math.radians(ms.number("abort_heading_deg", 0.1, 180.0)),
+        backoff_lateral_m=ms.number("backoff_lateral_m", 5.0, 500.0),
     )
+    if mission.abort_commit_distance_m > mission.abort_check_distance_m:
+        raise ConfigError(path, "mission.abort_commit_distance_m", "must be <= abort_check_distance_m")
     if mission.terminal_lookahead_max_m < mission.terminal_lookahead_min_m:
         raise ConfigError(path, "mission.terminal_lookahead_max_m", "must be >= terminal_lookahead_min_m")
     failsafe = FailsafeConfig(

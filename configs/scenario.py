@@ -197,6 +197,9 @@ class VehicleStart:
     propeller_rpm: float
     length_m: float
     config: VehicleConfig = field(repr=False, compare=False)
+    # the position prior the vehicle starts with (a surface fix carried down): its 1-sigma per horizontal axis,
+    # sent once at the start as AUV_POSITION_FIX with an error drawn from that sigma; 0: none
+    prior_sigma_m: float = 0.0
 
     @property
     def position_ned(self) -> np.ndarray:
@@ -558,6 +561,7 @@ def _vehicle(root: Table, path: Path) -> VehicleStart:
         propeller_rpm=rpm,
         length_m=vcfg.length_m,
         config=vcfg,
+        prior_sigma_m=t.number("prior_sigma_m", 0.0, 1000.0, default=0.0),
     )
     t.finish()
     return out

@@ -42,6 +42,8 @@ class SweepRanges:
     start_radius_m: float
     start_heading_rad: float  # +- about the base heading
     start_min_clearance_m: float
+    start_turn_margin_m: float  # a hard turn from the start (one side or the other) keeps this clear; inf: no rule
+    start_reaction_s: float  # flown straight before that turn
     current_speed_m_s: tuple[float, float]
     current_direction_rad: float  # +- about the base direction
     dock_weathervanes: bool
@@ -113,6 +115,8 @@ def load_sweep(path: Path | str = DEFAULT_SWEEP) -> SweepRanges:
         start_radius_m=st.number("radius_m", 0.0, 1000.0),
         start_heading_rad=math.radians(st.number("heading_deg", 0.0, 180.0)),
         start_min_clearance_m=st.number("min_clearance_m", 0.0, 1000.0),
+        start_turn_margin_m=st.number("turn_margin_m", 0.0, 1000.0, default=math.inf),
+        start_reaction_s=st.number("reaction_s", 0.0, 60.0, default=0.0),
         current_speed_m_s=_interval(cu, "speed_m_s", 0.0, 5.0),
         current_direction_rad=math.radians(cu.number("direction_deg", 0.0, 180.0)),
         dock_weathervanes=_boolean(cu, "dock_weathervanes"),

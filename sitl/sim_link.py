@@ -1,5 +1,6 @@
 """The simulator's MAVLink messages to the autopilot, built from sensor samples (never from truth):
-ATTITUDE (AHRS), SCALED_PRESSURE (depth), AUV_DVL, AUV_LBL_RANGE, AUV_DOCK_BEACONS, AUV_DOCK_USBL, and last
+ATTITUDE (AHRS), SCALED_PRESSURE (depth), AUV_DVL, AUV_LBL_RANGE, AUV_DOCK_BEACONS, AUV_DOCK_USBL, the start's
+AUV_POSITION_FIX (first step only, when the scenario gives a prior), and last
 HIL_SENSOR, whose time_usec is the step's simulated time: in lockstep the autopilot runs one tick on it.
 
 `step_messages(mav, ...)` builds pymavlink message objects; `step_packets(link, ...)` the same messages as
@@ -19,7 +20,7 @@ HIL_SENSOR_ABS_PRESSURE = 1 << 9
 
 # the messages step_messages sends (their encoders are made before the first step: see prepare)
 STEP_MESSAGES = ("attitude", "scaled_pressure", "auv_dvl", "auv_lbl_range", "auv_dock_beacons", "auv_dock_usbl",
-                 "auv_sim_status", "hil_sensor")
+                 "auv_position_fix", "auv_sim_status", "hil_sensor")
 
 
 def prepare(link: Any) -> Any:
@@ -78,6 +79,9 @@ def step_messages(mav: Any, s: Sensed, sound_speed_m_s: float, dock_id: int = 1,
     if u is not None:
         out.append(mav.auv_dock_usbl_encode(usec(u.time_s), u.range_m, u.bearing_rad, u.elevation_rad,
                                             u.range_sigma_m, u.bearing_sigma_rad, u.elevation_sigma_rad, dock_id, 1))
+    if s.position_fix is not None:
+        n, e, sigma = s.position_fix
+        out.append(mav.auv_position_fix_encode(t_us, n, e, sigma, 0))
     if status is not None:
         out.append(mav.auv_sim_status_encode(*status))
     out.append(mav.hil_sensor_encode(t_us, 0.0, 0.0, 0.0, gyro[0], gyro[1], gyro[2], 0.0, 0.0, 0.0, pressure, 0.0,

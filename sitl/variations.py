@@ -34,6 +34,7 @@ import numpy as np
 from configs.scenario import (PLANT_GROUPS, BeaconConfig, DockConfig, LblConfig, PlantConfig, Scenario, dock_to_ned,
                               ned_to_dock)
 from configs.sweep import AcousticRanges, PlantRanges, SweepRanges, load_sweep
+from sitl.vehicle.turning import cached_hard_turn_track
 
 __all__ = ["vary_scenario", "variation_rng"]
 
@@ -53,6 +54,23 @@ def _wrap(a: float) -> float:
 def _uniform(rng: np.random.Generator, lo_hi: tuple[float, float]) -> float:
     lo, hi = lo_hi
     return float(rng.uniform(lo, hi)) if hi > lo else float(lo)
+
+
+def _turn_ok(base: Scenario, north: float, east: float, heading: float, r: SweepRanges) -> bool:
+    """A hard turn from this start (sitl.vehicle.turning), to one side or the other, keeps the hull
+    turn_margin_m from every obstacle."""
+    if not math.isfinite(r.start_turn_margin_m) or not base.obstacles:
+        return True
+    v = base.vehicle
+    track = cached_hard_turn_track(v.file, v.speed_m_s, r.start_reaction_s)
+    need = r.start_turn_margin_m + v.length_m / 2.0 + base.judge.hull_radius_m
+    c, s = math.cos(heading), math.sin(heading)
+    for side in (1.0, -1.0):
+        xs, ys = track[:, 0], side * track[:, 1]
+        pts = np.column_stack([north + c * xs - s * ys, east + s * xs + c * ys])
+        if all(min(ob.distance(q) for q in pts[::4]) >= need for ob in base.obstacles):
+            return True
+    return False
 
 
 def _start_ok(base: Scenario, north: float, east: float, dock_pos: np.ndarray, dock_heading: float,
@@ -128,7 +146,8 @@ def vary_scenario(base: Scenario, sweep_seed: int, index: int, ranges: SweepRang
         ang = float(g.uniform(0.0, _TWO_PI))
         north, east = v.north_m + rad * math.cos(ang), v.east_m + rad * math.sin(ang)
         heading = _wrap(v.heading_rad + float(g.uniform(-1.0, 1.0)) * r.start_heading_rad)
-        if _start_ok(base, north, east, dock.mean_position_ned, dock.axis_heading_rad, r.start_min_clearance_m):
+        if (_start_ok(base, north, east, dock.mean_position_ned, dock.axis_heading_rad, r.start_min_clearance_m)
+                and _turn_ok(base, north, east, heading, r)):
             break
     else:
         raise ValueError(f"vary_scenario: no start within {r.start_radius_m} m of the base start is "

@@ -25,6 +25,7 @@ class Sensed:
     readings: SensorReadings
     ranges: list[LblRange]
     dock: DockStep
+    position_fix: tuple[float, float, float] | None = None  # (north, east, sigma_m): the start's prior
 
 
 class World:
@@ -54,6 +55,11 @@ class World:
         self._env = Environment(self.current_ned, np.zeros(6))
         self.result: JudgeResult | None = None
         self.last_dock: DockStep | None = None
+        # the position prior, sent with the first step: the true start plus an error of the stated sigma
+        self.prior: tuple[float, float, float] | None = None
+        if v.prior_sigma_m > 0.0:
+            e = scenario.rng("prior").standard_normal(2) * v.prior_sigma_m
+            self.prior = (v.north_m + float(e[0]), v.east_m + float(e[1]), v.prior_sigma_m)
 
     @property
     def t_s(self) -> float:
@@ -69,7 +75,7 @@ class World:
         self.last_dock = dock
         self.lbl.set_beacon_positions(dock.beacons_ned)
         ranges = self.lbl.update(t, pos)
-        return Sensed(t, self.sensors.update(t, x), ranges, dock)
+        return Sensed(t, self.sensors.update(t, x), ranges, dock, self.prior if self.step_index == 0 else None)
 
     def advance(self, actuator_command: np.ndarray) -> JudgeResult | None:
         """Integrate one step with the given actuator set-points, then let the judge look at the result."""

@@ -33,6 +33,7 @@ EXPECTED = {
     "AUV_DOCK_USBL": (52103, {"time_usec": "us", "range_m": "m", "bearing_rad": "rad", "elevation_rad": "rad",
                               "sigma_range_m": "m", "sigma_bearing_rad": "rad", "sigma_elevation_rad": "rad"}),
     "AUV_SIM_STATUS": (52104, {"time_usec": "us"}),
+    "AUV_POSITION_FIX": (52105, {"time_usec": "us", "north": "m", "east": "m", "sigma_m": "m"}),
 }
 
 
@@ -55,6 +56,7 @@ def sample_messages(mav) -> list:
                                  dock_id=1, valid=1),
         mav.auv_sim_status_encode(time_usec=t, step=6_172_839, late_commands=2, missed_commands=1,
                                   real_time_factor=37.5, lockstep=1),
+        mav.auv_position_fix_encode(time_usec=t, north=-12.5, east=300.25, sigma_m=3.0, source=0),
     ]
 
 

@@ -841,6 +841,11 @@ def test_failsafe_inputs_are_the_health_figures():
             h = ekf.health(t)
             assert ekf.failsafe_inputs(t) == (h.initialised, h.time_since_range_s, h.position_sigma_m)
     assert ekf.initialised and ekf.failsafe_inputs(80.0)[2] < 5.0
+    # a position fix counts as a range for the silence (a filter started from a prior is not silent)
+    fresh = LblEkf()
+    fresh.predict(0.0, 0.0, 1.0)
+    assert fresh.update_position((10.0, 20.0), ((25.0, 0.0), (0.0, 25.0)), time_s=0.0)
+    assert fresh.failsafe_inputs(3.0)[:2] == (True, 3.0) and fresh.health(3.0).time_since_range_s == math.inf
 
 
 def _feed_report(est: DockEstimator, report) -> None:

@@ -231,3 +231,60 @@ def test_wilson_interval_and_summary():
     assert f["docked"] == 3 and f["obstacle_contacts"] == 1 and f["platform_contacts"] == 0
     assert f["first_attempt_rate"] == pytest.approx(0.4) and f["attempts_mean"] == pytest.approx(1.2)
     assert f["lateral_err_m"]["max"] == pytest.approx(0.4)  # the contact does not count as a crossing
+
+
+# ------------------------------------------------------------------------------------------------ the start
+
+
+def test_turning_circle_of_the_nps_auv():
+    """The figures sitl/vehicle/turning.py and sweep.toml state (full rudder at 1.5 m/s)."""
+    from configs.vehicle import load_vehicle
+    from sitl.vehicle.turning import hard_turn_track, turning_circle
+
+    c = turning_circle(load_vehicle(), 1.5)
+    assert c.advance_m == pytest.approx(23.7, abs=0.1) and c.tactical_diameter_m == pytest.approx(32.5, abs=0.1)
+    assert c.transfer_m == pytest.approx(16.9, abs=0.1) and c.time_180_s == pytest.approx(42.8, abs=0.1)
+    track = hard_turn_track(load_vehicle(), 1.5, reaction_s=2.0)
+    assert track[40, 0] == pytest.approx(3.0, abs=0.05) and abs(track[40, 1]) < 1e-6  # 2 s straight at 1.5 m/s
+    assert track[-1, 1] > 30.0  # then to starboard
+
+
+def test_the_start_rule_keeps_a_hard_turn_clear(base):
+    """Every start the nominal sweep draws leaves room for a hard turn to one side (sweep.toml [start])."""
+    from sitl.variations import _turn_ok
+
+    r = load_sweep()
+    assert r.start_turn_margin_m == 5.0 and r.start_reaction_s == 2.0
+    for i in range(40):
+        s = vary_scenario(base, 2, i, r)
+        assert _turn_ok(base, s.vehicle.north_m, s.vehicle.east_m, s.vehicle.heading_rad, r)
+    # heading straight at obstacle 0 (a 30 m circle at N 60 E 50) from 22 m: no hard turn clears it
+    ob = base.obstacles[0]
+    psi = math.atan2(50.0 - 6.0, 60.0 - 31.8)
+    assert not _turn_ok(base, 60.0 - 52.0 * math.cos(psi), 50.0 - 52.0 * math.sin(psi), psi, r)
+    assert ob.distance((60.0 - 52.0 * math.cos(psi), 50.0 - 52.0 * math.sin(psi))) == pytest.approx(22.0)
+
+
+def test_worst_start_the_rule_allows_does_not_touch(base):
+    """Nearest obstacle 0 the rule allows, heading straight for its centre at cruise speed, with only the
+    position prior (no LBL fix yet): the vehicle turns away and no obstacle is touched in the first 90 s."""
+    from benchmarks.inproc import run_scenario
+    from sitl.variations import _turn_ok
+
+    r = load_sweep()
+    cn, ce = base.obstacles[0].center
+    brg = math.atan2(ce - base.vehicle.east_m, cn - base.vehicle.north_m)  # from the start towards the centre
+
+    def start(d: float) -> tuple[float, float]:  # d: distance of the centre
+        return cn - d * math.cos(brg), ce - d * math.sin(brg)
+
+    lo, hi = 30.0, 120.0  # bisect the closest start the rule allows on this line
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if _turn_ok(base, *start(mid), brg, r) else (mid, hi)
+    n, e = start(hi)
+    assert base.obstacles[0].distance((n, e)) < 45.0  # a close start: the rule, not the old 20 m, decides
+    sc = replace(base, vehicle=replace(base.vehicle, north_m=n, east_m=e, heading_rad=brg),
+                 run=replace(base.run, time_limit_s=90.0), judge=replace(base.judge, time_limit_s=90.0))
+    res = run_scenario(sc, truth=False)
+    assert res["reason"] == "time_limit", res["detail"]

@@ -37,7 +37,7 @@ from sitl.sim_link import step_messages, step_packets, usec
 from sitl.world import World, truth_row
 
 SIM_TYPES = {"ATTITUDE", "SCALED_PRESSURE", "AUV_DVL", "AUV_LBL_RANGE", "AUV_DOCK_BEACONS", "AUV_DOCK_USBL",
-             "AUV_SIM_STATUS", "HIL_SENSOR"}
+             "AUV_POSITION_FIX", "AUV_SIM_STATUS", "HIL_SENSOR"}
 
 
 @pytest.fixture

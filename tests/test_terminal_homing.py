@@ -112,3 +112,60 @@ def test_terminal_heading_crabs_against_the_relative_fix_velocity_bias_within_th
     f.x[2:] = [0.0, 0.5]
     psi_d, _ = m.terminal_heading(np.array([-20.0, 0.0]), 0.0, dock, None, np.zeros(2), 1.0, 0.0)
     assert math.isclose(psi_d, -m.s.mission.terminal_max_crab_rad)
+
+
+def test_an_approach_outside_the_funnel_is_aborted_backed_off_and_homed_again():
+    """Mission.step in the arrived phase (terminal homing): the nose far off the axis between the check and the
+    commit distance aborts; the back-off turns square to the axis on the vehicle's side at docking speed until
+    backoff_lateral_m off it, then homes again; the last approach is flown whatever it predicts."""
+    from dataclasses import replace
+
+    from autopilot.mission import DockEstimate, Phase
+
+    m = _mission()
+    assert m.s.mission.max_approaches == 3 and m.s.mission.abort_commit_distance_m >= 24.0  # a 90 deg turn: 23.7 m
+    # a funnel (the configuration's is open): 2 m and 20 deg
+    mc = replace(m.s.mission, abort_lateral_m=2.0, abort_heading_rad=math.radians(20.0))
+    m.s = replace(m.s, mission=mc)
+    nodes = np.array([[-150.0, -259.8], [-150.0, 259.8], [0.0, 0.0]])
+    dock = DockEstimate((0.0, 0.0, 10.0), 0.0, nodes, 2, 0.0)
+    d = 0.5 * (mc.abort_check_distance_m + mc.abort_commit_distance_m)
+    m.phase, m.path = Phase.ARRIVED, np.array([[-100.0, 0.0], [0.0, 0.0]])
+    inside = m.step(0.0, np.array([-d - 2.65, mc.abort_lateral_m - 1.0]), 0.0, 1.0, dock, nose_offset_m=2.65)
+    assert inside.phase is Phase.ARRIVED and not any("abort" in e for e in inside.events)
+    out = m.step(0.1, np.array([-d - 2.65, -(mc.abort_lateral_m + 1.0)]), 0.0, 1.0, dock, nose_offset_m=2.65)
+    assert out.phase is Phase.BACKOFF and any(e.startswith("docking abort (approach 1 of 3)") for e in out.events)
+    assert math.isclose(out.psi_d_rad, -0.5 * math.pi) and out.rpm == mc.docking_rpm  # away, to port
+    assert m.approach == 2
+    # heading -90 deg, the nose 2.65 m further to port than the origin
+    still = m.step(0.2, np.array([-d, -mc.backoff_lateral_m + 3.65]), -0.5 * math.pi, 1.0, dock, nose_offset_m=2.65)
+    assert still.phase is Phase.BACKOFF
+    home = m.step(0.3, np.array([-d, -mc.backoff_lateral_m + 1.65]), -0.5 * math.pi, 1.0, dock, nose_offset_m=2.65)
+    assert home.phase is Phase.HOMING and m.path is not None and any("homing again" in e for e in home.events)
+    # a heading far off the axis aborts too; on the last approach nothing does
+    m.phase = Phase.ARRIVED
+    out = m.step(0.4, np.array([-d - 2.0, 0.0]), mc.abort_heading_rad + 0.1, 1.0, dock, nose_offset_m=2.65)
+    assert out.phase is Phase.BACKOFF and m.approach == 3
+    m.phase = Phase.ARRIVED
+    last = m.step(0.5, np.array([-d - 2.65, 30.0]), 0.0, 1.0, dock, nose_offset_m=2.65)
+    assert last.phase is Phase.ARRIVED and m.approach == 3
+    # committed: closer than the commit distance nothing aborts
+    m2 = _mission()
+    m2.s = m.s
+    m2.phase, m2.path = Phase.ARRIVED, m.path
+    late = m2.step(0.0, np.array([-mc.abort_commit_distance_m + 5.0, 20.0]), 0.0, 1.0, dock, nose_offset_m=2.65)
+    assert late.phase is Phase.ARRIVED
+
+
+def test_a_failed_first_approach_is_retried_and_docks():
+    """Sweep seed 2, variation 18 (a tuning seed): homing ends 45 m off the dock's axis, where the vector field
+    has no docking path (the approach point moved with the dock's yaw after the last allowed homing replan).
+    The approach is given up and the vehicle homes again; it docks on a later approach, clear of everything
+    (before: it entered along the axis from 45 m off it and ran out of time beside the dock)."""
+    from benchmarks.docking import attempts
+    from benchmarks.inproc import run_scenario, sweep_scenario
+
+    res = run_scenario(sweep_scenario(2, 18), truth=False)
+    assert res["docked"], res["detail"]
+    assert attempts(res) >= 2
+    assert any("no docking path from here" in e for _, e in res["events"])

@@ -659,6 +659,9 @@ class LblEkf:
         while acc and acc[0] < old:
             acc.popleft()
         last = self.last_range_time_s
+        fix = self.last_fix_time_s  # a position fix counts as a range for the silence, as in lost()
+        if fix is not None and (last is None or fix > last):
+            last = fix
         since = math.inf if last is None else max(0.0, t - last)
         return self.initialised, since, self.position_sigma()
 

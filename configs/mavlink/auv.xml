@@ -94,5 +94,13 @@
       <field type="float" name="real_time_factor">Simulated time over wall-clock time over the last report interval (1.0 in real-time mode when keeping up).</field>
       <field type="uint8_t" name="lockstep">1: lockstep (the simulator waits for the autopilot's command each step). 0: real time on the wall clock.</field>
     </message>
+    <message id="52105" name="AUV_POSITION_FIX">
+      <description>An absolute horizontal position of the vehicle from outside the acoustic network, with its uncertainty: a satellite fix taken at the surface before diving (carried down by dead reckoning to the time of validity), or the position a previous mission leg handed over. A navigator may initialise from it; the LBL network refines it.</description>
+      <field type="uint64_t" name="time_usec" units="us">Time of validity of the position (simulated time in SITL).</field>
+      <field type="float" name="north" units="m">North coordinate in the local NED frame.</field>
+      <field type="float" name="east" units="m">East coordinate in the local NED frame.</field>
+      <field type="float" name="sigma_m" units="m">Standard deviation (1 sigma) of each horizontal coordinate.</field>
+      <field type="uint8_t" name="source">0: surface satellite fix carried down; 1: another navigator's estimate. Informative only.</field>
+    </message>
   </messages>
 </mavlink>
