@@ -200,14 +200,21 @@ class Mission:
         self.los_state = LosState(y_int=self.los_state.y_int)
         return True
 
-    def _relative_nose(self, pos_ne: np.ndarray, psi: float, dock: DockEstimate, rel_dock_ne: np.ndarray | None,
-                       nose_offset_m: float) -> tuple[float, float]:
-        """The nose in the dock frame of the current axis: (along, across), along < 0 in front of the entrance."""
+    @staticmethod
+    def _relative_ne(pos_ne: np.ndarray, psi: float, dock: DockEstimate, rel_dock_ne: np.ndarray | None,
+                     nose_offset_m: float) -> tuple[float, float, float, float]:
+        """The navigation origin and the nose relative to the dock's origin, NE: (rx, ry, nx, ny); from the
+        terminal-homing fix when given."""
         if rel_dock_ne is not None:
             rx, ry = float(rel_dock_ne[0]), float(rel_dock_ne[1])
         else:
             rx, ry = float(pos_ne[0]) - dock.position_ned[0], float(pos_ne[1]) - dock.position_ned[1]
-        nx, ny = rx + nose_offset_m * math.cos(psi), ry + nose_offset_m * math.sin(psi)
+        return rx, ry, rx + nose_offset_m * math.cos(psi), ry + nose_offset_m * math.sin(psi)
+
+    def _relative_nose(self, pos_ne: np.ndarray, psi: float, dock: DockEstimate, rel_dock_ne: np.ndarray | None,
+                       nose_offset_m: float) -> tuple[float, float]:
+        """The nose in the dock frame of the current axis: (along, across), along < 0 in front of the entrance."""
+        _, _, nx, ny = self._relative_ne(pos_ne, psi, dock, rel_dock_ne, nose_offset_m)
         ax, ay = math.cos(dock.heading_rad), math.sin(dock.heading_rad)
         return nx * ax + ny * ay, -nx * ay + ny * ax
 
@@ -267,11 +274,7 @@ class Mission:
         through the water: so the dock's drift and yaw rate and the current are fed forward instead of being
         left to the cross-track error."""
         m = self.s.mission
-        if rel_dock_ne is not None:
-            rx, ry = float(rel_dock_ne[0]), float(rel_dock_ne[1])
-        else:
-            rx, ry = float(pos_ne[0]) - dock.position_ned[0], float(pos_ne[1]) - dock.position_ned[1]
-        nx, ny = rx + nose_offset_m * math.cos(psi), ry + nose_offset_m * math.sin(psi)
+        rx, ry, nx, ny = self._relative_ne(pos_ne, psi, dock, rel_dock_ne, nose_offset_m)
         ax, ay = math.cos(dock.heading_rad), math.sin(dock.heading_rad)
         along = nx * ax + ny * ay
         if along >= 0.0:
@@ -338,18 +341,18 @@ class Mission:
             self.phase = Phase.HOMING
             events.append("mode HOMING")
             self._plan_homing(t, pos_ne, psi, dock, events)
+        if dock is not None and (self.phase is Phase.ARRIVED or (
+                self.phase is Phase.DOCKING and math.hypot(float(pos_ne[0]) - dock.position_ned[0], float(pos_ne[1])
+                                                           - dock.position_ned[1]) <= s.mission.terminal_distance_m)):
+            along, across = self._relative_nose(pos_ne, psi, dock, rel_dock_ne, nose_offset_m)
+            why = self._abort_reason(along, across, psi, dock)
+            if why is not None:  # this approach would miss: back off (below), or already clear, home again
+                self._abort(why, across, events)
         if self.phase is Phase.BACKOFF and dock is not None:
             back = self._backoff(t, pos_ne, psi, dock, nose_offset_m, events)
             if back is not None:
                 return back
         if self.phase is Phase.ARRIVED and dock is not None:  # keep entering along the axis until told to stop
-            along, across = self._relative_nose(pos_ne, psi, dock, rel_dock_ne, nose_offset_m)
-            why = self._abort_reason(along, across, psi, dock)
-            if why is not None:
-                self._abort(why, across, events)
-                return self._backoff(t, pos_ne, psi, dock, nose_offset_m, events) or self.step(
-                    t, pos_ne, psi, speed, dock, rel_dock_ne, current_ne=current_ne, water_speed_m_s=water_speed_m_s,
-                    nose_offset_m=nose_offset_m)
             term = self.terminal_heading(pos_ne, psi, dock, rel_dock_ne, current_ne, water_speed_m_s, nose_offset_m)
             return MissionOutput(dock.heading_rad if term is None else term[0], dock.position_ned[2],
                                  s.mission.docking_rpm, self.phase, events=events, terminal=True)
@@ -399,13 +402,6 @@ class Mission:
         psi_d, xte = out.psi_d_rad, out.xte_m
         terminal = self.phase is Phase.DOCKING and dist_dock <= s.mission.terminal_distance_m
         if terminal:
-            along, across = self._relative_nose(pos_ne, psi, dock, rel_dock_ne, nose_offset_m)
-            why = self._abort_reason(along, across, psi, dock)
-            if why is not None:
-                self._abort(why, across, events)
-                return self._backoff(t, pos_ne, psi, dock, nose_offset_m, events) or self.step(
-                    t, pos_ne, psi, speed, dock, rel_dock_ne, current_ne=current_ne, water_speed_m_s=water_speed_m_s,
-                    nose_offset_m=nose_offset_m)
             # terminal homing on the live dock estimate, however the dock has yawed since the last plan
             term = self.terminal_heading(pos_ne, psi, dock, rel_dock_ne, current_ne, water_speed_m_s, nose_offset_m)
             psi_d, xte = (dock.heading_rad, 0.0) if term is None else term
