@@ -592,8 +592,9 @@ def plan_home_from_pose(
     turn_radius_m) keep the safety radius from every obstacle (or, when the start is already closer than
     that, the start's clearance); its cost is the arc length, plus the plan's length, plus turn_radius_m times
     that remaining turn. The cheapest feasible candidate is returned, its waypoints the arc's points (about a
-    quarter of the radius apart) followed by the plan's; when no candidate is feasible, the plain plan_home
-    from the start. theta = 0 with no remaining turn is plan_home's own plan."""
+    quarter of the radius apart), the remaining turn's points, then the plan's from the end of its first leg
+    (the leg re-aimed from where the turn ends, and checked again); when no candidate is feasible, the plain
+    plan_home from the start. theta = 0 with no remaining turn is plan_home's own plan."""
     start = _finite_pair(start_xy, "start_xy")
     goal = _finite_pair(goal_xy, "goal_xy")
     h0 = float(start_heading_rad)
@@ -633,14 +634,19 @@ def plan_home_from_pose(
             pts = pts[keep]
             wps = _string_pull(pts, obstacles, safety) if len(pts) > 1 else pts
             cells = len(cl)
+        rem = 0.0
         if len(wps) > 1:
             d = wps[1] - wps[0]
             rem = _wrap(math.atan2(d[1], d[0]) - hq) if np.any(d != 0.0) else 0.0
+        if abs(rem) > 1e-9:
+            # the turn onto the first leg is part of the path the vehicle is given (a follower of straight legs
+            # does not fly a reversal on a circle: it cuts towards the next leg), then straight to the leg's end
             turn_in, _ = turn_arc(wps[0], hq, rem, R, spacing)
             if _points_clearance(turn_in, obstacles) < need:
                 continue
-        else:
-            rem = 0.0
+            wps = np.vstack([turn_in, wps[1:]])
+            if obstacles and float(segments_clearance(wps[:-1], wps[1:], obstacles).min()) < need - 1e-6:
+                continue
         cost = R * abs(th) + float(np.sum(np.hypot(*np.diff(wps, axis=0).T))) + R * abs(rem)
         if best is None or cost < best[0]:
             full = np.vstack([arc[:-1], wps]) if th != 0.0 else np.asarray(wps)
