@@ -16,7 +16,7 @@ import numpy as np
 
 from autopilot.nav.dock_estimator import RelativeFixFilter, RelativeFixParams
 from configs.autopilot import MissionConfig
-from guidance.homing import Circle, Polygon, PotentialParams, Workspace, plan_home_from_pose
+from guidance.homing import Circle, Polygon, PotentialParams, Workspace, plan_home_from_pose, segments_clearance
 from guidance.los import LosParams, LosState, los_repeat, los_step
 from guidance.vector_field import WeightSchedule, decimate, generate_docking_path
 
@@ -183,7 +183,8 @@ class Mission:
     def _plan_docking(self, t: float, pos: np.ndarray, psi: float, speed: float, dock: DockEstimate,
                       events: list[str]) -> bool:
         """Plan (or replan) the docking path from the vehicle's pose; False when the field path does not reach
-        the dock (the plan in progress, if any, is kept)."""
+        the dock or comes within the safety radius of a charted obstacle (the plan in progress, if any, is
+        kept)."""
         since = None if self.t_switch is None else t - self.t_switch
         path = generate_docking_path(tuple(pos), psi, dock.nodes_ne, self.s.schedule, dock.dock_index,
                                      dock.heading_rad, max(speed, 0.5), self.s.path_step_s, self.s.turn_radius_m,
@@ -194,9 +195,18 @@ class Mission:
         if not path.reached:
             events.append("docking: the field path does not reach the dock from here; keeping the last plan")
             return False
+        pts = decimate(path.points, self.s.waypoint_spacing_m)
+        # the vector field knows the nodes, not the chart: a path that passes a charted obstacle closer than
+        # the homing safety radius (a loop to turn round, say) is not flown
+        if self.obstacles and len(pts) > 1:
+            clear = float(segments_clearance(pts[:-1], pts[1:], self.obstacles).min())
+            if clear < self.s.safety_radius_m:
+                events.append(f"docking: the field path passes {clear:.1f} m from a charted obstacle; keeping the "
+                              "last plan")
+                return False
         if path.switch_index is not None and self.t_switch is None:
             self.t_switch = t + path.times[path.switch_index]  # when the plan reaches the valley
-        self.path = decimate(path.points, self.s.waypoint_spacing_m)
+        self.path = pts
         self.los_state = LosState(y_int=self.los_state.y_int)
         return True
 

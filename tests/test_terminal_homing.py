@@ -169,3 +169,32 @@ def test_a_failed_first_approach_is_retried_and_docks():
     assert res["docked"], res["detail"]
     assert attempts(res) >= 2
     assert any("no docking path from here" in e for _, e in res["events"])
+
+
+def test_a_docking_path_through_a_charted_obstacle_is_not_flown():
+    """The vector field knows the nodes, not the chart: a field path passing a charted obstacle closer than the
+    homing safety radius is refused like one that does not reach the dock (sweep seed 13 variation 37 looped
+    into obstacle 3 to turn round)."""
+    from autopilot.__main__ import mission_settings
+    from autopilot.mission import DockEstimate, Mission
+    from configs.autopilot import load_autopilot
+    from configs.docking import load_docking
+    from configs.homing import load_homing
+    from configs.los import load_los
+    from configs.scenario import CircleObstacle
+
+    objs = {"autopilot": load_autopilot(), "homing": load_homing(), "docking": load_docking(), "los": load_los()}
+    nodes = np.array([[-150.0, -259.8], [-150.0, 259.8], [0.0, 0.0]])
+    dock = DockEstimate((0.0, 0.0, 10.0), 0.0, nodes, 2, 0.0)
+    start = np.array([-120.0, 0.0])
+    free = Mission(mission_settings(objs), ())
+    ev: list[str] = []
+    assert free._plan_docking(0.0, start, 0.0, 1.0, dock, ev) and free.path is not None
+    path = free.path
+    mid = path[len(path) // 2]
+    blocked = Mission(mission_settings(objs), (CircleObstacle((float(mid[0]), float(mid[1]) + 12.0), 5.0),))
+    ev = []
+    assert not blocked._plan_docking(0.0, start, 0.0, 1.0, dock, ev) and blocked.path is None
+    assert any("from a charted obstacle" in e for e in ev)
+    clear = Mission(mission_settings(objs), (CircleObstacle((float(mid[0]), float(mid[1]) + 40.0), 5.0),))
+    assert clear._plan_docking(0.0, start, 0.0, 1.0, dock, [])  # 35 m off: flown
