@@ -92,6 +92,7 @@ class Mission:
         self.plan_dock_time = -math.inf
         self.plans = 0
         self.rel_fix = RelativeFixFilter(self._fix_params())
+        self._wait_side = 0.0  # waiting for the dock: the side it turns to, away from a charted obstacle (0: none)
         self.current_lp: np.ndarray | None = None  # the estimated current, low-passed (terminal feed-forward)
         self._t_current: float | None = None
         self._fix_settings = settings
@@ -130,6 +131,29 @@ class Mission:
     def approach_point(self, dock: DockEstimate) -> np.ndarray:
         ax = np.array([math.cos(dock.heading_rad), math.sin(dock.heading_rad)])
         return np.array(dock.position_ned[:2]) - self.s.mission.approach_distance_m * ax
+
+    def _wait_heading(self, pos_ne: np.ndarray, psi: float) -> float:
+        """The heading while no dock report has come (nothing to home to): the present one while the course
+        ahead, wait_lookahead_m long, keeps the homing safety radius from every charted obstacle; else a turn to
+        the side whose course is the clearer (kept until the course ahead is clear). With all of the first
+        reports lost, a vehicle holding its course at cruise speed met the obstacle ahead 30 s after the start
+        (sweep seed 15, acoustics #4 and #27, all #4)."""
+        look = self.s.mission.wait_lookahead_m
+        if not self.obstacles or look <= 0.0:
+            return psi
+        p = np.asarray(pos_ne, dtype=float)[:2]
+
+        def clearance(course: float) -> float:
+            end = p + look * np.array([math.cos(course), math.sin(course)])
+            return float(segments_clearance(p[None], end[None], self.obstacles)[0])
+
+        if clearance(psi) >= self.s.safety_radius_m:
+            self._wait_side = 0.0
+            return psi
+        if self._wait_side == 0.0:
+            off = math.radians(30.0)
+            self._wait_side = 1.0 if clearance(psi + off) >= clearance(psi - off) else -1.0
+        return (psi + self._wait_side * 0.5 * math.pi + math.pi) % (2.0 * math.pi) - math.pi
 
     def _plan_homing(self, t: float, pos: np.ndarray, psi: float, dock: DockEstimate, events: list[str]) -> None:
         """Plan (or replan) homing from the vehicle's pose to the approach point: a first turn it can fly
@@ -300,6 +324,10 @@ class Mission:
         ax, ay = math.cos(heading), math.sin(heading)
         along, xte = nx * ax + ny * ay, -nx * ay + ny * ax
         delta = max(m.terminal_lookahead_min_m, min(m.terminal_lookahead_max_m, -m.terminal_lookahead_gain * along))
+        # at the end, aim at a point at most terminal_pursuit_margin_m beyond the entrance (pure pursuit of it):
+        # a lookahead point short of the entrance lies off the true axis by (distance to go - lookahead) times
+        # the axis heading's error (~1 deg rms from the dock's reports), which the entrance window cannot take
+        delta = min(delta, -along + m.terminal_pursuit_margin_m)
         lim = m.terminal_max_intercept_rad
         chi = heading - max(-lim, min(lim, math.atan(xte / delta)))
         psi_d = chi
@@ -346,8 +374,10 @@ class Mission:
         if self._homing_job is not None:
             self._collect_homing(events)
         if self.phase is Phase.WAIT_DOCK:
-            if dock is None:
-                return MissionOutput(psi, depth_d, rpm, self.phase, events=events)
+            if dock is None:  # no dock report yet (lost ones): slow down and keep clear of the chart
+                return MissionOutput(self._wait_heading(pos_ne, psi), depth_d, s.mission.docking_rpm, self.phase,
+                                     events=events, heading_rate_max_rad_s=s.mission.homing_heading_ref_rate_max_rad_s
+                                     or None)
             self.phase = Phase.HOMING
             events.append("mode HOMING")
             self._plan_homing(t, pos_ne, psi, dock, events)

@@ -47,6 +47,8 @@ class MissionConfig:
     abort_lateral_m: float = math.inf  # the nose this far off the axis (m) in that stretch: abort
     abort_heading_rad: float = math.inf  # or the heading this far off the axis
     backoff_lateral_m: float = 30.0  # an aborted approach turns away until this far off the axis, then homes again
+    terminal_pursuit_margin_m: float = math.inf  # the lookahead is at most the distance to go plus this (inf: off)
+    wait_lookahead_m: float = 0.0  # waiting for the dock: the course this far ahead must clear the chart (0: off)
 
 
 @dataclass(frozen=True)
@@ -169,6 +171,9 @@ def load_autopilot(path: Path | str = DEFAULT_AUTOPILOT, data: dict | None = Non
         abort_lateral_m=ms.number("abort_lateral_m", 0.01, 100.0),
         abort_heading_rad=math.radians(ms.number("abort_heading_deg", 0.1, 180.0)),
         backoff_lateral_m=ms.number("backoff_lateral_m", 5.0, 500.0),
+        terminal_pursuit_margin_m=(ms.number("terminal_pursuit_margin_m", 0.0, 500.0)
+                                   if ms.has("terminal_pursuit_margin_m") else math.inf),
+        wait_lookahead_m=ms.number("wait_lookahead_m", 0.0, 500.0, 0.0),
     )
     if mission.abort_commit_distance_m > mission.abort_check_distance_m:
         raise ConfigError(path, "mission.abort_commit_distance_m", "must be <= abort_check_distance_m")

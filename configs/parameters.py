@@ -68,6 +68,7 @@ _TABLE: tuple[tuple[str, str, str], ...] = (
     ("TRM_LA_MAX", "autopilot", "mission.terminal_lookahead_max_m"),
     ("TRM_LA_GAIN", "autopilot", "mission.terminal_lookahead_gain"),
     ("TRM_MAX_ICPT_DEG", "autopilot", "mission.terminal_max_intercept_deg"),
+    ("TRM_PURSUIT_M", "autopilot", "mission.terminal_pursuit_margin_m"),
     ("TRM_PREDICT_S", "autopilot", "mission.terminal_predict_max_s"),
     ("TRM_CURRENT_TC_S", "autopilot", "mission.terminal_current_filter_s"),
     ("TRM_HDG_OMEGA", "autopilot", "mission.terminal_heading_ref_omega_rad_s"),

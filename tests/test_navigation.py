@@ -617,6 +617,27 @@ def test_usbl_fix_against_the_simulators_dock_and_into_the_ekf():
     assert np.mean(errs_ekf[10:]) < 1.0
 
 
+def test_dock_heading_rate_decays_over_lost_reports():
+    """The heading rate is Gauss-Markov (heading_rate_tau_s): carried over a long gap without reports, the
+    predicted heading turns by tau (1 - exp(-gap / tau)) x rate, not gap x rate; tau = 0 is the constant rate."""
+    rate = math.radians(0.5)
+    ests = {tau: DockEstimator(DockParams(heading_rate_tau_s=tau)) for tau in (0.0, 30.0)}
+    for k in range(31):  # 300 s of reports every 10 s of a dock turning at 0.5 deg/s
+        for est in ests.values():
+            assert est.update_report(10.0 * k, (0.0, 0.0, 10.0), rate * 10.0 * k, 0.3, math.radians(0.5))
+    h_end = rate * 300.0
+    for tau, est in ests.items():
+        learnt = est.estimate(300.0).heading_rate_rad_s  # the Gauss-Markov model learns a constant rate ~12 % low
+        assert math.isclose(learnt, rate, rel_tol=0.01 if tau == 0.0 else 0.2)
+        p = est.estimate(360.0)  # 60 s later, no report since
+        q = est.pose(360.0)
+        assert q.heading_rad == p.heading_rad and q.heading_rate_rad_s == p.heading_rate_rad_s
+        turned = (p.heading_rad - h_end + math.pi) % (2.0 * math.pi) - math.pi
+        expected = 60.0 if tau == 0.0 else tau * (1.0 - math.exp(-2.0))  # 60 s against 26 s of the rate
+        assert math.isclose(turned, expected * learnt, rel_tol=0.05), (tau, turned)
+        assert math.isclose(p.heading_rate_rad_s, learnt * (1.0 if tau == 0.0 else math.exp(-2.0)), rel_tol=0.05)
+
+
 def test_dock_filter_tracks_the_wander_better_than_the_latest_report():
     from configs.scenario import load_scenario
     from sitl.dock import DockPlatform

@@ -52,7 +52,7 @@ def test_filter_gates_a_gross_fix_and_goes_stale():
     assert not f.update(21.0, [math.nan, 0.0], np.eye(2)) and f.rejected == 2
 
 
-def _mission():
+def _mission(obstacles=()):
     from autopilot.__main__ import mission_settings
     from autopilot.mission import Mission
     from configs.autopilot import load_autopilot
@@ -61,7 +61,7 @@ def _mission():
     from configs.los import load_los
 
     objs = {"autopilot": load_autopilot(), "homing": load_homing(), "docking": load_docking(), "los": load_los()}
-    return Mission(mission_settings(objs), ())
+    return Mission(mission_settings(objs), tuple(obstacles))
 
 
 def test_terminal_heading_steers_the_nose_onto_the_axis_and_crabs_against_the_flow():
@@ -89,6 +89,31 @@ def test_terminal_heading_steers_the_nose_onto_the_axis_and_crabs_against_the_fl
     assert math.isclose(psi_d, -min(math.asin(0.3), cfg.terminal_max_crab_rad))
     # the nose past the entrance plane: no terminal steering
     assert m.terminal_heading(np.array([-1.0, 0.0]), 0.0, dock, None, np.zeros(2), 1.0, 2.65) is None
+
+
+def test_terminal_heading_ends_in_pure_pursuit_so_the_axis_heading_error_drops_out():
+    """Within terminal_pursuit_margin_m + lookahead of the entrance the nose aims at the point that margin beyond
+    the entrance: an error of the estimated axis heading then moves the aim point by margin x error, not by the
+    distance to go x error, and the lateral miss no longer depends on it."""
+    from autopilot.mission import DockEstimate
+
+    m = _mission()
+    c = m.s.mission.terminal_pursuit_margin_m
+    assert 0.0 < c < m.s.mission.terminal_lookahead_min_m  # the shipped setting: pursuit in the last few metres
+    nose = np.array([-4.0, 0.3])  # the nose 4 m out, 0.3 m to starboard of the true axis (heading north)
+    misses = []
+    for err_deg in (-3.0, 0.0, 3.0):  # the dock's heading estimate off by this much
+        dock = DockEstimate((0.0, 0.0, 10.0), math.radians(err_deg), np.zeros((3, 2)), 2, 0.0)
+        psi_d, _ = m.terminal_heading(nose, 0.0, dock, None, np.zeros(2), 1.0, 0.0)
+        # where that course crosses the true entrance plane (north = 0), sideways
+        misses.append(float(nose[1] + 4.0 * math.tan(psi_d)))
+        aim = c * np.array([math.cos(dock.heading_rad), math.sin(dock.heading_rad)])
+        assert math.isclose(psi_d, math.atan2(aim[1] - nose[1], aim[0] - nose[0]), abs_tol=1e-12)
+    # a straight run on the commanded course crosses the plane where it would with no error, give or take
+    # 4 c tan(3 deg) / (4 + c) (0.08 m): aiming along the estimated axis it would be 4 m tan(3 deg) = 0.21 m
+    shift = max(abs(x - misses[1]) for x in misses)
+    assert shift <= 4.0 * c * math.tan(math.radians(3.0)) / (4.0 + c) + 1e-3
+    assert shift < 0.5 * 4.0 * math.tan(math.radians(3.0))
 
 
 def test_terminal_heading_crabs_against_the_relative_fix_velocity_bias_within_the_crab_limit():
@@ -198,3 +223,27 @@ def test_a_docking_path_through_a_charted_obstacle_is_not_flown():
     assert any("from a charted obstacle" in e for e in ev)
     clear = Mission(mission_settings(objs), (CircleObstacle((float(mid[0]), float(mid[1]) + 40.0), 5.0),))
     assert clear._plan_docking(0.0, start, 0.0, 1.0, dock, [])  # 35 m off: flown
+
+
+def test_waiting_for_the_dock_slows_down_and_turns_away_from_a_charted_obstacle():
+    """No dock report yet (the first ones lost): docking speed, the heading held while the course ahead keeps the
+    safety radius from the chart, else a turn away to the clearer side, kept until the course is clear."""
+    from autopilot.mission import Phase
+    from guidance.homing import Circle
+
+    ob = Circle((30.0, 6.0), 5.0)  # 30 m ahead of a vehicle heading north, a little to starboard
+    m = _mission([ob])
+    mc = m.s.mission
+    assert mc.wait_lookahead_m >= 30.0  # the shipped look-ahead sees it
+    out = m.step(0.0, np.array([0.0, 0.0]), 0.0, 1.5, None)
+    assert out.phase is Phase.WAIT_DOCK and out.rpm == mc.docking_rpm < mc.cruise_rpm
+    assert math.isclose(out.psi_d_rad, -0.5 * math.pi)  # turns to port, away from the obstacle
+    # half-way round the same side is kept (the course 30 deg to port still grazes the safety radius) ...
+    out = m.step(1.0, np.array([1.0, 0.0]), math.radians(-10.0), 1.5, None)
+    assert math.isclose(out.psi_d_rad, math.radians(-100.0))
+    # ... and once the course ahead is clear, it is held
+    out = m.step(2.0, np.array([2.0, -1.0]), math.radians(-60.0), 1.5, None)
+    assert math.isclose(out.psi_d_rad, math.radians(-60.0))
+    # nothing near: the heading is held
+    m2 = _mission([Circle((0.0, 80.0), 5.0)])
+    assert m2.step(0.0, np.array([0.0, 0.0]), 0.0, 1.5, None).psi_d_rad == 0.0

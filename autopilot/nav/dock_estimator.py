@@ -10,7 +10,13 @@ about 1 s later). The dock wanders slowly (the simulator: +-1 m and +-20 deg, pe
   bound of the dock's motion).
 - "filter": per channel (north, east, heading) a constant-velocity Kalman filter [value, rate] with a white
   acceleration of density q (position_accel / heading_accel), updated at each report's time of validity and
-  extrapolated to the asked time. It follows the heading wander between reports with its estimated rate.
+  extrapolated to the asked time. It follows the heading wander between reports with its estimated rate. The
+  heading's rate is a first-order Gauss-Markov process with time constant heading_rate_tau_s (0: constant):
+  F = [[1, tau (1 - a)], [0, a]], a = exp(-dt / tau), with the constant-velocity process noise. A wander that
+  swings back and forth (the simulator: sinusoids of 150-600 s) does not keep its rate, and a rate carried on
+  unchanged over lost reports takes the axis far off: over sweep seeds 1-3 with 30 % of the reports lost, the
+  heading error is 1.62 deg rms (16.6 deg at most) with tau = 30 s against 1.85 (26.4) with a constant rate;
+  0.89 against 0.93 deg rms with no report lost.
 
 The node positions reported with the latest report are moved by the estimated position change since that
 report (the nodes follow the dock's drift, not its yaw).
@@ -52,6 +58,7 @@ class DockParams:
     mode: str = "filter"  # "latest" or "filter"
     position_accel_m_s2_sqrt_s: float = 0.003  # filter: white acceleration density of the drift
     heading_accel_rad_s2_sqrt_s: float = math.radians(0.06)  # filter: of the heading wander
+    heading_rate_tau_s: float = 30.0  # filter: correlation time of the heading rate (0: a constant rate)
     initial_position_rate_sigma_m_s: float = 0.02  # filter: rate sigma at the first report
     initial_heading_rate_sigma_rad_s: float = math.radians(0.5)
     position_rate_m_s: float = 0.03  # latest: assumed bound of the drift speed
@@ -137,20 +144,31 @@ def usbl_relative(range_m: float, bearing_rad: float, elevation_rad: float, rang
 
 
 class _CvChannel:
-    """Constant-velocity Kalman filter of one scalar (value, rate); angle=True wraps innovations."""
+    """Kalman filter of one scalar (value, rate): constant velocity, or with tau > 0 a rate that is a first-order
+    Gauss-Markov process of that time constant; angle=True wraps innovations."""
 
-    __slots__ = ("x", "P", "t", "q", "angle")
+    __slots__ = ("x", "P", "t", "q", "angle", "tau")
 
-    def __init__(self, value: float, sigma: float, rate_sigma: float, t: float, q: float, angle: bool) -> None:
+    def __init__(self, value: float, sigma: float, rate_sigma: float, t: float, q: float, angle: bool,
+                 tau: float = 0.0) -> None:
         self.x = np.array([value, 0.0])
         self.P = np.diag([sigma * sigma, rate_sigma * rate_sigma])
         self.t = t
         self.q = q
         self.angle = angle
+        self.tau = tau
+
+    def transition(self, dt: float) -> tuple[float, float]:
+        """(g, a): value += g * rate, rate *= a over dt (g = dt, a = 1 for a constant rate)."""
+        if self.tau <= 0.0:
+            return dt, 1.0
+        a = math.exp(-dt / self.tau)
+        return self.tau * (1.0 - a), a
 
     def predicted(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         dt = t - self.t
-        f = np.array([[1.0, dt], [0.0, 1.0]])
+        g, a = self.transition(dt)
+        f = np.array([[1.0, g], [0.0, a]])
         q2 = self.q * self.q
         adt = abs(dt)
         qm = q2 * np.array([[adt ** 3 / 3.0, dt * adt / 2.0], [dt * adt / 2.0, adt]])
@@ -256,7 +274,8 @@ class DockEstimator:
             self._ch = [
                 _CvChannel(pos[0], sp, p.initial_position_rate_sigma_m_s, t, p.position_accel_m_s2_sqrt_s, False),
                 _CvChannel(pos[1], sp, p.initial_position_rate_sigma_m_s, t, p.position_accel_m_s2_sqrt_s, False),
-                _CvChannel(h, sh, p.initial_heading_rate_sigma_rad_s, t, p.heading_accel_rad_s2_sqrt_s, True),
+                _CvChannel(h, sh, p.initial_heading_rate_sigma_rad_s, t, p.heading_accel_rad_s2_sqrt_s, True,
+                           p.heading_rate_tau_s),
             ]
         else:
             self._ch[0].update(t, pos[0], sp)
@@ -317,7 +336,11 @@ class DockEstimator:
             (n0, n1), (e0, e1), (h0, h1) = cn.x.tolist(), ce.x.tolist(), chh.x.tolist()
             n0, rn = n0 + dn * n1, n1 + 0.0 * n0
             e0, re = e0 + de * e1, e1 + 0.0 * e0
-            heading, hrate = wrap_pi(h0 + dh * h1), h1 + 0.0 * h0
+            if chh.tau > 0.0:  # the Gauss-Markov rate (_CvChannel.transition): f = [[1, g], [0, a]]
+                g, a = chh.transition(dh)
+                heading, hrate = wrap_pi(h0 + g * h1), a * h1 + 0.0 * h0
+            else:
+                heading, hrate = wrap_pi(h0 + dh * h1), h1 + 0.0 * h0
         nodes_ne = None if rep.nodes_ne is None else rep.nodes_ne + np.array((n0 - rp0, e0 - rp1))
         return DockPose(t - age, age, (n0, e0, rp2), heading, (rn, re), hrate, nodes_ne)
 
