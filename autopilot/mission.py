@@ -14,7 +14,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from autopilot.nav.dock_estimator import RelativeFixFilter, RelativeFixParams
+from autopilot.nav.dock_estimator import RelativeFixFilter, RelativeFixParams, wrap_pi
 from configs.autopilot import MissionConfig
 from guidance.homing import Circle, Polygon, PotentialParams, Workspace, plan_home_from_pose, segments_clearance
 from guidance.los import LosParams, LosState, los_repeat, los_step
@@ -132,6 +132,12 @@ class Mission:
         ax = np.array([math.cos(dock.heading_rad), math.sin(dock.heading_rad)])
         return np.array(dock.position_ned[:2]) - self.s.mission.approach_distance_m * ax
 
+    def _homing_rate_max(self) -> float | None:
+        """The heading reference's turn-rate limit of the phases that turn like homing (homing, back-off, waiting
+        for the dock); None: control.toml's."""
+        rate = self.s.mission.homing_heading_ref_rate_max_rad_s
+        return rate if rate > 0.0 else None
+
     def _wait_heading(self, pos_ne: np.ndarray, psi: float) -> float:
         """The heading while no dock report has come (nothing to home to): the present one while the course
         ahead, wait_lookahead_m long, keeps the homing safety radius from every charted obstacle; else a turn to
@@ -153,7 +159,7 @@ class Mission:
         if self._wait_side == 0.0:
             off = math.radians(30.0)
             self._wait_side = 1.0 if clearance(psi + off) >= clearance(psi - off) else -1.0
-        return (psi + self._wait_side * 0.5 * math.pi + math.pi) % (2.0 * math.pi) - math.pi
+        return wrap_pi(psi + self._wait_side * 0.5 * math.pi)
 
     def _plan_homing(self, t: float, pos: np.ndarray, psi: float, dock: DockEstimate, events: list[str]) -> None:
         """Plan (or replan) homing from the vehicle's pose to the approach point: a first turn it can fly
@@ -260,7 +266,7 @@ class Mission:
             return None
         if abs(across) > m.abort_lateral_m:
             return f"the nose {across:+.2f} m off the axis {-along:.1f} m out"
-        err = (psi - dock.heading_rad + math.pi) % (2.0 * math.pi) - math.pi
+        err = wrap_pi(psi - dock.heading_rad)
         if abs(err) > m.abort_heading_rad:
             return f"heading {math.degrees(err):+.1f} deg off the axis {-along:.1f} m out"
         return None
@@ -283,9 +289,8 @@ class Mission:
         _, across = self._relative_nose(pos_ne, psi, dock, None, nose_offset_m)
         if abs(across) < m.backoff_lateral_m:
             away = dock.heading_rad + self._backoff_side * 0.5 * math.pi
-            return MissionOutput((away + math.pi) % (2.0 * math.pi) - math.pi, dock.position_ned[2], m.docking_rpm,
-                                 self.phase, events=events, heading_rate_max_rad_s=m.homing_heading_ref_rate_max_rad_s
-                                 or None)
+            return MissionOutput(wrap_pi(away), dock.position_ned[2], m.docking_rpm, self.phase, events=events,
+                                 heading_rate_max_rad_s=self._homing_rate_max())
         self.phase = Phase.HOMING
         events.append(f"approach {self.approach}: homing again to the approach point")
         self._plan_homing(t, pos_ne, psi, dock, events)
@@ -341,7 +346,7 @@ class Mission:
             w_perp = -wn * math.sin(chi) + we * math.cos(chi)
             lim_crab = math.sin(m.terminal_max_crab_rad)  # the dock takes the vehicle within a heading tolerance
             psi_d = chi - math.asin(max(-lim_crab, min(lim_crab, w_perp / water_speed_m_s)))
-        return (psi_d + math.pi) % (2.0 * math.pi) - math.pi, xte
+        return wrap_pi(psi_d), xte
 
     def step(self, t: float, pos_ne: np.ndarray, psi: float, speed: float, dock: DockEstimate | None,
              rel_dock_ne: np.ndarray | None = None, *, current_ne: np.ndarray | None = None,
@@ -376,8 +381,7 @@ class Mission:
         if self.phase is Phase.WAIT_DOCK:
             if dock is None:  # no dock report yet (lost ones): slow down and keep clear of the chart
                 return MissionOutput(self._wait_heading(pos_ne, psi), depth_d, s.mission.docking_rpm, self.phase,
-                                     events=events, heading_rate_max_rad_s=s.mission.homing_heading_ref_rate_max_rad_s
-                                     or None)
+                                     events=events, heading_rate_max_rad_s=self._homing_rate_max())
             self.phase = Phase.HOMING
             events.append("mode HOMING")
             self._plan_homing(t, pos_ne, psi, dock, events)
@@ -448,6 +452,5 @@ class Mission:
         if out.done and self.phase is Phase.DOCKING:
             self.phase = Phase.ARRIVED
             events.append("docking: end of the path reached")
-        rate = s.mission.homing_heading_ref_rate_max_rad_s
         return MissionOutput(psi_d, depth_d, rpm, self.phase, xte, dist_dock, events, terminal,
-                             rate if self.phase is Phase.HOMING and rate > 0.0 else None)
+                             self._homing_rate_max() if self.phase is Phase.HOMING else None)

@@ -336,11 +336,8 @@ class DockEstimator:
             (n0, n1), (e0, e1), (h0, h1) = cn.x.tolist(), ce.x.tolist(), chh.x.tolist()
             n0, rn = n0 + dn * n1, n1 + 0.0 * n0
             e0, re = e0 + de * e1, e1 + 0.0 * e0
-            if chh.tau > 0.0:  # the Gauss-Markov rate (_CvChannel.transition): f = [[1, g], [0, a]]
-                g, a = chh.transition(dh)
-                heading, hrate = wrap_pi(h0 + g * h1), a * h1 + 0.0 * h0
-            else:
-                heading, hrate = wrap_pi(h0 + dh * h1), h1 + 0.0 * h0
+            g, a = chh.transition(dh)  # f = [[1, g], [0, a]]: (dh, 1) for a constant rate
+            heading, hrate = wrap_pi(h0 + g * h1), a * h1 + 0.0 * h0
         nodes_ne = None if rep.nodes_ne is None else rep.nodes_ne + np.array((n0 - rp0, e0 - rp1))
         return DockPose(t - age, age, (n0, e0, rp2), heading, (rn, re), hrate, nodes_ne)
 
