@@ -74,6 +74,8 @@ class Steering:
         self._hs: tuple = ()  # (t_s | None, nu, e_int, fin_rad) of a LawState
         self._ds: tuple = ()
         self.hs, self.ds = self.heading.initial_state(), self.depth.initial_state()
+        # the heading model's sway in a turn, for heading_desired's v_d (the compiled step has the same)
+        self._turn_sway = self.heading.model.turn_sway()
         self._ref_h: tuple | None = None  # (y, y_dot, y_ddot, y_dddot) of a RefState
         self._ref_d: tuple | None = None
         self.t_prev: float | None = None
@@ -103,7 +105,8 @@ class Steering:
                                 om, rmax)
             if oh[0] is None:
                 ref = RefState(*oh[4:])
-                oh = self._sdre_python(self.heading, hs, t_s, (v_r, r, psi), heading_desired(ref), u_r) + oh[4:]
+                xd = heading_desired(ref, u_r, g.min_speed_m_s, self._turn_sway)
+                oh = self._sdre_python(self.heading, hs, t_s, (v_r, r, psi), xd, u_r) + oh[4:]
             od = self._dk.steer(t_s, ds[0], ds[1], ds[2], u_r, w_r, q, theta, depth, rd[0], rd[1], rd[2], rd[3],
                                 depth_d, dt, g.depth.ref_omega, g.depth.ref_rate_max)
             if od[0] is None:
@@ -120,7 +123,7 @@ class Steering:
                 rd = reference_step_floats(rd[0], rd[1], rd[2], depth_d, dt, g.depth.ref_omega,
                                            g.depth.ref_rate_max)
             self._ref_h, self._ref_d = rh, rd
-            xd_h, xdd_h = heading_desired(RefState(*rh))
+            xd_h, xdd_h = heading_desired(RefState(*rh), u_r, g.min_speed_m_s, self._turn_sway)
             xd_d, xdd_d = depth_desired(RefState(*rd), u_r, g.min_speed_m_s)
             oh, self.hs = self.heading.update(LawState(*hs), t_s, np.array([v_r, r, psi]), xd_h, u_r, xdd_h)
             od, self.ds = self.depth.update(LawState(*ds), t_s, np.array([w_r, q, theta, depth]), xd_d, u_r, xdd_d)

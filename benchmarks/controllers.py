@@ -142,6 +142,7 @@ def simulate_step(law_name: str, channel: Subsystem, sc: Scenario, vehicle: Vehi
     `noise`, the laws see noisy measurements through the motion filter (the same noise for every law)."""
     model = SixDofModel(truth)
     heading = make_law(law_name, Subsystem.HEADING, vehicle, control)
+    turn_sway = heading.model.turn_sway()  # v_d of a turn, as Steering flies it
     depth = make_law(law_name, Subsystem.DEPTH, vehicle, control)
     hs, ds = heading.initial_state(), depth.initial_state()
     if channel is Subsystem.HEADING:
@@ -178,7 +179,7 @@ def simulate_step(law_name: str, channel: Subsystem, sc: Scenario, vehicle: Vehi
                             q + noise.rate_rad_s * e[2], r + noise.rate_rad_s * e[3], z + noise.depth_m * e[4],
                             speed, v + noise.dvl_m_s * e[5], w + noise.dvl_m_s * e[6])
             psi, theta, z, v, w, q, r = est
-        xd_h, xdd_h = heading_desired(ref_h)
+        xd_h, xdd_h = heading_desired(ref_h, speed, control.min_speed_m_s, turn_sway)
         xd_d, xdd_d = depth_desired(ref_d, speed, control.min_speed_m_s)
         oh, hs = heading.update(hs, t, np.array([v, r, psi]), xd_h, speed, xdd_h)
         od, ds = depth.update(ds, t, np.array([w, q, theta, z]), xd_d, speed, xdd_d)

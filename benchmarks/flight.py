@@ -39,6 +39,7 @@ def fly_path(waypoints: np.ndarray, start_psi_rad: float, depth_m: float, vehicl
     waypoint's perpendicular plane is crossed (or max_time_s)."""
     model = SixDofModel(vehicle)
     heading = make_law(law, Subsystem.HEADING, vehicle, control)
+    turn_sway = heading.model.turn_sway()  # v_d of a turn, as Steering flies it
     depth = make_law(law, Subsystem.DEPTH, vehicle, control)
     hs, ds = heading.initial_state(), depth.initial_state()
     u0 = vehicle.prop_advance_k_m * rpm * 2 * math.pi / 60
@@ -62,7 +63,7 @@ def fly_path(waypoints: np.ndarray, start_psi_rad: float, depth_m: float, vehicl
         ref_h = reference_step(ref_h, out.psi_d_rad, dt, gh.ref_omega, gh.ref_rate_max, angular=True)
         ref_d = reference_step(ref_d, depth_m, dt, gd.ref_omega, gd.ref_rate_max)
         nu_r = water_relative(x, env.current_ned_m_s)  # the design models are water-relative
-        xd_h, xdd_h = heading_desired(ref_h)
+        xd_h, xdd_h = heading_desired(ref_h, nu_r[0], control.min_speed_m_s, turn_sway)
         xd_d, xdd_d = depth_desired(ref_d, nu_r[0], control.min_speed_m_s)
         oh, hs = heading.update(hs, t, np.array([nu_r[1], x[5], x[11]]), xd_h, nu_r[0], xdd_h)
         od, ds = depth.update(ds, t, np.array([nu_r[2], x[4], x[10], x[8]]), xd_d, nu_r[0], xdd_d)

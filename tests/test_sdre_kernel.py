@@ -152,7 +152,7 @@ class _PythonSteering:
             rmax = g.heading.ref_rate_max if self.heading_ref_rate_max is None else self.heading_ref_rate_max
             self.ref_h = reference_step(self.ref_h, psi_d, dt, om, rmax, angular=True)
             self.ref_d = reference_step(self.ref_d, depth_d, dt, g.depth.ref_omega, g.depth.ref_rate_max)
-        xd_h, xdd_h = heading_desired(self.ref_h)
+        xd_h, xdd_h = heading_desired(self.ref_h, u_r, g.min_speed_m_s, self.heading.model.turn_sway())
         xd_d, xdd_d = depth_desired(self.ref_d, u_r, g.min_speed_m_s)
         oh, self.hs = self.heading.update(self.hs, t_s, np.array([v_r, r, psi]), xd_h, u_r, xdd_h)
         od, self.ds = self.depth.update(self.ds, t_s, np.array([w_r, q, theta, depth]), xd_d, u_r, xdd_d)

@@ -514,6 +514,7 @@ typedef struct {
     int max_iter;
     double minv[2][2], lin[2][3], cst[2][3], fin[2], quad[2];
     double tol, res_limit, k1, k2, fin_max, min_speed;
+    double turn_kr, turn_kappa; /* heading: DesignModel.turn_sway (k_r, kappa) of heading_desired's v_d */
     nk_problem pr;   /* Q, Rinv, n + 1, m = 1; A and B rewritten each step */
     PyObject *solver;
     Py_buffer pview; /* solver._p, (n+1) x (n+1), writable */
@@ -586,13 +587,13 @@ static void sk_dealloc(SdreKernel *self)
 static PyObject *sk_new(PyTypeObject *type, PyObject *args, PyObject *kwargs)
 {
     static char *kwlist[] = {"solver", "depth", "m_inv", "lin", "const", "fin", "quad", "Q", "Rinv", "max_iter",
-                             "tol", "res_limit", "k1", "k2", "fin_max", "min_speed", NULL};
+                             "tol", "res_limit", "k1", "k2", "fin_max", "min_speed", "turn_sway", NULL};
     int depth, max_iter;
-    PyObject *o_solver, *o_minv, *o_lin, *o_const, *o_fin, *o_quad, *o_q;
+    PyObject *o_solver, *o_minv, *o_lin, *o_const, *o_fin, *o_quad, *o_q, *o_turn = NULL;
     double rinv, tol, res_limit, k1, k2, fin_max, min_speed;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "OpOOOOOOdidddddd:SdreKernel", kwlist, &o_solver, &depth,
+    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "OpOOOOOOdidddddd|O:SdreKernel", kwlist, &o_solver, &depth,
                                      &o_minv, &o_lin, &o_const, &o_fin, &o_quad, &o_q, &rinv, &max_iter, &tol,
-                                     &res_limit, &k1, &k2, &fin_max, &min_speed))
+                                     &res_limit, &k1, &k2, &fin_max, &min_speed, &o_turn))
         return NULL;
     if (max_iter < 1 || !(tol >= 0.0) || !isfinite(tol) || !(rinv > 0.0) || !isfinite(rinv)) {
         PyErr_SetString(PyExc_ValueError, "SdreKernel: bad max_iter, tol or Rinv");
@@ -615,6 +616,8 @@ static PyObject *sk_new(PyTypeObject *type, PyObject *args, PyObject *kwargs)
     self->k2 = k2;
     self->fin_max = fin_max;
     self->min_speed = min_speed;
+    self->turn_kr = 0.0;
+    self->turn_kappa = 0.0;
     self->steps = 0;
     const int n1 = self->n + 1, nd = self->nd;
     double buf[NK_MAX_N * NK_MAX_N];
@@ -626,6 +629,11 @@ static PyObject *sk_new(PyTypeObject *type, PyObject *args, PyObject *kwargs)
     if (read_floats(o_minv, &self->minv[0][0], 4, "m_inv") || read_floats(o_fin, self->fin, 2, "fin") ||
         read_floats(o_quad, self->quad, 2, "quad"))
         goto fail;
+    if (o_turn != NULL && o_turn != Py_None) {
+        if (read_floats(o_turn, buf, 2, "turn_sway"))
+            goto fail;
+        self->turn_kr = buf[0], self->turn_kappa = buf[1];
+    }
     if (read_floats(o_lin, buf, 2 * nd, "lin"))
         goto fail;
     for (int i = 0; i < 2; i++)
@@ -931,7 +939,10 @@ static PyObject *sk_steer(SdreKernel *self, PyObject *const *args, Py_ssize_t na
         xd[0] = 0.0, xd[1] = q_d, xd[2] = -ref[1] / u, xd[3] = ref[0];
         xdd[0] = 0.0, xdd[1] = -ref[3] / u, xdd[2] = q_d, xdd[3] = ref[1];
     } else { /* reference.heading_desired */
-        xd[0] = 0.0, xd[1] = ref[1], xd[2] = ref[0];
+        const double u = self->min_speed > speed ? self->min_speed : speed;
+        const int sway = self->turn_kr != 0.0 || self->turn_kappa != 0.0;
+        xd[0] = sway ? self->turn_kr * ref[1] + self->turn_kappa * ref[2] / u : 0.0;
+        xd[1] = ref[1], xd[2] = ref[0];
         xdd[0] = 0.0, xdd[1] = ref[2], xdd[2] = ref[1];
     }
     const int rc = sdre_law(self, t_s, args[1] != Py_None, t_prev, nu, e_int, speed, x, xd, xdd, out);
@@ -996,11 +1007,12 @@ static PyGetSetDef sk_getset[] = {
 
 PyDoc_STRVAR(sk_doc,
 "SdreKernel(solver, depth, m_inv, lin, const, fin, quad, Q, Rinv, max_iter, tol, res_limit, k1, k2,\n"
-"           fin_max, min_speed)\n"
+"           fin_max, min_speed[, turn_sway])\n"
 "\n"
 "Compiled SdreHosmc.update of one subsystem (eqs. 16-19 and the super-twisting step), bit for bit.\n"
 "solver: the law's CareSolver (its _p, _warm and counters are used); m_inv (4), lin and const (2 nd),\n"
-"fin and quad (2), Q ((n+1)^2): flat row-major float sequences.");
+"fin and quad (2), Q ((n+1)^2): flat row-major float sequences; turn_sway (heading): the (k_r, kappa) of\n"
+"DesignModel.turn_sway that steer()'s heading_desired puts in v_d (default (0, 0): v_d = 0).");
 
 static PyTypeObject SdreKernelType = {
     PyVarObject_HEAD_INIT(NULL, 0)

@@ -83,6 +83,21 @@ class DesignModel:
         x0 = np.zeros(self.n)
         return self.sdc(x0, speed_m_s, quadratic=False)
 
+    def turn_sway(self) -> tuple[float, float]:
+        """(k_r, kappa) of the heading model's sway in a turn: v = k_r r + kappa r_dot / u.
+
+        Eq. (11) with the rudder taken from its yaw row leaves the sway as the zero dynamics of r:
+        v_dot = l_z v + c_r r + c_rd r_dot, l_z = a00 - b0 a10 / b1, c_r = a01 - b0 a11 / b1, c_rd = b0 / b1.
+        Held quasi-steady (v_dot = 0; l_z is -0.18 1/s at 1 m/s for the NPS AUV): v = -(c_r r + c_rd r_dot) / l_z.
+        A grows with u and b with u^2, so k_r = -c_r / l_z and kappa = -c_rd u / l_z do not depend on the speed."""
+        if self.subsystem is not Subsystem.HEADING:
+            raise ValueError("turn_sway is of the heading model")
+        a, b = self.linear(1.0)
+        b0, b1 = float(b[0, 0]), float(b[1, 0])
+        l_z = float(a[0, 0]) - b0 * float(a[1, 0]) / b1
+        c_r = float(a[0, 1]) - b0 * float(a[1, 1]) / b1
+        return -c_r / l_z, -(b0 / b1) / l_z
+
     def sdc(self, x: np.ndarray, speed_m_s: float, quadratic: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """State-dependent coefficients with f(x) = A(x) x + B(x) u exactly for this model:
         speed dependence of every coefficient, sin(theta)/theta in restoring and depth rate, |v| v drag."""

@@ -51,9 +51,19 @@ def reference_step_floats(y: float, y_dot: float, y_ddot: float, target: float, 
     return wrap_pi(y) if angular else y, y_dot, acc, jerk
 
 
-def heading_desired(s: RefState) -> tuple[np.ndarray, np.ndarray]:
-    """x_d = [v_d, r_d, psi_d] = [0, psi_dot, psi] and its derivative."""
-    return np.array([0.0, s.y_dot, s.y]), np.array([0.0, s.y_ddot, s.y_dot])
+def heading_desired(s: RefState, speed_m_s: float, min_speed_m_s: float,
+                    turn_sway: tuple[float, float] = (0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+    """x_d = [v_d, r_d, psi_d] = [k_r psi_dot + kappa psi_ddot / u, psi_dot, psi] and its derivative
+    [0, psi_ddot, psi_dot], u = max(speed, min_speed).
+
+    turn_sway = (k_r, kappa) of DesignModel.turn_sway: the sway that the design model carries in the reference's
+    turn (quasi-steady, so its derivative is 0 and x_d_dot - A x_d lies in B's range: the feed-forward of eq. (7)
+    and of SDRE-HOSMC is then the model's turning rudder). With (0, 0), the paper's v_d = 0, a turn's sway is a
+    tracking error: at 1 m/s a 1 deg/s turn takes 4.6 deg of rudder, and the feed-forward gave 0.5 deg of it
+    (the rest came from the feedback, 2-4 deg behind the reference)."""
+    k_r, kappa = turn_sway
+    v_d = k_r * s.y_dot + kappa * s.y_ddot / max(speed_m_s, min_speed_m_s) if (k_r != 0.0 or kappa != 0.0) else 0.0
+    return np.array([v_d, s.y_dot, s.y]), np.array([0.0, s.y_ddot, s.y_dot])
 
 
 def depth_desired(s: RefState, speed_m_s: float, min_speed_m_s: float) -> tuple[np.ndarray, np.ndarray]:

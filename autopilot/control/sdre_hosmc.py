@@ -102,10 +102,12 @@ class SdreHosmc:
         if s.kernel != "c" or not hasattr(_ckernel, "SdreKernel") or s.m != 1 or not numpy_products_as_kernel():
             return None
         c = self.model._c
+        depth = self.model.subsystem is Subsystem.DEPTH
         return _ckernel.SdreKernel(
-            s, self.model.subsystem is Subsystem.DEPTH, c.m_inv.ravel().tolist(), c.lin.ravel().tolist(),
+            s, depth, c.m_inv.ravel().tolist(), c.lin.ravel().tolist(),
             c.const.ravel().tolist(), c.fin.tolist(), c.quad.tolist(), s.q.ravel().tolist(), float(s._rinv[0, 0]),
-            s._max_iter, s._tol, s._res_limit, self.k1, self.k2, self.fin_max, self.min_speed)
+            s._max_iter, s._tol, s._res_limit, self.k1, self.k2, self.fin_max, self.min_speed,
+            None if depth else self.model.turn_sway())
 
     @property
     def compiled(self) -> bool:
