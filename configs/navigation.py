@@ -91,6 +91,8 @@ def load_navigation(path: Path | str = DEFAULT_NAVIGATION) -> NavigationConfig:
         "position_accel_m_s2_sqrt_s": d.number("position_accel_m_s2_sqrt_s", 0.0, 10.0),
         "heading_accel_rad_s2_sqrt_s": d.number("heading_accel_deg_s2_sqrt_s", 0.0, 100.0) * deg,
         "heading_rate_tau_s": d.number("heading_rate_tau_s", 0.0, 3600.0),
+        "heading_still_accel_rad_s2_sqrt_s": d.number("heading_still_accel_deg_s2_sqrt_s", 0.0, 100.0) * deg,
+        "heading_switch_prob": d.number("heading_switch_prob", 1e-6, 0.5),
         "initial_position_rate_sigma_m_s": d.number("initial_position_rate_sigma_m_s", 0.0, 10.0),
         "initial_heading_rate_sigma_rad_s": d.number("initial_heading_rate_sigma_deg_s", 0.0, 100.0) * deg,
         "position_rate_m_s": d.number("position_rate_m_s", 0.0, 10.0),

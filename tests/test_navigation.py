@@ -24,7 +24,7 @@ import pytest
 from autopilot.nav import (DockEstimator, DockParams, EkfParams, LblEkf, body_to_ned, trilaterate,
                            usbl_relative, water_speed_from_rpm)
 from configs.navigation import DEFAULT_NAVIGATION, load_navigation
-from configs.schema import ConfigError
+from configs.schema import CONFIG_DIR, ConfigError
 
 C = 1500.0
 BEACONS = np.array([[0.0, 0.0, 50.0], [350.0, -100.0, 45.0], [150.0, 300.0, 55.0]])
@@ -665,6 +665,39 @@ def test_dock_filter_tracks_the_wander_better_than_the_latest_report():
     assert stats["filter"][1] < stats["latest"][1] and stats["filter"][0] < stats["latest"][0] + 0.02
     assert stats["filter"][0] < 0.5 and stats["filter"][1] < 1.5
     assert min(stats["filter"][2:]) > 0.95 and min(stats["latest"][2:]) > 0.95
+
+
+def test_dock_heading_multiple_model_stills_a_fixed_dock_and_follows_a_turning_one():
+    """The dock's heading is an interacting multiple model (a wandering and a still dock): a seabed dock's
+    heading averages the reports' noise down (the wandering model alone chases it with a rate), a turning
+    dock stays with the wandering model and is followed as well as before."""
+    from configs.scenario import load_scenario
+    from sitl.dock import DockPlatform
+
+    nav = load_navigation().dock
+    for path, still_wins in ((CONFIG_DIR / "scenarios" / "fixed_dock.toml", True), (None, False)):
+        sc = load_scenario(path) if path else load_scenario()
+        rms = {}
+        for still in (0.0, nav["heading_still_accel_rad_s2_sqrt_s"]):
+            dock = DockPlatform(sc.dock, np.random.default_rng(47))
+            est = DockEstimator(DockParams(**{**nav, "heading_still_accel_rad_s2_sqrt_s": still}))
+            he = []
+            for k in range(int(1500 / 0.5)):
+                t = 0.5 * k
+                s = dock.update(t, (0.0, 0.0, 8.0))
+                _feed_report(est, s.report)
+                if t > 100.0:
+                    e = est.estimate(t)
+                    he.append((e.heading_rad - s.pose.heading_rad + math.pi) % (2 * math.pi) - math.pi)
+            rms[still > 0.0] = math.degrees(float(np.sqrt(np.mean(np.square(he)))))
+            if still > 0.0:
+                mu_still = est._ch[2].mu[1]
+        print(f"{path and path.name or 'dock.toml'}: heading rms {rms[False]:.2f} deg alone, {rms[True]:.2f} IMM; "
+              f"P(still) {mu_still:.3f}")
+        if still_wins:
+            assert mu_still > 0.9 and rms[True] < 0.5 * rms[False]
+        else:
+            assert mu_still < 0.5 and rms[True] < 1.05 * rms[False]
 
 
 # ---------------------------------------------------------------------------------------------- helpers, config

@@ -16,7 +16,11 @@ about 1 s later). The dock wanders slowly (the simulator: +-1 m and +-20 deg, pe
   swings back and forth (the simulator: sinusoids of 150-600 s) does not keep its rate, and a rate carried on
   unchanged over lost reports takes the axis far off: over sweep seeds 1-3 with 30 % of the reports lost, the
   heading error is 1.62 deg rms (16.6 deg at most) with tau = 30 s against 1.85 (26.4) with a constant rate;
-  0.89 against 0.93 deg rms with no report lost.
+  0.89 against 0.93 deg rms with no report lost. The heading channel is an interacting multiple model
+  (_ImmHeading) of that wandering dock and of one that stands still (heading_still_accel_rad_s2_sqrt_s, 0:
+  off): a seabed or moored dock does not turn, and the wandering model alone made a rate out of the reports'
+  noise (0.72 deg rms of heading error on a fixed dock, up to 2-3 deg between two reports; 0.21 with the
+  still model).
 
 The node positions reported with the latest report are moved by the estimated position change since that
 report (the nodes follow the dock's drift, not its yaw).
@@ -59,6 +63,10 @@ class DockParams:
     position_accel_m_s2_sqrt_s: float = 0.003  # filter: white acceleration density of the drift
     heading_accel_rad_s2_sqrt_s: float = math.radians(0.06)  # filter: of the heading wander
     heading_rate_tau_s: float = 30.0  # filter: correlation time of the heading rate (0: a constant rate)
+    # filter: an interacting multiple model of the heading: the wandering model above and a still one (a moored
+    # or seabed dock that does not turn) with this white acceleration; 0 = the wandering model alone
+    heading_still_accel_rad_s2_sqrt_s: float = math.radians(0.0005)
+    heading_switch_prob: float = 0.02  # filter: probability per report that the dock changes model
     initial_position_rate_sigma_m_s: float = 0.02  # filter: rate sigma at the first report
     initial_heading_rate_sigma_rad_s: float = math.radians(0.5)
     position_rate_m_s: float = 0.03  # latest: assumed bound of the drift speed
@@ -77,6 +85,8 @@ class DockParams:
             v = getattr(self, f.name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise ValueError(f"DockParams.{f.name} must be a finite number >= 0, got {v!r}")
+        if not 0.0 < self.heading_switch_prob < 1.0:
+            raise ValueError(f"DockParams.heading_switch_prob must be in (0, 1), got {self.heading_switch_prob!r}")
 
 
 @dataclass(frozen=True)
@@ -188,6 +198,72 @@ class _CvChannel:
         self.x, self.P, self.t = x, 0.5 * (P + P.T), t
 
 
+_STILL_TAU_S = 1e-3  # the still model's rate decays at once: its heading does not integrate a rate
+
+
+class _ImmHeading:
+    """The dock's heading as an interacting multiple model (Blom and Bar-Shalom 1988; Bar-Shalom, Li and
+    Kirubarajan 2001, ch. 11.6) of two angular _CvChannel: models[0] wanders (the Gauss-Markov rate), models[1]
+    stands still (tiny process noise, no rate). At each report: the models' estimates mixed by the switch
+    probabilities, each updated, their probabilities weighted by the report's likelihood under each. The
+    estimate is the probability-weighted mixture. A dock that does not turn is soon the still model's (its
+    heading then averages the reports' noise down instead of chasing it with a rate: over sweep seeds 1-3 of
+    the fixed-dock family 0.21 deg rms against 0.72 with the wandering model alone); a wandering one stays the
+    wandering model's (0.87 against 0.88)."""
+
+    __slots__ = ("models", "mu", "p_switch")
+
+    def __init__(self, models: tuple[_CvChannel, _CvChannel], p_switch: float) -> None:
+        self.models = models
+        self.mu = [0.5, 0.5]
+        self.p_switch = p_switch
+
+    @property
+    def t(self) -> float:
+        return self.models[0].t
+
+    def update(self, t: float, z: float, sigma: float) -> None:
+        ps, (m0, m1), mu = self.p_switch, self.models, self.mu
+        # mixing: model j starts from the mixture of both, weighted by P(i before | j now)
+        c = [(1.0 - ps) * mu[0] + ps * mu[1], ps * mu[0] + (1.0 - ps) * mu[1]]
+        xs, covs = (m0.x.copy(), m1.x.copy()), (m0.P.copy(), m1.P.copy())
+        for j, mj in enumerate(self.models):
+            w = [((1.0 - ps) if i == j else ps) * mu[i] / c[j] for i in range(2)]
+            ref = float(xs[j][0])
+            d = [np.array([wrap_pi(float(x[0]) - ref), float(x[1])]) for x in xs]
+            x0 = w[0] * d[0] + w[1] * d[1]
+            mj.P = (w[0] * (covs[0] + np.outer(d[0] - x0, d[0] - x0))
+                    + w[1] * (covs[1] + np.outer(d[1] - x0, d[1] - x0)))
+            mj.x = np.array([wrap_pi(ref + float(x0[0])), float(x0[1])])
+        like = []
+        for mj in self.models:
+            x, pm = mj.predicted(t)
+            y = wrap_pi(z - float(x[0]))
+            sv = float(pm[0, 0]) + sigma * sigma
+            like.append(math.exp(-0.5 * y * y / sv) / math.sqrt(sv))
+            mj.update(t, z, sigma)
+        w = [like[0] * c[0], like[1] * c[1]]
+        tot = w[0] + w[1]
+        # a report both models find impossible (a gross error) leaves the probabilities as mixed
+        self.mu = [w[0] / tot, w[1] / tot] if tot > 0.0 and math.isfinite(tot) else c
+
+    def predicted(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """The mixture's [heading, rate] and covariance at t."""
+        preds = [m.predicted(t) for m in self.models]
+        ref = float(preds[0][0][0])
+        d = [np.array([wrap_pi(float(x[0]) - ref), float(x[1])]) for x, _ in preds]
+        x = self.mu[0] * d[0] + self.mu[1] * d[1]
+        mu = self.mu
+        p = (mu[0] * (preds[0][1] + np.outer(d[0] - x, d[0] - x))
+             + mu[1] * (preds[1][1] + np.outer(d[1] - x, d[1] - x)))
+        return np.array([wrap_pi(ref + float(x[0])), float(x[1])]), p
+
+    def mix(self, h0: float, r0: float, h1: float, r1: float) -> tuple[float, float]:
+        """The mixture of the two models' (heading, rate) predictions on floats (pose() and estimate() both take
+        the mean from here, predicted() gives estimate() the covariance)."""
+        return wrap_pi(h0 + self.mu[1] * wrap_pi(h1 - h0)), self.mu[0] * r0 + self.mu[1] * r1
+
+
 @dataclass
 class _Report:
     t_valid: float
@@ -231,7 +307,7 @@ class DockEstimator:
             params = DockParams(**{**{f.name: getattr(params, f.name) for f in fields(params)}, **overrides})
         self.params = params
         self._latest: _Report | None = None
-        self._ch: list[_CvChannel] | None = None
+        self._ch: list | None = None  # north, east (_CvChannel), heading (_CvChannel or _ImmHeading)
         self.reports = 0
         self.rejected = 0
 
@@ -274,8 +350,7 @@ class DockEstimator:
             self._ch = [
                 _CvChannel(pos[0], sp, p.initial_position_rate_sigma_m_s, t, p.position_accel_m_s2_sqrt_s, False),
                 _CvChannel(pos[1], sp, p.initial_position_rate_sigma_m_s, t, p.position_accel_m_s2_sqrt_s, False),
-                _CvChannel(h, sh, p.initial_heading_rate_sigma_rad_s, t, p.heading_accel_rad_s2_sqrt_s, True,
-                           p.heading_rate_tau_s),
+                self._heading_channel(h, sh, t),
             ]
         else:
             self._ch[0].update(t, pos[0], sp)
@@ -283,6 +358,22 @@ class DockEstimator:
             self._ch[2].update(t, h, sh)
         self.reports += 1
         return True
+
+    def _heading_channel(self, h: float, sigma: float, t: float) -> _CvChannel | _ImmHeading:
+        p = self.params
+        wander = _CvChannel(h, sigma, p.initial_heading_rate_sigma_rad_s, t, p.heading_accel_rad_s2_sqrt_s, True,
+                            p.heading_rate_tau_s)
+        if p.heading_still_accel_rad_s2_sqrt_s <= 0.0:
+            return wander
+        still = _CvChannel(h, sigma, 0.0, t, p.heading_still_accel_rad_s2_sqrt_s, True, _STILL_TAU_S)
+        return _ImmHeading((wander, still), p.heading_switch_prob)
+
+    @staticmethod
+    def _heading_at(ch: _CvChannel, t: float) -> tuple[float, float]:
+        """(heading, rate) of one heading channel at t, on floats (f @ x as OpenBLAS's fused 2x2 product)."""
+        h0, h1 = ch.x.tolist()
+        g, a = ch.transition(t - ch.t)  # f = [[1, g], [0, a]]: (dt, 1) for a constant rate
+        return wrap_pi(h0 + g * h1), a * h1 + 0.0 * h0
 
     def estimate(self, t: float) -> DockEstimate | None:
         """The dock's pose at time t (None before the first report)."""
@@ -305,10 +396,12 @@ class DockEstimator:
             (xn, pn), (xe, pe), (xh, ph) = (c.predicted(t) for c in self._ch)
             pos = np.array([xn[0], xe[0], rep.position[2]])
             cov2 = np.diag([pn[0, 0], pe[0, 0]])
-            heading = wrap_pi(float(xh[0]))
+            heading, hrate = wrap_pi(float(xh[0])), float(xh[1])
+            chh = self._ch[2]
+            if isinstance(chh, _ImmHeading):  # the mixture's mean as pose() mixes it (the same floats)
+                heading, hrate = chh.mix(*self._heading_at(chh.models[0], t), *self._heading_at(chh.models[1], t))
             hs = math.sqrt(max(0.0, float(ph[0, 0])))
             rate = np.array([xn[1], xe[1], 0.0])
-            hrate = float(xh[1])
         cov = np.zeros((3, 3))
         cov[:2, :2] = cov2
         cov[2, 2] = p.depth_sigma_m ** 2
@@ -332,12 +425,14 @@ class DockEstimator:
             n0, e0, heading, rn, re, hrate = rp0, rp1, rep.heading, 0.0, 0.0, 0.0
         else:
             cn, ce, chh = self._ch
-            dn, de, dh = t - cn.t, t - ce.t, t - chh.t
-            (n0, n1), (e0, e1), (h0, h1) = cn.x.tolist(), ce.x.tolist(), chh.x.tolist()
+            dn, de = t - cn.t, t - ce.t
+            (n0, n1), (e0, e1) = cn.x.tolist(), ce.x.tolist()
             n0, rn = n0 + dn * n1, n1 + 0.0 * n0
             e0, re = e0 + de * e1, e1 + 0.0 * e0
-            g, a = chh.transition(dh)  # f = [[1, g], [0, a]]: (dh, 1) for a constant rate
-            heading, hrate = wrap_pi(h0 + g * h1), a * h1 + 0.0 * h0
+            if isinstance(chh, _ImmHeading):
+                heading, hrate = chh.mix(*self._heading_at(chh.models[0], t), *self._heading_at(chh.models[1], t))
+            else:
+                heading, hrate = self._heading_at(chh, t)
         nodes_ne = None if rep.nodes_ne is None else rep.nodes_ne + np.array((n0 - rp0, e0 - rp1))
         return DockPose(t - age, age, (n0, e0, rp2), heading, (rn, re), hrate, nodes_ne)
 
