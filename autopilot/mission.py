@@ -204,6 +204,12 @@ class Mission:
             else:
                 events.append(f"homing: no path to the moved approach point, keeping the plan ({plan.reason})")
             return
+        if not plan.turn_feasible and self.path is not None:
+            # the new plan's first leg needs a turn the vehicle cannot make from its pose without passing inside
+            # the safety radius (it is near an obstacle, heading past it on the plan it flies): keep flying that
+            # one, which it is on (sweep seed 2 plant #18 switched sides of obstacle 1 27 m from it and touched it)
+            events.append("homing: the new plan cannot be turned onto from the pose, keeping the plan")
+            return
         self.path = plan.waypoints
         self.homing_goal = goal
         self.los_state = LosState()

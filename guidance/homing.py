@@ -17,7 +17,7 @@ column i is x_centres[i].  Pure library: numpy and scipy only, no I/O.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Sequence, Union
 
 import numpy as np
@@ -421,6 +421,9 @@ class HomingPlan:
     cells_expanded: int
     grid_path_cells: int
     grid_path_xy: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 2)))
+    # False: plan_home_from_pose found no first turn from the pose that keeps the safety radius, and this is the
+    # plain plan from the start point (whose first leg may ask for a turn the vehicle cannot make there)
+    turn_feasible: bool = True
 
     @property
     def length_m(self) -> float:
@@ -594,7 +597,8 @@ def plan_home_from_pose(
     that remaining turn. The cheapest feasible candidate is returned, its waypoints the arc's points (about a
     quarter of the radius apart), the remaining turn's points, then the plan's from the end of its first leg
     (the leg re-aimed from where the turn ends, and checked again); when no candidate is feasible, the plain
-    plan_home from the start. theta = 0 with no remaining turn is plan_home's own plan."""
+    plan_home from the start, marked turn_feasible=False. theta = 0 with no remaining turn is plan_home's own
+    plan."""
     start = _finite_pair(start_xy, "start_xy")
     goal = _finite_pair(goal_xy, "goal_xy")
     h0 = float(start_heading_rad)
@@ -652,7 +656,7 @@ def plan_home_from_pose(
             full = np.vstack([arc[:-1], wps]) if th != 0.0 else np.asarray(wps)
             best = (cost, full, cells, centres, th)
     if best is None:
-        return plain
+        return replace(plain, turn_feasible=False)
     _, full, cells, centres, th = best
     if len(full) > 1 and obstacles:
         clr = float(segments_clearance(full[:-1], full[1:], obstacles).min())

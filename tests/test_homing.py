@@ -340,6 +340,48 @@ def test_mission_replans_homing_when_the_approach_point_moves_far_from_it_only()
     assert m.plans == 2 and m.phase is Phase.HOMING
 
 
+def test_plan_from_pose_marks_a_start_with_no_flyable_first_turn():
+    """Heading straight at an obstacle 12 m away, no turn at 25 m keeps the 10 m safety radius: the plain plan
+    comes back marked turn_feasible=False (a vehicle flying a plan keeps it rather than take this one)."""
+    from guidance.homing import plan_home_from_pose
+
+    start = (60.0 - 42.0, 50.0)  # 12 m from the surface of POSE_OBS[0], heading at its centre
+    plan = plan_home_from_pose(start, 0.0, (180.0, 20.0), POSE_OBS, POSE_WS, SAFETY, PARAMS, 25.0)
+    assert plan.found and not plan.turn_feasible
+    away = plan_home_from_pose(start, math.pi, (180.0, 20.0), POSE_OBS, POSE_WS, SAFETY, PARAMS, 25.0)
+    assert away.found and away.turn_feasible and "arc of" in away.reason
+
+
+def test_mission_keeps_its_plan_when_the_replan_cannot_be_turned_onto():
+    """A replan (the approach point moved with the dock's yaw) that the vehicle cannot turn onto from its pose
+    near an obstacle is not taken: the vehicle keeps the plan it is flying (sweep seed 2 plant #18 switched
+    sides of an obstacle 27 m from it, could not make the turn and touched it)."""
+    from autopilot.__main__ import mission_settings
+    from autopilot.mission import DockEstimate, Mission, Phase
+    from configs.autopilot import load_autopilot
+    from configs.docking import load_docking
+    from configs.homing import load_homing as _lh
+    from configs.los import load_los
+
+    objs = {"autopilot": load_autopilot(), "homing": _lh(), "docking": load_docking(), "los": load_los()}
+    obstacles = (Circle((-250.0, 0.0), 30.0),)
+    m = Mission(mission_settings(objs), obstacles)
+    nodes = np.array([[-150.0, -260.0], [-150.0, 260.0], [0.0, 0.0]])
+
+    def dock(h_deg: float, t: float) -> DockEstimate:
+        return DockEstimate((0.0, 0.0, 10.0), math.radians(h_deg), nodes, 2, t)
+
+    m.step(0.0, np.array([-400.0, 0.0]), 0.0, 1.5, dock(0.0, 0.0))
+    assert m.phase is Phase.HOMING and m.plans == 1
+    flown = m.path
+    events: list[str] = []
+    # 12 m from the obstacle's surface, heading at its centre, the approach point moved 17 m
+    out = m.step(10.0, np.array([-292.0, 0.0]), 0.0, 1.5, dock(10.0, 10.0))
+    events += out.events
+    assert m.plans == 2 and m.path is flown
+    assert any("cannot be turned onto from the pose, keeping the plan" in e for e in events)
+
+
 class _HeldPlanner:
     """An executor whose jobs run only when released: a plan that takes as long as the test wants."""
 
