@@ -272,6 +272,12 @@ class Mission:
             return None
         if abs(across) > m.abort_lateral_m:
             return f"the nose {across:+.2f} m off the axis {-along:.1f} m out"
+        if abs(across) > (-along - m.abort_align_m) * math.tan(m.terminal_max_intercept_rad):
+            # even the largest intercept would not have it on the axis abort_align_m before the entrance: it
+            # would come in across the axis, turning at the last moment (sweep seed 1 acoustics #12: 39 m off
+            # 32 m out after a vector-field path that did not reach the dock, entered at 23 deg and 0.9 m)
+            return (f"the nose {across:+.1f} m off the axis {-along:.1f} m out: more than a "
+                    f"{math.degrees(m.terminal_max_intercept_rad):.0f} deg intercept can take")
         err = wrap_pi(psi - dock.heading_rad)
         if abs(err) > m.abort_heading_rad:
             return f"heading {math.degrees(err):+.1f} deg off the axis {-along:.1f} m out"

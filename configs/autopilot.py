@@ -46,6 +46,9 @@ class MissionConfig:
     abort_commit_distance_m: float = 0.0  # ... until this close (then committed)
     abort_lateral_m: float = math.inf  # the nose this far off the axis (m) in that stretch: abort
     abort_heading_rad: float = math.inf  # or the heading this far off the axis
+    # or the nose farther off the axis than the largest terminal intercept can bring onto it this far before the
+    # entrance (inf: off)
+    abort_align_m: float = math.inf
     backoff_lateral_m: float = 30.0  # an aborted approach turns away until this far off the axis, then homes again
     terminal_pursuit_margin_m: float = math.inf  # the lookahead is at most the distance to go plus this (inf: off)
     wait_lookahead_m: float = 0.0  # waiting for the dock: the course this far ahead must clear the chart (0: off)
@@ -170,6 +173,7 @@ def load_autopilot(path: Path | str = DEFAULT_AUTOPILOT, data: dict | None = Non
         abort_commit_distance_m=ms.number("abort_commit_distance_m", 0.0, 200.0),
         abort_lateral_m=ms.number("abort_lateral_m", 0.01, 100.0),
         abort_heading_rad=math.radians(ms.number("abort_heading_deg", 0.1, 180.0)),
+        abort_align_m=ms.number("abort_align_m", 0.0, 100.0) if ms.has("abort_align_m") else math.inf,
         backoff_lateral_m=ms.number("backoff_lateral_m", 5.0, 500.0),
         terminal_pursuit_margin_m=(ms.number("terminal_pursuit_margin_m", 0.0, 500.0)
                                    if ms.has("terminal_pursuit_margin_m") else math.inf),

@@ -182,6 +182,28 @@ def test_an_approach_outside_the_funnel_is_aborted_backed_off_and_homed_again():
     assert late.phase is Phase.ARRIVED
 
 
+def test_an_approach_the_largest_intercept_cannot_bring_onto_the_axis_is_aborted():
+    """With the configuration's open funnel, the nose between the check and the commit distance farther off the
+    axis than terminal_max_intercept_deg brings onto it abort_align_m before the entrance aborts; an offset
+    that intercept can take does not."""
+    from autopilot.mission import DockEstimate, Phase
+
+    m = _mission()
+    mc = m.s.mission
+    assert math.isfinite(mc.abort_align_m) and mc.abort_lateral_m >= 100.0  # the funnel itself is open
+    nodes = np.array([[-150.0, -259.8], [-150.0, 259.8], [0.0, 0.0]])
+    dock = DockEstimate((0.0, 0.0, 10.0), 0.0, nodes, 2, 0.0)
+    d = 0.5 * (mc.abort_check_distance_m + mc.abort_commit_distance_m)
+    reach = (d - mc.abort_align_m) * math.tan(mc.terminal_max_intercept_rad)
+    m.phase, m.path = Phase.ARRIVED, np.array([[-100.0, 0.0], [0.0, 0.0]])
+    fine = m.step(0.0, np.array([-d - 2.65, reach - 1.0]), 0.0, 1.0, dock, nose_offset_m=2.65)
+    assert fine.phase is Phase.ARRIVED and not any("abort" in e for e in fine.events)
+    out = m.step(0.1, np.array([-d - 2.65, reach + 1.0]), 0.0, 1.0, dock, nose_offset_m=2.65)
+    assert any(e.startswith("docking abort (approach 1 of 3)") and "deg intercept can take" in e for e in out.events)
+    # already farther off the axis than the back-off goes: it homes again at once
+    assert reach + 1.0 > mc.backoff_lateral_m and out.phase is Phase.HOMING and m.approach == 2
+
+
 def test_a_failed_first_approach_is_retried_and_docks():
     """Sweep seed 2, variation 18 (a tuning seed): homing ends 45 m off the dock's axis, where the vector field
     has no docking path (the approach point moved with the dock's yaw after the last allowed homing replan).
