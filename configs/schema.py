@@ -18,6 +18,11 @@ class ConfigError(ValueError):
         self.problem = problem
         super().__init__(f"{self.path}: '{key}': {problem}")
 
+    def __reduce__(self) -> tuple:
+        # picklable with its own arguments: a campaign worker that meets a broken file reports this error,
+        # not a broken process pool (ValueError's pickling would call __init__ with the message alone)
+        return (type(self), (self.path, self.key, self.problem))
+
 
 def read_toml(path: Path | str) -> dict[str, Any]:
     """Parse a TOML file; a missing file or a syntax error becomes a ConfigError naming the file."""

@@ -71,3 +71,13 @@ def test_scaled_copy_for_uncertainty_studies(vehicle):
     assert vehicle.dim("Yv") == pytest.approx(-0.1 * vehicle.r(2))  # original untouched
     with pytest.raises(KeyError):
         vehicle.with_scaled_derivatives({"Yq": 2.0})
+
+
+def test_config_error_survives_pickling():
+    """A worker process (sweeps, campaigns) that meets a broken file sends the ConfigError back whole."""
+    import pickle
+
+    err = ConfigError("configs/x.toml", "mission.cruise_rpm", "must be in [0, 1500]")
+    back = pickle.loads(pickle.dumps(err))
+    assert type(back) is ConfigError and str(back) == str(err)
+    assert (back.path, back.key, back.problem) == (err.path, err.key, err.problem)
