@@ -196,6 +196,8 @@ class Autopilot:
                                     position_sigma_m=rep.position_sigma_m, heading_sigma_rad=rep.heading_sigma_rad,
                                     nodes=dict(rep.nodes), docking_node_id=rep.docking_node_id)
         for u in snap.usbl:
+            if u.sigma_dock_heading_rad > 0.0:  # the dock's compass with the fix
+                self.dock.update_heading(u.time_s, u.dock_heading_rad, u.sigma_dock_heading_rad)
             fix = self.dock.vehicle_from_usbl(u.time_s, u.range_m, u.bearing_rad, u.elevation_rad, u.sigma_range_m,
                                               u.sigma_bearing_rad, u.sigma_elevation_rad)
             if fix is not None:

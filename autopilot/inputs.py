@@ -2,6 +2,8 @@
 is HIL_SENSOR (its time_usec is the tick's time); everything that arrived before it belongs to that tick."""
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -46,6 +48,8 @@ class UsblMsg:
     sigma_range_m: float
     sigma_bearing_rad: float
     sigma_elevation_rad: float
+    dock_heading_rad: float = 0.0  # the dock's compass at the fix
+    sigma_dock_heading_rad: float = 0.0  # 0: no heading in the fix
 
 
 @dataclass
@@ -75,7 +79,7 @@ FIELDS: dict[str, tuple[str, ...]] = {
                          "time_usec", "dock_north", "dock_east", "dock_down", "docking_beacon_id",
                          "position_sigma_m", "heading_sigma_rad"),
     "AUV_DOCK_USBL": ("valid", "range_m", "time_usec", "bearing_rad", "elevation_rad", "sigma_range_m",
-                      "sigma_bearing_rad", "sigma_elevation_rad"),
+                      "sigma_bearing_rad", "sigma_elevation_rad", "dock_heading_rad", "sigma_dock_heading_rad"),
     "AUV_POSITION_FIX": ("time_usec", "north", "east", "sigma_m"),
     "HIL_SENSOR": ("time_usec",),
 }
@@ -144,9 +148,12 @@ class InputCollector:
             self._cur.rejected += 1
 
     def _usbl(self, vals: tuple) -> None:
-        valid, range_m, t_us, bearing, elevation, s_range, s_bearing, s_elevation = vals
+        valid, range_m, t_us, bearing, elevation, s_range, s_bearing, s_elevation, heading, s_heading = vals
         if valid and range_m == range_m and range_m > 0:
-            self._cur.usbl.append(UsblMsg(t_us * 1e-6, range_m, bearing, elevation, s_range, s_bearing, s_elevation))
+            if not (math.isfinite(heading) and math.isfinite(s_heading) and 0.0 < s_heading < math.pi):
+                heading, s_heading = 0.0, 0.0  # no usable heading: the fix without it
+            self._cur.usbl.append(UsblMsg(t_us * 1e-6, range_m, bearing, elevation, s_range, s_bearing, s_elevation,
+                                          heading, s_heading))
 
     def _position_fix(self, vals: tuple) -> None:
         t_us, north, east, sigma = vals

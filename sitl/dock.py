@@ -137,6 +137,8 @@ class UsblFix:
     range_sigma_m: float
     bearing_sigma_rad: float
     elevation_sigma_rad: float
+    dock_heading_rad: float = 0.0  # the dock's compass at the fix (it makes the bearing absolute)
+    dock_heading_sigma_rad: float = 0.0  # 0: no heading sent
 
 
 @fast_frozen_init
@@ -266,7 +268,7 @@ class DockPlatform:
 
     def _usbl(self, t: float, pose: DockPose, vehicle_pos_ned: object) -> UsblFix | None:
         u = self.config.usbl
-        z = self._usbl_noise.take(4)  # three noises and the dropout draw
+        z = self._usbl_noise.take(5)  # three noises, the dropout draw and the compass's noise
         if type(vehicle_pos_ned) is np.ndarray:
             v = vehicle_pos_ned[:3].tolist()  # type: ignore[index]
         else:
@@ -293,6 +295,8 @@ class DockPlatform:
             u.range_sigma_m,
             u.bearing_sigma_rad,
             u.elevation_sigma_rad,
+            (pose.heading_rad + self.config.report_heading_sigma_rad * z[4] + _PI) % _TWO_PI - _PI,
+            self.config.report_heading_sigma_rad,
         )
 
     def update(self, t: float, vehicle_pos_ned: object) -> DockStep:

@@ -78,7 +78,8 @@ def step_messages(mav: Any, s: Sensed, sound_speed_m_s: float, dock_id: int = 1,
     u = s.dock.usbl
     if u is not None:
         out.append(mav.auv_dock_usbl_encode(usec(u.time_s), u.range_m, u.bearing_rad, u.elevation_rad,
-                                            u.range_sigma_m, u.bearing_sigma_rad, u.elevation_sigma_rad, dock_id, 1))
+                                            u.range_sigma_m, u.bearing_sigma_rad, u.elevation_sigma_rad, dock_id, 1,
+                                            u.dock_heading_rad, u.dock_heading_sigma_rad))
     if s.position_fix is not None:
         n, e, sigma = s.position_fix
         out.append(mav.auv_position_fix_encode(t_us, n, e, sigma, 0))

@@ -31,7 +31,8 @@ EXPECTED = {
                                  "dock_north": "m", "dock_east": "m", "dock_down": "m", "dock_heading_rad": "rad",
                                  "position_sigma_m": "m", "heading_sigma_rad": "rad"}),
     "AUV_DOCK_USBL": (52103, {"time_usec": "us", "range_m": "m", "bearing_rad": "rad", "elevation_rad": "rad",
-                              "sigma_range_m": "m", "sigma_bearing_rad": "rad", "sigma_elevation_rad": "rad"}),
+                              "sigma_range_m": "m", "sigma_bearing_rad": "rad", "sigma_elevation_rad": "rad",
+                              "dock_heading_rad": "rad", "sigma_dock_heading_rad": "rad"}),
     "AUV_SIM_STATUS": (52104, {"time_usec": "us"}),
     "AUV_POSITION_FIX": (52105, {"time_usec": "us", "north": "m", "east": "m", "sigma_m": "m"}),
 }
@@ -53,7 +54,7 @@ def sample_messages(mav) -> list:
                                     count=3, docking_beacon_id=9, dock_id=1),
         mav.auv_dock_usbl_encode(time_usec=t, range_m=80.5, bearing_rad=0.75, elevation_rad=-0.125,
                                  sigma_range_m=0.25, sigma_bearing_rad=0.015625, sigma_elevation_rad=0.03125,
-                                 dock_id=1, valid=1),
+                                 dock_id=1, valid=1, dock_heading_rad=-1.25, sigma_dock_heading_rad=0.0078125),
         mav.auv_sim_status_encode(time_usec=t, step=6_172_839, late_commands=2, missed_commands=1,
                                   real_time_factor=37.5, lockstep=1),
         mav.auv_position_fix_encode(time_usec=t, north=-12.5, east=300.25, sigma_m=3.0, source=0),
@@ -219,6 +220,7 @@ def test_round_trip_every_dialect_message_over_udp(udp_pair, how):
     assert rx.auv_bad_packets == 0 and rx.sysid_state[42].messages["AUV_DVL"].vx == 1.5  # bookkeeping ran
     usbl = next(g for g in got if g.get_type() == "AUV_DOCK_USBL")
     assert (usbl.range_m, usbl.bearing_rad, usbl.elevation_rad) == (80.5, 0.75, -0.125)
+    assert (usbl.dock_heading_rad, usbl.sigma_dock_heading_rad) == (-1.25, 0.0078125)  # the extension fields
     beacons = next(g for g in got if g.get_type() == "AUV_DOCK_BEACONS")
     assert beacons.beacon_id[:beacons.count] == [7, 8, 9] and beacons.beacon_east == [1.0, 2.0, 3.0, 0.0]
     assert (beacons.dock_north, beacons.dock_heading_rad, beacons.docking_beacon_id) == (150.25, -2.5, 9)

@@ -700,6 +700,43 @@ def test_dock_heading_multiple_model_stills_a_fixed_dock_and_follows_a_turning_o
             assert mu_still < 0.5 and rms[True] < 1.05 * rms[False]
 
 
+def test_dock_heading_fixes_with_the_usbl_hold_a_turning_dock_between_reports():
+    """The dock's compass sent with each USBL fix (1 Hz) updates the heading between the 10 s reports: a dock
+    yawing at up to ~1 deg/s is followed to a fraction of a degree instead of degrees. Out-of-order or broken
+    heading fixes are counted and not used; a report older than the latest heading fix leaves the heading."""
+    from configs.scenario import load_scenario
+    from sitl.dock import DockPlatform
+
+    sc = load_scenario()
+    rms = {}
+    for with_fixes in (False, True):
+        dock = DockPlatform(sc.dock, np.random.default_rng(53), np.random.default_rng(54))
+        est = DockEstimator(DockParams(**load_navigation().dock))
+        he = []
+        for k in range(int(900 / 0.1)):
+            t = 0.1 * k
+            step = dock.update(t, (sc.dock.north_m - 30.0, sc.dock.east_m, 10.0))  # within the USBL's range
+            _feed_report(est, step.report)
+            if with_fixes and step.usbl is not None:
+                u = step.usbl
+                assert est.update_heading(u.time_s, u.dock_heading_rad, u.dock_heading_sigma_rad) == (est.reports > 0)
+            if t > 100.0 and k % 5 == 0:
+                e = est.estimate(t)
+                he.append((e.heading_rad - step.pose.heading_rad + math.pi) % (2 * math.pi) - math.pi)
+        rms[with_fixes] = math.degrees(float(np.sqrt(np.mean(np.square(he)))))
+    print(f"turning dock heading rms: reports only {rms[False]:.2f} deg, with 1 Hz USBL headings {rms[True]:.2f}")
+    assert rms[True] < 0.5 and rms[True] < 0.5 * rms[False]
+    n = est.heading_rejected
+    t_last = est._ch[2].t
+    assert not est.update_heading(t_last - 1.0, 0.0, 0.01) and not est.update_heading(t_last + 1.0, math.nan, 0.01)
+    assert not est.update_heading(t_last + 1.0, 0.0, 0.0) and est.heading_rejected == n + 3
+    assert est.update_heading(t_last + 1.0, 0.3, 0.01)
+    h = est.estimate(t_last + 1.0).heading_rad
+    rep = est._latest
+    assert est.update_report(t_last + 0.5, rep.position, -1.0, 0.3, 0.01)  # valid, older than the heading fix
+    assert est.estimate(t_last + 1.0).heading_rad == h
+
+
 # ---------------------------------------------------------------------------------------------- helpers, config
 
 

@@ -20,7 +20,8 @@ about 1 s later). The dock wanders slowly (the simulator: +-1 m and +-20 deg, pe
   (_ImmHeading) of that wandering dock and of one that stands still (heading_still_accel_rad_s2_sqrt_s, 0:
   off): a seabed or moored dock does not turn, and the wandering model alone made a rate out of the reports'
   noise (0.72 deg rms of heading error on a fixed dock, up to 2-3 deg between two reports; 0.21 with the
-  still model).
+  still model). Within the USBL's range the dock's compass comes with each fix (update_heading, 1 Hz) and
+  updates the heading channel between reports.
 
 The node positions reported with the latest report are moved by the estimated position change since that
 report (the nodes follow the dock's drift, not its yaw).
@@ -310,6 +311,8 @@ class DockEstimator:
         self._ch: list | None = None  # north, east (_CvChannel), heading (_CvChannel or _ImmHeading)
         self.reports = 0
         self.rejected = 0
+        self.heading_fixes = 0  # update_heading: used / not used
+        self.heading_rejected = 0
 
     def update_report(
         self,
@@ -355,8 +358,29 @@ class DockEstimator:
         else:
             self._ch[0].update(t, pos[0], sp)
             self._ch[1].update(t, pos[1], sp)
-            self._ch[2].update(t, h, sh)
+            if t > self._ch[2].t:  # (a heading fix of a USBL message may be newer than the report)
+                self._ch[2].update(t, h, sh)
         self.reports += 1
+        return True
+
+    def update_heading(self, measured_time_s: float, heading_rad: float, heading_sigma_rad: float) -> bool:
+        """A fix of the dock's heading alone, valid at measured_time_s: the dock's compass, sent with each USBL
+        fix (1 Hz within the USBL's range, where the 10 s reports leave the axis of a turning dock degrees off).
+        It updates the filter's heading channel between reports. Not used (False) before the first report, in
+        "latest" mode, out of order, or non-finite / a sigma <= 0 (counted in heading_rejected)."""
+        ch = self._ch
+        if ch is None or self.params.mode != "filter":
+            return False
+        try:
+            t, h, sh = float(measured_time_s), float(heading_rad), float(heading_sigma_rad)
+        except (TypeError, ValueError):
+            self.heading_rejected += 1
+            return False
+        if not (math.isfinite(t) and math.isfinite(h) and math.isfinite(sh) and sh > 0.0) or t <= ch[2].t:
+            self.heading_rejected += 1
+            return False
+        ch[2].update(t, wrap_pi(h), sh)
+        self.heading_fixes += 1
         return True
 
     def _heading_channel(self, h: float, sigma: float, t: float) -> _CvChannel | _ImmHeading:

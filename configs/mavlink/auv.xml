@@ -84,6 +84,9 @@
       <field type="float" name="sigma_elevation_rad" units="rad">Standard deviation (1 sigma) of elevation_rad (nominal).</field>
       <field type="uint8_t" name="dock_id">Identifier of the docking station that made the fix.</field>
       <field type="uint8_t" name="valid">1: the fix is valid. 0: no fix (the other fields are to be ignored).</field>
+      <extensions/>
+      <field type="float" name="dock_heading_rad" units="rad">The dock's axis heading (its compass, which makes the bearing absolute) at time_usec, from north, clockwise, [-pi, pi].</field>
+      <field type="float" name="sigma_dock_heading_rad" units="rad">Standard deviation (1 sigma) of dock_heading_rad; 0: no heading in this fix (a sender without the extension).</field>
     </message>
     <message id="52104" name="AUV_SIM_STATUS">
       <description>Status of the simulator (auv-sitl), sent to the autopilot at about 1 Hz so that a ground station can show it. Not a sensor: the autopilot must not use it for navigation or control.</description>
