@@ -3,7 +3,6 @@ is HIL_SENSOR (its time_usec is the tick's time); everything that arrived before
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass, field
 from typing import Any
 
