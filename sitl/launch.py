@@ -239,7 +239,8 @@ def run_once(opts: LaunchOptions, stop_flag: threading.Event | None = None,
     from configs.can import load_can_profile
 
     stop_flag = stop_flag or threading.Event()
-    out = Path(opts.out)
+    # absolute: the children run in the repository's root (cwd=ROOT), the user's --out is relative to theirs
+    out = Path(opts.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     for name in RUN_FILES:  # nothing of an earlier run in this folder may be reported as this one's
         (out / name).unlink(missing_ok=True)

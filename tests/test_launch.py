@@ -21,15 +21,17 @@ ROOT = Path(__file__).resolve().parents[1]
 PNGS = ("plan.png", "heading.png", "depth.png", "fins.png", "sliding.png", "lbl.png", "nav_error.png")
 
 
-def launch(args: list[str], timeout: float = 300) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "sitl.launch", "--progress", "lines", *args], cwd=ROOT,
+def launch(args: list[str], timeout: float = 300, cwd: Path = ROOT) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "sitl.launch", "--progress", "lines", *args], cwd=cwd,
                           capture_output=True, text=True, timeout=timeout)
 
 
 @pytest.fixture(scope="module")
 def docked_run(tmp_path_factory):
+    # launched from another folder with a relative --out, as a user does (the children run in the repository's
+    # root: the run folder must still be the user's)
     out = tmp_path_factory.mktemp("launch")
-    proc = launch(["--out", str(out)])
+    proc = launch(["--out", out.name], cwd=out.parent)
     return proc, out
 
 
