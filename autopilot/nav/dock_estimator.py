@@ -185,7 +185,16 @@ class _CvChannel:
         qm = q2 * np.array([[adt ** 3 / 3.0, dt * adt / 2.0], [dt * adt / 2.0, adt]])
         return f @ self.x, f @ self.P @ f.T + qm
 
-    def update(self, t: float, z: float, sigma: float) -> None:
+    def mean_at(self, t: float) -> tuple[float, float]:
+        """(value, rate) predicted at t on floats: f @ x as OpenBLAS's fused 2x2 product rounds it (x0 + g x1; the
+        second row adds 0 * x0), wrapped for an angle."""
+        x0, x1 = self.x.tolist()
+        g, a = self.transition(t - self.t)
+        v = x0 + g * x1
+        return wrap_pi(v) if self.angle else v, a * x1 + 0.0 * x0
+
+    def update(self, t: float, z: float, sigma: float) -> tuple[float, float]:
+        """The measurement z (sigma) at t; returns the innovation and its variance (y, S)."""
         x, P = self.predicted(t)
         y = z - x[0]
         if self.angle:
@@ -197,6 +206,7 @@ class _CvChannel:
         if self.angle:
             x[0] = wrap_pi(x[0])
         self.x, self.P, self.t = x, 0.5 * (P + P.T), t
+        return float(y), float(s)
 
 
 _STILL_TAU_S = 1e-3  # the still model's rate decays at once: its heading does not integrate a rate
@@ -238,11 +248,8 @@ class _ImmHeading:
             mj.x = np.array([wrap_pi(ref + float(x0[0])), float(x0[1])])
         like = []
         for mj in self.models:
-            x, pm = mj.predicted(t)
-            y = wrap_pi(z - float(x[0]))
-            sv = float(pm[0, 0]) + sigma * sigma
+            y, sv = mj.update(t, z, sigma)
             like.append(math.exp(-0.5 * y * y / sv) / math.sqrt(sv))
-            mj.update(t, z, sigma)
         w = [like[0] * c[0], like[1] * c[1]]
         tot = w[0] + w[1]
         # a report both models find impossible (a gross error) leaves the probabilities as mixed
@@ -259,9 +266,10 @@ class _ImmHeading:
              + mu[1] * (preds[1][1] + np.outer(d[1] - x, d[1] - x)))
         return np.array([wrap_pi(ref + float(x[0])), float(x[1])]), p
 
-    def mix(self, h0: float, r0: float, h1: float, r1: float) -> tuple[float, float]:
-        """The mixture of the two models' (heading, rate) predictions on floats (pose() and estimate() both take
-        the mean from here, predicted() gives estimate() the covariance)."""
+    def mean_at(self, t: float) -> tuple[float, float]:
+        """The mixture's (heading, rate) at t on floats (pose() and estimate() take the mean from here,
+        predicted() gives estimate() the covariance)."""
+        (h0, r0), (h1, r1) = self.models[0].mean_at(t), self.models[1].mean_at(t)
         return wrap_pi(h0 + self.mu[1] * wrap_pi(h1 - h0)), self.mu[0] * r0 + self.mu[1] * r1
 
 
@@ -392,13 +400,6 @@ class DockEstimator:
         still = _CvChannel(h, sigma, 0.0, t, p.heading_still_accel_rad_s2_sqrt_s, True, _STILL_TAU_S)
         return _ImmHeading((wander, still), p.heading_switch_prob)
 
-    @staticmethod
-    def _heading_at(ch: _CvChannel, t: float) -> tuple[float, float]:
-        """(heading, rate) of one heading channel at t, on floats (f @ x as OpenBLAS's fused 2x2 product)."""
-        h0, h1 = ch.x.tolist()
-        g, a = ch.transition(t - ch.t)  # f = [[1, g], [0, a]]: (dt, 1) for a constant rate
-        return wrap_pi(h0 + g * h1), a * h1 + 0.0 * h0
-
     def estimate(self, t: float) -> DockEstimate | None:
         """The dock's pose at time t (None before the first report)."""
         rep = self._latest
@@ -417,13 +418,10 @@ class DockEstimator:
             rate = np.zeros(3)
             hrate = 0.0
         else:
-            (xn, pn), (xe, pe), (xh, ph) = (c.predicted(t) for c in self._ch)
+            (xn, pn), (xe, pe), (_, ph) = (c.predicted(t) for c in self._ch)
             pos = np.array([xn[0], xe[0], rep.position[2]])
             cov2 = np.diag([pn[0, 0], pe[0, 0]])
-            heading, hrate = wrap_pi(float(xh[0])), float(xh[1])
-            chh = self._ch[2]
-            if isinstance(chh, _ImmHeading):  # the mixture's mean as pose() mixes it (the same floats)
-                heading, hrate = chh.mix(*self._heading_at(chh.models[0], t), *self._heading_at(chh.models[1], t))
+            heading, hrate = self._ch[2].mean_at(t)  # as pose() takes it (the same floats)
             hs = math.sqrt(max(0.0, float(ph[0, 0])))
             rate = np.array([xn[1], xe[1], 0.0])
         cov = np.zeros((3, 3))
@@ -449,14 +447,7 @@ class DockEstimator:
             n0, e0, heading, rn, re, hrate = rp0, rp1, rep.heading, 0.0, 0.0, 0.0
         else:
             cn, ce, chh = self._ch
-            dn, de = t - cn.t, t - ce.t
-            (n0, n1), (e0, e1) = cn.x.tolist(), ce.x.tolist()
-            n0, rn = n0 + dn * n1, n1 + 0.0 * n0
-            e0, re = e0 + de * e1, e1 + 0.0 * e0
-            if isinstance(chh, _ImmHeading):
-                heading, hrate = chh.mix(*self._heading_at(chh.models[0], t), *self._heading_at(chh.models[1], t))
-            else:
-                heading, hrate = self._heading_at(chh, t)
+            (n0, rn), (e0, re), (heading, hrate) = cn.mean_at(t), ce.mean_at(t), chh.mean_at(t)
         nodes_ne = None if rep.nodes_ne is None else rep.nodes_ne + np.array((n0 - rp0, e0 - rp1))
         return DockPose(t - age, age, (n0, e0, rp2), heading, (rn, re), hrate, nodes_ne)
 
