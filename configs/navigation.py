@@ -68,8 +68,9 @@ def load_navigation(path: Path | str = DEFAULT_NAVIGATION) -> NavigationConfig:
     ekf["init_w_max"] = init.number("w_max", 1.0, 100.0)
     ekf["init_max_outliers"] = init.integer("max_outliers", 0, 5)
     ekf["init_max_sigma_m"] = init.number("max_sigma_m", 0.01, 1e4)
-    ekf["reinit_after_s"] = init.number("reinit_after_s", 0.0, 3600.0)
+    ekf["reinit_window_s"] = init.number("reinit_window_s", 1.0, 600.0)
     ekf["reinit_min_rejected"] = init.integer("reinit_min_rejected", 1, 10000)
+    ekf["reinit_max_outliers"] = init.integer("reinit_max_outliers", 0, 10)
     init.finish()
 
     health = root.table("health")

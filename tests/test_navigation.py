@@ -457,41 +457,59 @@ def test_range_is_evaluated_at_the_two_way_travel_midpoint():
     assert np.max(np.abs(naive)) > 0.5
 
 
-def test_ekf_reinitialises_after_divergence():
-    params = EkfParams(reinit_after_s=20.0, reinit_min_rejected=6)
-    out = _drive(3, params, t_ranges=200.0, t_end=200.0)
-    ekf = out["ekf"]
-    assert ekf.reinits == 0
-    # a diverged filter: 60 m off with a confident covariance -> every range fails the gate
-    tr = _truth(3, 400.0)
-    ekf.x[:2] += 60.0
-    ekf.P[:2, :2] = np.eye(2) * 0.1
-    rs = [r for r in _ranges(tr, 3, 400.0) if r[0] > 200.0]
-    rng = np.random.default_rng(5)
-    ri = 0
-    t_reinit = last_accepted = None
-    ekf_last = ekf.last_range_time_s
-    for k in range(2001, 4000):
+def _continue(ekf: LblEkf, tr: dict, rs: list, t0: float, t1: float, seed: int = 5) -> list[tuple[float, object]]:
+    """Drive ekf from t0 to t1 on the truth tr and the ranges rs (no DVL); [(t, RangeResult)]."""
+    rng = np.random.default_rng(seed)
+    rs = [r for r in rs if r[0] > t0]
+    out, ri = [], 0
+    for k in range(round(t0 / TICK) + 1, round(t1 / TICK) + 1):
         t = k * TICK
-        j = int(round(t / tr["dt"]))
+        j = round(t / tr["dt"])
         ekf.predict(t, tr["psi"][j] + math.radians(0.5) * rng.standard_normal(), 1.5)
         while ri < len(rs) and rs[ri][0] <= t:
             _, tp, i, rm, _ = rs[ri]
             ri += 1
-            res = ekf.update_range(rm, 0.5, BEACONS[i], tr["depth"][j], tp, t, beacon_id=i)
-            if res.reason == "reinit" and t_reinit is None:
-                t_reinit, last_accepted = t, ekf_last
-            ekf_last = ekf.last_range_time_s
-        if t_reinit is not None and t > t_reinit + 30.0:
-            break
+            out.append((t, ekf.update_range(rm, 0.5, BEACONS[i], tr["depth"][j], tp, t, beacon_id=i)))
+    return out
+
+
+def test_ekf_reinitialises_after_divergence(nav_cfg):
+    out = _drive(3, EkfParams(**nav_cfg.ekf), t_ranges=200.0, t_end=200.0)
+    ekf = out["ekf"]
+    assert ekf.reinits == 0  # 600 s with 5 % gross outliers: the check never fired on a sound filter
+    # a diverged filter: its estimate 60 m off with a confident covariance -> every range fails the gate (set
+    # the way a wrong correction would, so that the dead reckoning of the ranges before it stays continuous)
+    tr = _truth(3, 400.0)
+    ekf._set_position(ekf.position + 60.0, np.eye(2) * 0.1)
+    res = _continue(ekf, tr, _ranges(tr, 3, 400.0), 200.0, 300.0)
+    t_reinit = next(t for t, r in res if r.reason == "reinit")
+    j = round(300.0 / tr["dt"])
     err = float(np.hypot(*(ekf.position - tr["pos"][j])))
-    print(f"diverged by 60 m at 200 s: re-initialised at {t_reinit:.1f} s ({t_reinit - last_accepted:.1f} s after "
-          f"the last accepted range), error {err:.2f} m 30 s later")
-    # (a 60 m shift across one beacon's line of sight leaves that beacon's ranges acceptable for a while)
-    assert ekf.reinits == 1 and t_reinit is not None and t_reinit - last_accepted < 20.0 + 4.0
+    print(f"diverged by 60 m at 200 s: re-initialised at {t_reinit:.1f} s, error {err:.2f} m at 300 s")
+    assert ekf.reinits == 1 and t_reinit - 200.0 < 10.0
     assert err < 2.0 and not ekf.lost()
     h = ekf.health()
     assert h.ranges_rejected == sum(h.rejected_by_reason.values()) and min(h.rejected_by_reason.values()) >= 0
+
+
+def test_ekf_recovers_from_a_prior_far_in_its_tail(nav_cfg):
+    """A start prior 18 m off (6 sigma of its 3 m) across beacon 1's line of sight: beacon 1's ranges pass
+    the gate, the two others' fail, and the accepted ones cannot correct the error (sweep fixed_dock s24#32,
+    a prior 3.7 sigma off, flew into an obstacle so). The check trilaterates the window and resets the filter."""
+    tr = _truth(4, 120.0)
+    ekf = LblEkf(EkfParams(**nav_cfg.ekf))
+    ekf.predict(0.0, tr["psi"][0], 1.5)
+    los = BEACONS[1, :2] - tr["pos"][0]
+    across = np.array([-los[1], los[0]]) / np.hypot(*los)
+    ekf.update_position(tr["pos"][0] + 18.0 * across, np.eye(2) * 9.0, 0.0)
+    res = _continue(ekf, tr, _ranges(tr, 4, 120.0), 0.0, 60.0)
+    passed = [i for i, (t, r) in enumerate(res) if r.accepted]
+    t_reinit = next(t for t, r in res if r.reason == "reinit")
+    j = round(60.0 / tr["dt"])
+    err = float(np.hypot(*(ekf.position - tr["pos"][j])))
+    print(f"prior 18 m off: {len(passed)} of {len(res)} ranges accepted, re-initialised at {t_reinit:.1f} s, "
+          f"error {err:.2f} m at 60 s")
+    assert len(passed) < len(res) and ekf.reinits == 1 and t_reinit < 10.0 and err < 2.0
 
 
 # ---------------------------------------------------------------------------------------------- against sitl

@@ -42,9 +42,16 @@ ping cycles combine while the vehicle moves. The covariance is the fit's, inflat
 uncertainty over the span of the ranges used. Before that, `initialised` is False. A USBL position fix also
 initialises the filter.
 
-Re-initialisation: if the filter has rejected at least reinit_min_rejected ranges in a row and accepted none
-for reinit_after_s although ranges keep coming, it has diverged with a small covariance (the gate then
-rejects everything); the buffered ranges are trilaterated again and, if consistent, reset the position.
+Re-initialisation: a filter that is confidently wrong (started from a position prior far in its tail, or
+diverged) rejects the ranges that would correct it, while ranges to beacons along its error's normal still
+pass; it never recovers by itself. So when, within reinit_window_s, at least reinit_min_rejected ranges failed
+the gate and more failed than passed, every range of that window (accepted or not; not an earlier fit's
+outliers) is trilaterated (up to reinit_max_outliers dropped) and, if the fit is good (>= 4 ranges kept,
+sigma <= init_max_sigma_m) and disagrees with the filter (d^2 of the difference over P + C_fit above
+position_gate), the position is reset to it (counted in `reinits`); a fit that agrees with the filter leaves it
+alone (the rejections were outliers). The ranges are combined by the motion between their midpoints and now,
+taken from the filter's position less every correction the ranges and fixes have made (what the dead
+reckoning alone moved), so that a correction between two ranges is not mistaken for motion.
 
 DVL: a valid sample (NED ground velocity) measures v_w + c, R = (sigma_dvl^2 + water_velocity_sigma_m_s^2) I,
 gated at dvl_gate (2 dof); after dvl_reset_count samples in a row fail the gate (the current, or the speed
@@ -161,8 +168,9 @@ class EkfParams:
     init_w_max: float = 4.0
     init_max_outliers: int = 1
     init_max_sigma_m: float = 10.0
-    reinit_after_s: float = 30.0
-    reinit_min_rejected: int = 6
+    reinit_window_s: float = 10.0
+    reinit_min_rejected: int = 4
+    reinit_max_outliers: int = 2
     # health
     health_window_s: float = 10.0
     max_silence_s: float = 30.0
@@ -173,11 +181,12 @@ class EkfParams:
             v = getattr(self, f.name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise ValueError(f"EkfParams.{f.name} must be a finite number >= 0, got {v!r}")
-        for name in ("init_max_outliers", "reinit_min_rejected", "dvl_reset_count"):
+        for name in ("init_max_outliers", "reinit_min_rejected", "reinit_max_outliers", "dvl_reset_count"):
             if not isinstance(getattr(self, name), int):
                 raise ValueError(f"EkfParams.{name} must be an integer")
         for name in ("sound_speed_m_s", "range_gate", "dvl_gate", "position_gate", "init_window_s",
-                     "health_window_s", "max_range_m", "max_range_age_s", "init_w_max", "range_sigma_floor_m"):
+                     "health_window_s", "max_range_m", "max_range_age_s", "init_w_max", "range_sigma_floor_m",
+                     "reinit_window_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"EkfParams.{name} must be > 0")
 
@@ -221,10 +230,11 @@ class _Buffered:
     beacon: np.ndarray  # (3,)
     depth_m: float
     t_mid: float
-    p_mid: np.ndarray  # (2,) the filter's (or dead-reckoned) position at t_mid, in the filter's frame
+    m_mid: np.ndarray  # (2,) the dead-reckoned position at t_mid: the filter's less the corrections so far
     rx_time_s: float
     used: bool = False  # accepted by the filter or consumed by a fit
     gated: bool = False  # counted as a gate rejection
+    outlier: bool = False  # dropped by a fit
 
 
 class LblEkf:
@@ -261,7 +271,8 @@ class LblEkf:
         self.current_resets = 0
         self._dvl_consecutive_rejected = 0
         self.input_faults = 0
-        self._consecutive_rejected = 0
+        self._gate_log: deque[tuple[float, bool]] = deque()  # (reception time, passed) of gated ranges
+        self._corr = np.zeros(2)  # sum of the position corrections by ranges, fixes and (re)initialisations
         self.range_seq = 0  # number of update_range calls; recent_ranges holds the latest ones
         self.recent_ranges: deque = deque(maxlen=256)
         self.last_fit: TrilaterationResult | None = None
@@ -363,14 +374,26 @@ class LblEkf:
         acc.append(t)
         while acc and acc[0] < t - self.params.health_window_s:
             acc.popleft()
-        self._consecutive_rejected = 0
 
-    def _kalman(self, h: np.ndarray, y: np.ndarray, r: np.ndarray) -> None:
-        """Joseph-form update with H (m, 4), innovation y (m,), R (m, m)."""
+    def _log_gate(self, t: float, passed: bool) -> tuple[int, int]:
+        """Record one gate outcome; (passed, failed) within reinit_window_s before t."""
+        log = self._gate_log
+        log.append((t, passed))
+        while log and log[0][0] < t - self.params.reinit_window_s:
+            log.popleft()
+        n_pass = sum(1 for _, ok in log if ok)
+        return n_pass, len(log) - n_pass
+
+    def _kalman(self, h: np.ndarray, y: np.ndarray, r: np.ndarray, *, correction: bool = False) -> None:
+        """Joseph-form update with H (m, 4), innovation y (m,), R (m, m). correction: a position measurement
+        (range, fix), whose position change is added to the corrections (not motion, for the dead reckoning)."""
         P = self.P
         s = h @ P @ h.T + r
         k = np.linalg.solve(s, h @ P).T  # P H^T S^-1 (S symmetric)
-        self.x += k @ y
+        dx = k @ y
+        self.x += dx
+        if correction:
+            self._corr += dx[:2]
         a = np.eye(4) - k @ h
         P = a @ P @ a.T + k @ r @ k.T
         self.P = 0.5 * (P + P.T)
@@ -431,7 +454,7 @@ class LblEkf:
         key = beacon_id if beacon_id is not None else tuple(np.round(b, 2))
         v = self._vw + self.x[2:]
         p_mid = self.x[:2] - v * back
-        self._buffer.append(_Buffered(key, rng, sig, b, depth, t_mid, p_mid, tr))
+        self._buffer.append(_Buffered(key, rng, sig, b, depth, t_mid, (self.x[:2] - self._corr) - v * back, tr))
         self._prune(self.t)
         if not self.initialised:
             return self._try_init(tr, self._buffer[-1])
@@ -451,16 +474,16 @@ class LblEkf:
         if d2 > p.range_gate:
             self._reject("gate")
             self._buffer[-1].gated = True
-            self._consecutive_rejected += 1
-            if (self._consecutive_rejected >= p.reinit_min_rejected
-                    and (self.last_range_time_s is None or tr - self.last_range_time_s > p.reinit_after_s)):
+            n_pass, n_fail = self._log_gate(tr, False)
+            if n_fail >= p.reinit_min_rejected and n_fail > n_pass:
                 used = self._reinit(tr, self._buffer[-1])
                 if used is not None:
                     return RangeResult(used, "reinit", y, d2)
             return RangeResult(False, "gate", y, d2)
-        self._kalman(h, np.array([y]), np.array([[r]]))
+        self._kalman(h, np.array([y]), np.array([[r]]), correction=True)
         self._buffer[-1].used = True
         self._accept_range(tr)
+        self._log_gate(tr, True)
         return RangeResult(True, "ok", y, d2)
 
     def update_dvl(self, velocity_ned: Sequence[float], sigma_m_s: float | None = None) -> bool:
@@ -541,7 +564,7 @@ class LblEkf:
         if d2 > p.position_gate:
             self.fixes_rejected += 1
             return False
-        self._kalman(h, y, c)
+        self._kalman(h, y, c, correction=True)
         self.fixes_accepted += 1
         self.last_fix_time_s = self.t
         return True
@@ -549,55 +572,63 @@ class LblEkf:
     # ------------------------------------------------------------------------------------------ init
 
     def _prune(self, t: float) -> None:
-        horizon = max(self.params.init_window_s, 1.0) + self.params.max_range_age_s
+        horizon = max(self.params.init_window_s, self.params.reinit_window_s, 1.0) + self.params.max_range_age_s
         buf = self._buffer
         while buf and buf[0].t_mid < t - horizon:
             buf.popleft()
 
     def _set_position(self, pos: np.ndarray, cov: np.ndarray) -> None:
+        self._corr += pos - self.x[:2]
         self.x[:2] = pos
         self.P[:2, :2] = cov
         self.P[:2, 2:] = 0.0
         self.P[2:, :2] = 0.0
         self.initialised = True
 
-    def _fit_window(self) -> tuple[TrilaterationResult | None, list[_Buffered], float]:
+    def _fit_window(self, reinit: bool = False) -> tuple[TrilaterationResult | None, list[_Buffered], float]:
+        """Trilaterate the buffered ranges for the position now. For the start: the ranges of init_window_s
+        not yet used; for a re-initialisation: every range of reinit_window_s but an earlier fit's outliers."""
         p = self.params
-        entries = [e for e in self._buffer if e.t_mid >= self.t - p.init_window_s and not e.used]
+        if reinit:
+            entries = [e for e in self._buffer if e.t_mid >= self.t - p.reinit_window_s and not e.outlier]
+        else:
+            entries = [e for e in self._buffer if e.t_mid >= self.t - p.init_window_s and not e.used]
         if len({e.key for e in entries}) < 3:
             return None, entries, 0.0
-        now = self.x[:2]
+        now = self.x[:2] - self._corr
         # each beacon shifted by the dead-reckoned motion from the range's midpoint to now
-        beacons = np.array([np.r_[e.beacon[:2] + (now - e.p_mid), e.beacon[2]] for e in entries])
+        beacons = np.array([np.r_[e.beacon[:2] + (now - e.m_mid), e.beacon[2]] for e in entries])
         # one depth for the fit: each range's own vertical offset is kept by adjusting the beacon depth
         depth = entries[-1].depth_m
         beacons[:, 2] += depth - np.array([e.depth_m for e in entries])
         sigmas = np.sqrt(np.array([e.sigma_m for e in entries]) ** 2 + p.beacon_position_sigma_m ** 2)
         fit = trilaterate([e.range_m for e in entries], beacons, depth, sigmas, beacon_ids=[e.key for e in entries],
-                          w_max=p.init_w_max, max_outliers=p.init_max_outliers)
+                          w_max=p.init_w_max, max_outliers=p.reinit_max_outliers if reinit else p.init_max_outliers)
         span = self.t - min(e.t_mid for e in entries)
         return fit, entries, span
 
-    def _adopt_fit(self, fit: TrilaterationResult, entries: list[_Buffered], span: float, t_rx: float) -> None:
+    def _fit_covariance(self, fit: TrilaterationResult, span: float) -> np.ndarray:
+        """The fit's covariance inflated by the dead reckoning's uncertainty over the span of its ranges."""
         p = self.params
-        cov = fit.covariance + (p.position_noise_m2_s * span) * np.eye(2) + span * span * self.P[2:, 2:]
-        shift = fit.position - self.x[:2]
-        self._set_position(fit.position, cov)
+        return fit.covariance + (p.position_noise_m2_s * span) * np.eye(2) + span * span * self.P[2:, 2:]
+
+    def _adopt_fit(self, fit: TrilaterationResult, entries: list[_Buffered], span: float, t_rx: float) -> None:
+        self._set_position(fit.position, self._fit_covariance(fit, span))
         self.last_fit = fit
-        for e in self._buffer:  # the buffered ranges move into the new frame (for a later re-initialisation)
-            e.p_mid = e.p_mid + shift
         for i, e in enumerate(entries):
             if fit.used[i]:
                 if e.gated:  # re-initialisation: a range the gate refused is the fit's now
                     self.ranges_rejected -= 1
                     self.rejected_by_reason["gate"] -= 1
                     e.gated = False
+                    self._accept_range(t_rx)
+                elif not e.used:
+                    self._accept_range(t_rx)
                 e.used = True
-                self._accept_range(t_rx)
             elif i in fit.outliers:
-                e.used = True
-                if not e.gated:
+                if not e.gated and not e.used:
                     self._reject("init_outlier")
+                e.used = e.outlier = True
 
     def _try_init(self, t_rx: float, new: _Buffered) -> RangeResult:
         fit, entries, span = self._fit_window()
@@ -611,12 +642,19 @@ class LblEkf:
         return RangeResult(used, "init" if used else "init_outlier", float(fit.residuals[i]), math.nan)
 
     def _reinit(self, t_rx: float, new: _Buffered) -> bool | None:
-        """Re-trilaterate the window; None if no consistent fit, else whether the new range is in it."""
-        fit, entries, span = self._fit_window()
-        if fit is None or not fit.ok or fit.sigma_m > self.params.init_max_sigma_m:
+        """Re-trilaterate the window: None if there is no good fit or it agrees with the filter, else (the
+        position reset to the fit) whether the new range is in it."""
+        p = self.params
+        fit, entries, span = self._fit_window(reinit=True)
+        if (fit is None or not fit.ok or fit.sigma_m > p.init_max_sigma_m or int(np.count_nonzero(fit.used)) < 4):
+            return None
+        diff = fit.position - self.x[:2]
+        d2 = float(diff @ np.linalg.solve(self.P[:2, :2] + self._fit_covariance(fit, span), diff))
+        if d2 <= p.position_gate:
             return None
         self._adopt_fit(fit, entries, span, t_rx)
         self.reinits += 1
+        self._gate_log.clear()
         i = next((k for k, e in enumerate(entries) if e is new), None)
         return i is not None and bool(fit.used[i])
 
