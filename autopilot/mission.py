@@ -100,6 +100,8 @@ class Mission:
         self.homing_plan_t = -math.inf
         self.planner = planner
         self._homing_job: tuple[Future, np.ndarray] | None = None  # a background plan and its goal
+        self._docking_path = False  # the path flown is a docking (vector-field) path, not homing's
+        self._holding = False  # on the last approach with no clear docking path: holding clear of the chart
         self.approach = 1  # the approach to the entrance now flown (1 + aborted ones)
         self._backoff_side = 1.0  # +1: turning away to the axis' starboard side, -1: to port
 
@@ -212,6 +214,7 @@ class Mission:
             return
         self.path = plan.waypoints
         self.homing_goal = goal
+        self._docking_path = False
         self.los_state = LosState()
         events.append(f"homing: {len(plan.waypoints)} waypoints, {plan.length_m:.0f} m, clearance "
                       f"{plan.min_clearance_m:.1f} m")
@@ -243,6 +246,7 @@ class Mission:
         if path.switch_index is not None and self.t_switch is None:
             self.t_switch = t + path.times[path.switch_index]  # when the plan reaches the valley
         self.path = pts
+        self._docking_path = True
         self.los_state = LosState(y_int=self.los_state.y_int)
         return True
 
@@ -290,6 +294,7 @@ class Mission:
         self._backoff_side = 1.0 if across >= 0.0 else -1.0
         self.phase = Phase.BACKOFF
         self.path = None
+        self._docking_path = False
         self.t_switch = None
         self.rel_fix = RelativeFixFilter(self._fix_params())
 
@@ -414,6 +419,9 @@ class Mission:
                                  s.mission.docking_rpm, self.phase, events=events, terminal=True)
         if self.phase is Phase.FAILED or self.path is None:
             return MissionOutput(psi, depth_d, rpm, self.phase, events=events)
+        if dock is None:  # no estimate of the dock (it is only ever None before the first report): keep clear
+            return MissionOutput(self._wait_heading(pos_ne, psi), depth_d, s.mission.docking_rpm, self.phase,
+                                 events=events, heading_rate_max_rad_s=self._homing_rate_max())
         px, py = float(pos_ne[0]), float(pos_ne[1])
         dist_dock = (float(np.hypot(px - dock.position_ned[0], py - dock.position_ned[1])) if dock is not None
                      else math.nan)
@@ -445,9 +453,24 @@ class Mission:
                     return MissionOutput(psi, depth_d, rpm, self.phase, events=events)
             else:
                 homing_out = out  # the step below is this one again (los_repeat)
+        if self.phase is Phase.DOCKING and not self._docking_path:
+            # the last approach, and no docking path clear of the chart from here: the path in hand is homing's,
+            # whose end says nothing about the dock (seed 23 #9 declared arrival 100 m out and touched an obstacle
+            # on its way in). Hold clear of the chart at docking speed, and plan again every replan period
+            if t - self.last_plan_t >= s.mission.replan_period_s:
+                self._plan_docking(t, pos_ne, psi, speed, dock, events)
+            if not self._docking_path:
+                if not self._holding:
+                    events.append("docking: no docking path clear of the chart on the last approach; holding clear "
+                                  "of it and planning again")
+                self._holding = True
+                return MissionOutput(self._wait_heading(pos_ne, psi), depth_d, s.mission.docking_rpm, self.phase,
+                                     events=events, heading_rate_max_rad_s=self._homing_rate_max())
+            self._holding = False
+        elif (self.phase is Phase.DOCKING and dock.time_s > self.plan_dock_time
+              and t - self.last_plan_t >= s.mission.replan_period_s):
+            self._plan_docking(t, pos_ne, psi, speed, dock, events)  # the nodes moved: replan from here
         if self.phase is Phase.DOCKING:
-            if dock.time_s > self.plan_dock_time and t - self.last_plan_t >= s.mission.replan_period_s:
-                self._plan_docking(t, pos_ne, psi, speed, dock, events)  # the nodes moved: replan from here
             depth_d = dock.position_ned[2]
             if dist_dock <= s.mission.slow_down_distance_m:
                 rpm = s.mission.docking_rpm

@@ -269,3 +269,49 @@ def test_waiting_for_the_dock_slows_down_and_turns_away_from_a_charted_obstacle(
     # nothing near: the heading is held
     m2 = _mission([Circle((0.0, 80.0), 5.0)])
     assert m2.step(0.0, np.array([0.0, 0.0]), 0.0, 1.5, None).psi_d_rad == 0.0
+
+
+def test_the_last_approach_without_a_clear_docking_path_holds_instead_of_arriving():
+    """On the last approach with the docking path refused (it passes a charted obstacle), the path in hand is
+    homing's: its end is not the dock. The mission holds clear of the chart at docking speed (never ARRIVED),
+    plans again every replan period, and flies the docking path once one is clear."""
+    from autopilot.mission import DockEstimate, Phase
+    from configs.scenario import CircleObstacle
+
+    nodes = np.array([[-150.0, -259.8], [-150.0, 259.8], [0.0, 0.0]])
+    dock = DockEstimate((0.0, 0.0, 10.0), 0.0, nodes, 2, 0.0)
+    free = _mission()
+    start = np.array([-100.0, 0.0])
+    assert free._plan_docking(0.0, start, 0.0, 1.0, dock, [])
+    mid = free.path[len(free.path) // 2]
+    m = _mission([CircleObstacle((float(mid[0]), float(mid[1]) + 12.0), 5.0)])
+    mc = m.s.mission
+    m.approach = mc.max_approaches
+    m.phase, m.path = Phase.HOMING, np.array([[-150.0, 0.0], [-100.0, 0.0]])
+    m.homing_goal = m.approach_point(dock)
+    out = m.step(0.0, start, 0.0, 1.0, dock)
+    assert out.phase is Phase.DOCKING and out.rpm == mc.docking_rpm
+    assert any("holding clear" in e for e in out.events) and not m._docking_path
+    for k in range(1, 30):  # the homing path's end is long passed: no arrival
+        out = m.step(0.5 * k, start + np.array([0.5 * k, 0.0]), 0.0, 1.0, dock)
+        assert out.phase is Phase.DOCKING and not any("end of the path" in e for e in out.events)
+    plans = m.plans
+    m.obstacles = ()  # the obstacle is no longer in the way (say the dock has moved): the next plan is flown
+    t = 15.0 + mc.replan_period_s
+    out = m.step(t, start + np.array([15.0, 0.0]), 0.0, 1.0, dock)
+    assert m.plans == plans + 1 and m._docking_path and out.phase is Phase.DOCKING and not m._holding
+
+
+def test_the_last_approach_after_refused_docking_paths_holds_and_docks_clear_of_the_chart():
+    """Sweep seed 23 variation 9 (nominal): homing ended where the vector field had no docking path, and the
+    re-home reached the approach point heading away from the dock, twice, where the field's turn-round loop
+    came 3.3 m from obstacle 3. On the last approach the mission took the end of homing's path for arrival 100 m
+    out and touched obstacle 3 on its way in; it now holds clear of the chart, plans again, and docks."""
+    from benchmarks.docking import attempts
+    from benchmarks.inproc import run_scenario, sweep_scenario
+
+    res = run_scenario(sweep_scenario(23, 9), truth=False)
+    assert res["docked"], res["detail"]
+    assert attempts(res) == 3
+    assert any("holding clear" in e for _, e in res["events"])
+    assert not any("end of the path reached" in e and t < 400.0 for t, e in res["events"])
