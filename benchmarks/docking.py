@@ -1,6 +1,6 @@
 """Docking robustness benchmark: the families of configs/scenarios/families.toml (the nominal sweep, plant
 deviations, a fixed dock with a cross current, poor acoustics, all together), N seeded variations each, in
-the in-process harness (benchmarks.inproc.run_many, the engine of `benchmarks.inproc --sweep`).
+the in-process harness (harness.engine.run_many, the engine of `auv-campaign` and `benchmarks.inproc --sweep`).
 
     python -m benchmarks.docking --runs 20 --seed 11 [--families nominal,all] [--jobs 2] [--json PATH]
                                  [--plot PATH]
@@ -22,45 +22,9 @@ from typing import Any, Sequence
 import numpy as np
 
 from benchmarks.common import write_json
-from benchmarks.inproc import Job, run_many
-from configs.schema import CONFIG_DIR, ConfigError, Table, read_toml
-
-DEFAULT_FAMILIES = CONFIG_DIR / "scenarios" / "families.toml"
-Z95 = 1.959963984540054
-
-
-def load_families(path: Path = DEFAULT_FAMILIES) -> dict[str, tuple[Path, Path]]:
-    """{family: (base scenario, sweep ranges)} from the families file, paths resolved from its folder."""
-    root = Table(read_toml(path), path)
-    fams = root.table("families")
-    out: dict[str, tuple[Path, Path]] = {}
-    for name in list(fams.data):
-        t = fams.table(name)
-        pair = (path.parent / t.string("scenario"), path.parent / t.string("sweep"))
-        for p, key in zip(pair, ("scenario", "sweep")):
-            if not p.is_file():
-                raise ConfigError(path, t.key(key), f"{p} not found")
-        out[name] = pair
-        t.finish()
-    fams.finish()
-    root.finish()
-    return out
-
-
-def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """Wilson score interval of a success rate k / n (95 % by default)."""
-    if n == 0:
-        return 0.0, 1.0
-    p = k / n
-    den = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1.0 - p) / n + z * z / (4 * n * n)) / den
-    return max(0.0, centre - half), min(1.0, centre + half)
-
-
-def attempts(res: dict) -> int:
-    """Approaches flown: one plus the aborted ones (the autopilot's 'abort' events)."""
-    return 1 + sum(1 for _, e in res.get("events", ()) if "abort" in str(e).lower())
+from harness.engine import run_many
+from harness.families import DEFAULT_FAMILIES, attempts, load_families, wilson
+from harness.inproc import Job
 
 
 def _stats(xs: Sequence[float]) -> dict[str, float]:
@@ -142,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=11, help="the sweep seed (tune on 1-3 only)")
     p.add_argument("--families", default=None, help="comma-separated family names (default: all)")
     p.add_argument("--families-file", type=Path, default=DEFAULT_FAMILIES)
-    p.add_argument("--jobs", type=int, default=2, choices=(1, 2), help="worker processes (at most 2)")
+    p.add_argument("--jobs", type=int, default=2, help="worker processes (more than 1: a Dask LocalCluster)")
     p.add_argument("--law", default=None, help="control law (default from configs/control.toml)")
     p.add_argument("--json", type=Path, default=None)
     p.add_argument("--plot", type=Path, default=None)

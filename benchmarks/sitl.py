@@ -3,7 +3,7 @@
 - physics_rtf: simulated seconds per wall second of the World (6-DOF model, current, LBL, sensors, dock,
   judge) stepped in one process without I/O, at the scenario's step (0.02 s);
 - lockstep_rtf: the same for the auv-sitl process in lockstep at 50 Hz against a minimal scripted peer
-  (sitl.scripted_peer) over real loopback sockets (MAVLink UDP and the loopback CAN bus).
+  (harness.scripted_peer) over real loopback sockets (MAVLink UDP and the loopback CAN bus).
 
     python -m benchmarks.sitl --json out/sitl.json
 """
@@ -47,7 +47,7 @@ def lockstep_rtf(sim_seconds: float = 120.0) -> dict:
     sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--sim-url", f"udpin:127.0.0.1:{sim_port}",
                              "--can-port", str(can_port), "--can-profile", "default", "--time-limit", str(sim_seconds),
                              "--quiet"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    peer = subprocess.Popen([sys.executable, "-m", "sitl.scripted_peer", "--sim-port", str(sim_port), "--can-port",
+    peer = subprocess.Popen([sys.executable, "-m", "harness.scripted_peer", "--sim-port", str(sim_port), "--can-port",
                              str(can_port), "--rudder-deg", "3", "--idle", "3"], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:

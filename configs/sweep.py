@@ -1,4 +1,4 @@
-"""Load and validate configs/scenarios/sweep.toml: the ranges of the seeded scenario sweep (sitl.variations),
+"""Load and validate configs/scenarios/sweep.toml: the ranges of the seeded scenario sweep (harness.variations),
 in SI units and radians."""
 from __future__ import annotations
 
@@ -139,3 +139,15 @@ def load_sweep(path: Path | str = DEFAULT_SWEEP) -> SweepRanges:
     for t in (st, cu, lb, dk, va, root):
         t.finish()
     return cfg
+
+
+def parse_vary(text: str) -> tuple[int, int]:
+    """(sweep seed, variation index) from "SEED,INDEX" (auv-launch and auv-sitl --vary); ValueError if not."""
+    try:
+        a, b = text.split(",")
+        seed, index = int(a), int(b)
+    except ValueError:
+        raise ValueError(f"--vary expects SEED,INDEX (two integers), got {text!r}") from None
+    if seed < 0 or index < 0:
+        raise ValueError("--vary SEED,INDEX must be non-negative")
+    return seed, index

@@ -27,8 +27,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--speedup", type=float, default=1.0, help="real-time mode: simulated s per wall s")
     ap.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     ap.add_argument("--time-limit", type=float, default=None, help="override the scenario's time limit (s)")
-    ap.add_argument("--vary", default=None, metavar="SEED,INDEX",
-                    help="run variation INDEX of sweep SEED of the scenario (sitl.variations.vary_scenario)")
     ap.add_argument("--command-timeout", type=float, default=2.0,
                     help="lockstep: wall seconds to wait for a command before stepping without it")
     ap.add_argument("--silence-stop", type=float, default=10.0, metavar="S",
@@ -44,12 +42,12 @@ def main(argv: list[str] | None = None) -> int:
     from sitl.app import SitlOptions, Stop, run
 
     try:
-        scenario = load_scenario(args.scenario)
-        if args.vary is not None:
-            from sitl.launch import parse_vary
-            from sitl.variations import vary_scenario
+        if Path(args.scenario).suffix == ".json":  # an effective scenario, as the launcher writes it
+            from configs.scenario_json import load_scenario_json
 
-            scenario = vary_scenario(scenario, *parse_vary(args.vary))
+            scenario = load_scenario_json(args.scenario)
+        else:
+            scenario = load_scenario(args.scenario)
         if args.seed is not None or args.time_limit is not None:
             run_cfg = scenario.run
             if args.seed is not None:

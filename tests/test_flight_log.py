@@ -13,7 +13,7 @@ from autopilot.core import Mode, TickOutput
 from autopilot.flight_log import SAMPLE_COLUMNS, FlightLog
 from autopilot.nav.ekf import RangeResult
 from autopilot.steering import SteeringOutput
-from sitl.report import read_flight_log
+from harness.report import read_flight_log
 
 
 class FakeEkf:

@@ -22,7 +22,7 @@ PNGS = ("plan.png", "heading.png", "depth.png", "fins.png", "sliding.png", "lbl.
 
 
 def launch(args: list[str], timeout: float = 300, cwd: Path = ROOT) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "sitl.launch", "--progress", "lines", *args], cwd=cwd,
+    return subprocess.run([sys.executable, "-m", "harness.launch_cli", "--progress", "lines", *args], cwd=cwd,
                           capture_output=True, text=True, timeout=timeout)
 
 
@@ -132,7 +132,7 @@ def test_sigint_stops_both_children_by_pid(tmp_path):
 
     gcs = open_link("udpin:127.0.0.1:0", source_system=254, source_component=190)
     url = f"udpout:127.0.0.1:{bound_port(gcs)}"
-    proc = subprocess.Popen([sys.executable, "-m", "sitl.launch", "--out", str(tmp_path), "--progress", "none",
+    proc = subprocess.Popen([sys.executable, "-m", "harness.launch_cli", "--out", str(tmp_path), "--progress", "none",
                              "--no-plots", "--gcs-out", url], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     beats = []
@@ -168,7 +168,7 @@ def test_sigint_stops_both_children_by_pid(tmp_path):
 
 def test_two_run_sweep(tmp_path):
     from configs.scenario import load_scenario
-    from sitl.variations import vary_scenario
+    from harness.variations import vary_scenario
 
     proc = launch(["--sweep", "2", "--seed", "1", "--jobs", "1", "--time-limit", "30", "--out", str(tmp_path),
                    "--no-plots"])

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from autopilot.nav.motion_filter import MotionFilter, MotionFilterParams
-from sitl.report import fin_activity, fin_activity_by_phase
+from harness.report import fin_activity, fin_activity_by_phase
 
 P = MotionFilterParams(heading_gain_1_s=0.5, pitch_gain_1_s=0.5, depth_gain_1_s=0.5, velocity_tau_s=0.5,
                        rate_tau_s=0.25, max_step_s=0.5)

@@ -23,7 +23,7 @@ from configs.schema import CONFIG_DIR, ConfigError
 from configs.sweep import load_sweep
 from sitl.dock import DockPlatform
 from sitl.lbl import LblNetwork
-from sitl.variations import vary_scenario
+from harness.variations import vary_scenario
 from sitl.vehicle.dynamics import SixDofModel, still_water
 from sitl.world import World
 
@@ -251,7 +251,7 @@ def test_turning_circle_of_the_nps_auv():
 
 def test_the_start_rule_keeps_a_hard_turn_clear(base):
     """Every start the nominal sweep draws leaves room for a hard turn to one side (sweep.toml [start])."""
-    from sitl.variations import _turn_ok
+    from harness.variations import _turn_ok
 
     r = load_sweep()
     assert r.start_turn_margin_m == 5.0 and r.start_reaction_s == 2.0
@@ -269,7 +269,7 @@ def test_worst_start_the_rule_allows_does_not_touch(base):
     """Nearest obstacle 0 the rule allows, heading straight for its centre at cruise speed, with only the
     position prior (no LBL fix yet): the vehicle turns away and no obstacle is touched in the first 90 s."""
     from benchmarks.inproc import run_scenario
-    from sitl.variations import _turn_ok
+    from harness.variations import _turn_ok
 
     r = load_sweep()
     cn, ce = base.obstacles[0].center

@@ -32,7 +32,7 @@ from drivers.fin_codec import (
 )
 from sitl.dock import DockReport, UsblFix
 from sitl.fin_node import FinNode
-from sitl.scripted_peer import hil_sensor_counter
+from harness.scripted_peer import hil_sensor_counter
 from sitl.sim_link import step_messages, step_packets, usec
 from sitl.world import World, truth_row
 

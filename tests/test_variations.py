@@ -1,4 +1,4 @@
-"""sitl.variations.vary_scenario and its ranges file configs/scenarios/sweep.toml (configs.sweep)."""
+"""harness.variations.vary_scenario and its ranges file configs/scenarios/sweep.toml (configs.sweep)."""
 from __future__ import annotations
 
 import math
@@ -10,7 +10,7 @@ import pytest
 from configs.scenario import load_scenario, ned_to_dock
 from configs.schema import ConfigError
 from configs.sweep import DEFAULT_SWEEP, load_sweep
-from sitl.variations import vary_scenario
+from harness.variations import vary_scenario
 
 
 @pytest.fixture(scope="module")
@@ -146,3 +146,26 @@ def test_loader_errors_name_file_and_key(tmp_path, old, new, key):
 def test_loader_missing_file(tmp_path):
     with pytest.raises(ConfigError, match="file not found"):
         load_sweep(tmp_path / "nope.toml")
+
+
+def test_an_effective_scenario_goes_to_the_simulator_as_json_exactly(tmp_path):
+    """The launcher computes the variation (the harness's) and writes RUN/scenario.json; auv-sitl reads it back
+    equal to the last bit (dataclass equality), for the default scenario and varied ones of every family."""
+    from configs.scenario import DEFAULT_SCENARIO, load_scenario
+    from configs.scenario_json import load_scenario_json, write_scenario_json
+    from configs.schema import ConfigError
+    from harness.families import load_families
+    from harness.inproc import sweep_scenario
+
+    fams = load_families()
+    cases = [load_scenario(DEFAULT_SCENARIO)] + [sweep_scenario(3, 5, *fams[f]) for f in fams]
+    for k, sc in enumerate(cases):
+        p = write_scenario_json(sc, tmp_path / f"s{k}.json")
+        assert load_scenario_json(p) == sc
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"format": "auv-scenario/1", "scenario": {"__class__": "Nope"}}')
+    with pytest.raises(ConfigError, match="unknown scenario class"):
+        load_scenario_json(bad)
+    bad.write_text("{not json")
+    with pytest.raises(ConfigError, match="cannot read"):
+        load_scenario_json(bad)

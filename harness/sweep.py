@@ -1,4 +1,4 @@
-"""`auv-launch --sweep N --seed S [--jobs J]`: N seeded variations of the scenario (sitl.variations: start pose,
+"""`auv-launch --sweep N --seed S [--jobs J]`: N seeded variations of the scenario (harness.variations: start pose,
 current, LBL noise and outliers, dock motion), each a full launched run (simulator and autopilot processes, its
 own ports and run folder OUT/run_000 ...), J at a time; then OUT/sweep.json and a table: the docking success
 rate, the entrance errors (mean and 95th percentile of their magnitudes) and the time to dock.
@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from sitl.launch import EXIT_INTERRUPTED, LaunchOptions, run_once
+from harness.launch import EXIT_INTERRUPTED, LaunchOptions, run_once
 
 ENTRANCE_KEYS = ("lateral_err_m", "vertical_err_m", "heading_err_deg", "speed_m_s")
 NO_CROSSING = ("obstacle", "platform", "time_limit")  # sitl.judge reasons without an entrance crossing
@@ -81,7 +81,7 @@ def run_sweep(base: LaunchOptions, n: int, sweep_seed: int, jobs: int, stop: thr
     130 when interrupted, 3 when a run could not be completed. A configuration error raises ConfigError."""
     stop = stop or threading.Event()
     from configs.autopilot import DEFAULT_AUTOPILOT, load_autopilot
-    from sitl.launch import effective_scenario
+    from harness.launch import effective_scenario
 
     load_autopilot(DEFAULT_AUTOPILOT)  # a configuration error is every run's: raise it once, before any run
     effective_scenario(replace(base, vary=(sweep_seed, 0)))

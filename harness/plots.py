@@ -8,7 +8,7 @@
   lbl.png        LBL range innovations by beacon, accepted and rejected
   nav_error.png  navigation error (estimate minus truth) and the filter's position sigma
 
-    python -m sitl.plots RUN_DIR [--scenario FILE]
+    python -m harness.plots RUN_DIR [--scenario FILE]
 """
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from configs.scenario import CircleObstacle, Scenario, load_scenario
-from sitl.report import read_flight_log, read_truth
+from harness.report import read_flight_log, read_truth
 
 
 def _plt():
@@ -204,7 +204,7 @@ def write_plots(run_dir: Path, scenario: Scenario | None = None) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m sitl.plots", description="PNGs of a run folder")
+    p = argparse.ArgumentParser(prog="python -m harness.plots", description="PNGs of a run folder")
     p.add_argument("run_dir", type=Path)
     p.add_argument("--scenario", type=Path, default=None, help="scenario for obstacles and nodes")
     args = p.parse_args(argv)

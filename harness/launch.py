@@ -8,10 +8,11 @@ time limit, a child gone or Ctrl-C) and writes the run folder:
   gcs.tlog, params.json, mission.json  the ground-station traffic and this run's own parameter / mission stores
   can.log                            every CAN frame, candump format (python-can), from a listening bus
   sitl.log, autopilot.log            the children's output
-  report.json, *.png                 sitl.report and sitl.plots
+  report.json, *.png                 harness.report and harness.plots
 
 Exit status: 0 exactly when the vehicle docked; 1 not docked; 2 bad arguments or configuration; 3 a child
-failed to start or died; 130 interrupted. `auv-launch --sweep N --seed S [--jobs J]` runs sitl.sweep.
+failed to start or died; 130 interrupted. `auv-launch --sweep N --seed S [--jobs J]` runs harness.sweep. The command
+line is harness.launch_cli.
 
 The autopilot gets its own ground-station link to the launcher (--gcs), the tlog, parameter and mission stores
 and the flight log in the run folder. AUV_LAUNCH_AUTOPILOT replaces the autopilot command (default
@@ -19,7 +20,6 @@ and the flight log in the run folder. AUV_LAUNCH_AUTOPILOT replaces the autopilo
 """
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
@@ -35,16 +35,19 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable
 
-from configs.scenario import DEFAULT_SCENARIO, Scenario, load_chart_obstacles, load_scenario
+from configs.modes import MODE_NAMES_BY_NUMBER
+from configs.scenario import (
+    DEFAULT_SCENARIO,
+    Scenario,
+    load_chart_obstacles,
+    load_scenario,
+)
 from configs.schema import ConfigError
-from drivers.can_bus import CanBusUnavailable
 
 ROOT = Path(__file__).resolve().parents[1]
 GCS_SYSTEM_ID, GCS_COMPONENT_ID = 255, 190  # a ground station's usual ids
-# HEARTBEAT custom_mode of the autopilot (ArduSub numbers where the meaning matches)
-CUSTOM_MODES = {19: "MANUAL", 2: "HOLD", 3: "AUTO", 6: "HOMING", 23: "DOCKING", 9: "SURFACE"}
 MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE = 400, 176
-RUN_FILES = ("sitl_result.json", "truth.npz", "autopilot.json", "flight.npz", "gcs.tlog", "can.log", "report.json",
+RUN_FILES = ("scenario.json", "sitl_result.json", "truth.npz", "autopilot.json", "flight.npz", "gcs.tlog", "can.log", "report.json",
              "launch.json", "sitl.log", "autopilot.log", "mavproxy.log", "mavproxy.tlog", "mavproxy.tlog.raw", "mav.parm")
 EXIT_DOCKED, EXIT_NOT_DOCKED, EXIT_USAGE, EXIT_CHILD, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
@@ -53,7 +56,8 @@ EXIT_DOCKED, EXIT_NOT_DOCKED, EXIT_USAGE, EXIT_CHILD, EXIT_INTERRUPTED = 0, 1, 2
 class LaunchOptions:
     scenario: Path = DEFAULT_SCENARIO
     out: Path = Path("out/run")
-    vary: tuple[int, int] | None = None  # (sweep seed, index): sitl.variations.vary_scenario
+    vary: tuple[int, int] | None = None  # (sweep seed, index): harness.variations.vary_scenario
+    sweep_ranges: Path | None = None  # the ranges of the variation (default configs/scenarios/sweep.toml)
     seed: int | None = None  # override the scenario's seed
     time_limit_s: float | None = None
     realtime: bool = False
@@ -85,13 +89,14 @@ def mavproxy_executable() -> str:
 
 
 def effective_scenario(opts: LaunchOptions) -> Scenario:
-    """The scenario the simulator will run: the file, the variation, the seed and time-limit overrides (the
-    same steps as auv-sitl's own, so plots and the chart check see what the simulator sees)."""
+    """The scenario the simulator will run (written to RUN/scenario.json for it): the file, the variation, the
+    seed and time-limit overrides."""
     sc = load_scenario(opts.scenario)
     if opts.vary is not None:
-        from sitl.variations import vary_scenario
+        from configs.sweep import DEFAULT_SWEEP, load_sweep
+        from harness.variations import vary_scenario
 
-        sc = vary_scenario(sc, opts.vary[0], opts.vary[1])
+        sc = vary_scenario(sc, opts.vary[0], opts.vary[1], load_sweep(opts.sweep_ranges or DEFAULT_SWEEP))
     run = sc.run
     if opts.seed is not None:
         run = replace(run, seed=opts.seed)
@@ -234,9 +239,9 @@ class Interrupted(Exception):
 def run_once(opts: LaunchOptions, stop_flag: threading.Event | None = None,
              echo: Callable[[str], None] = lambda s: print(s, flush=True)) -> tuple[int, dict]:
     """One launched mission; returns (exit status, report). stop_flag set from outside ends it early."""
+    from configs.can import load_can_profile
     from drivers.can_loopback import free_port as free_can_port
     from drivers.mavlink_link import bound_port, drain, free_udp_port, open_link
-    from configs.can import load_can_profile
 
     stop_flag = stop_flag or threading.Event()
     # absolute: the children run in the repository's root (cwd=ROOT), the user's --out is relative to theirs
@@ -247,6 +252,11 @@ def run_once(opts: LaunchOptions, stop_flag: threading.Event | None = None,
     for png in out.glob("*.png"):
         png.unlink()
     scenario = effective_scenario(opts)
+    # the simulator flies exactly this scenario (variation, seed and time limit applied here: the variations
+    # are the harness's, which the simulator does not import)
+    from configs.scenario_json import write_scenario_json
+
+    scenario_file = write_scenario_json(scenario, out / "scenario.json")
     ap_config = autopilot_config_for(scenario, out)
     mavproxy = mavproxy_executable() if opts.mavproxy else None
     sim_port, can_port = free_udp_port(), free_can_port()
@@ -308,17 +318,11 @@ def run_once(opts: LaunchOptions, stop_flag: threading.Event | None = None,
         children.append(Child("autopilot", ap_cmd, out / "autopilot.log", on_ap))
         if gcs is not None:  # arm and start AUTO before the simulator owns time, so nothing runs unarmed
             _arm_and_auto(gcs, drain, prog, children[0], stop_flag, timeout_s=20.0)
-        sitl_cmd = [sys.executable, "-m", "sitl", "--scenario", str(opts.scenario), "--sim-url",
+        sitl_cmd = [sys.executable, "-m", "sitl", "--scenario", str(scenario_file), "--sim-url",
                     f"udpin:127.0.0.1:{sim_port}", "--can-port", str(can_port), "--out", str(out),
                     "--connect-timeout", "60"]
         if opts.can_profile:
             sitl_cmd += ["--can-profile", opts.can_profile]
-        if opts.vary is not None:
-            sitl_cmd += ["--vary", f"{opts.vary[0]},{opts.vary[1]}"]
-        if opts.seed is not None:
-            sitl_cmd += ["--seed", str(opts.seed)]
-        if opts.time_limit_s is not None:
-            sitl_cmd += ["--time-limit", str(opts.time_limit_s)]
         if realtime:
             sitl_cmd += ["--realtime", "--speedup", str(opts.speedup)]
         launch["sitl_cmd"] = sitl_cmd
@@ -367,12 +371,12 @@ def run_once(opts: LaunchOptions, stop_flag: threading.Event | None = None,
         tail = next((c.tail for c in children if c.name == "sitl"), [])
         status, reason = EXIT_CHILD, reason or f"auv-sitl exited with status {sitl_rc}: " + " | ".join(tail[-3:])
     launch["reason"] = reason
-    from sitl.report import write_report
+    from harness.report import write_report
 
     (out / "launch.json").write_text(json.dumps(launch, indent=2, default=str))
     report = write_report(out, launch)
     if opts.plots and (out / "truth.npz").is_file():
-        from sitl.plots import write_plots
+        from harness.plots import write_plots
 
         try:
             report["plots"] = write_plots(out, scenario)
@@ -408,7 +412,7 @@ def _take(m, prog: Progress) -> None:
     t = m.get_type()
     if t == "HEARTBEAT" and m.get_srcComponent() == 1:
         prog.target = m.get_srcSystem()
-        prog.mode = CUSTOM_MODES.get(int(m.custom_mode), str(m.custom_mode))
+        prog.mode = MODE_NAMES_BY_NUMBER.get(int(m.custom_mode), str(m.custom_mode))
         prog.armed = bool(m.base_mode & 128)
         prog.source = "gcs"
     elif t == "ATTITUDE":
@@ -458,103 +462,3 @@ def _progress_printer(kind: str, echo: Callable[[str], None]) -> Callable[..., N
 
 
 # ------------------------------------------------------------------------------------------------ CLI
-
-def _summary(status: int, rep: dict, out: Path) -> str:
-    e = rep.get("entrance") or {}
-    ent = ""
-    if e:
-        ent = (f"; lateral {e['lateral_err_m']:+.2f} m, vertical {e['vertical_err_m']:+.2f} m, heading "
-               f"{e['heading_err_deg']:+.1f} deg, speed {e['speed_m_s']:.2f} m/s")
-    word = "DOCKED" if rep.get("docked") else "NOT DOCKED"
-    return f"{word} ({rep.get('reason')}) at t {rep.get('time_s', 0.0):.1f} s{ent}; run folder {out} (exit {status})"
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="auv-launch", description="Run a homing-and-docking mission: auv-sitl + "
-                                "auv-autopilot on loopback, a run folder with logs, report.json and plots; or a "
-                                "seeded sweep (--sweep N)")
-    p.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="scenario file (configs/scenarios/)")
-    mode = p.add_mutually_exclusive_group()
-    mode.add_argument("--realtime", action="store_true", help="run on the wall clock (default: lockstep)")
-    mode.add_argument("--speedup", type=float, default=None, metavar="N", help="real time, N simulated s per wall s")
-    p.add_argument("--gcs-out", action="append", default=[], metavar="URL",
-                   help="add a ground-station link to the autopilot (pymavlink string, e.g. udpout:127.0.0.1:14550)")
-    p.add_argument("--mavproxy", action="store_true", help="start MAVProxy on its own link, in the foreground")
-    p.add_argument("--can-profile", default=None, help="CAN profile (configs/can.toml)")
-    p.add_argument("--out", type=Path, default=None, help="run folder (default out/run; sweeps out/sweep)")
-    p.add_argument("--seed", type=int, default=None, help="scenario seed override; with --sweep the sweep seed")
-    p.add_argument("--time-limit", type=float, default=None, metavar="S", help="override the time limit (sim s)")
-    p.add_argument("--law", default=None, help="control law of the autopilot")
-    p.add_argument("--sweep", type=int, default=None, metavar="N", help="run N seeded variations (sitl.sweep)")
-    p.add_argument("--jobs", type=int, default=None, metavar="J", help="sweep: parallel runs (default: CPU count)")
-    p.add_argument("--vary", default=None, metavar="SEED,INDEX", help="run one variation of the scenario")
-    p.add_argument("--no-plots", action="store_true", help="skip the PNGs")
-    p.add_argument("--no-can-log", action="store_true", help="do not record the CAN bus")
-    p.add_argument("--progress", choices=("auto", "bar", "lines", "none"), default="auto")
-    return p
-
-
-def parse_vary(text: str) -> tuple[int, int]:
-    try:
-        a, b = text.split(",")
-        seed, index = int(a), int(b)
-    except ValueError:
-        raise ValueError(f"--vary expects SEED,INDEX (two integers), got {text!r}") from None
-    if seed < 0 or index < 0:
-        raise ValueError("--vary SEED,INDEX must be non-negative")
-    return seed, index
-
-
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    try:
-        if args.speedup is not None and not (math.isfinite(args.speedup) and args.speedup > 0):
-            raise ValueError("--speedup must be a positive number")
-        if args.time_limit is not None and not (math.isfinite(args.time_limit) and args.time_limit > 0):
-            raise ValueError("--time-limit must be a positive number of seconds")
-        vary = parse_vary(args.vary) if args.vary else None
-    except ValueError as exc:
-        print(f"auv-launch: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    stop = threading.Event()
-
-    def on_signal(signum, _frame):
-        stop.set()
-
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        if args.sweep is not None:
-            from sitl.sweep import run_sweep
-
-            if args.sweep <= 0 or (args.jobs is not None and args.jobs <= 0):
-                print("auv-launch: --sweep N and --jobs J must be positive", file=sys.stderr)
-                return EXIT_USAGE
-            base = LaunchOptions(scenario=args.scenario, out=args.out or Path("out/sweep"),
-                                 time_limit_s=args.time_limit, realtime=args.realtime, speedup=args.speedup or 1.0,
-                                 can_profile=args.can_profile, can_log=not args.no_can_log,
-                                 plots=not args.no_plots, law=args.law, progress="none")
-            try:
-                return run_sweep(base, args.sweep, args.seed if args.seed is not None else 1,
-                                 args.jobs or os.cpu_count() or 1, stop)
-            except (ConfigError, ValueError, ImportError) as exc:
-                print(f"auv-launch: {exc}", file=sys.stderr)
-                return EXIT_USAGE
-        opts = LaunchOptions(scenario=args.scenario, out=args.out or Path("out/run"), vary=vary, seed=args.seed,
-                             time_limit_s=args.time_limit, realtime=args.realtime, speedup=args.speedup or 1.0,
-                             gcs_out=args.gcs_out, mavproxy=args.mavproxy, can_profile=args.can_profile,
-                             can_log=not args.no_can_log, plots=not args.no_plots, law=args.law,
-                             progress=args.progress)
-        try:
-            status, rep = run_once(opts, stop)
-        except (ConfigError, ValueError, ImportError, CanBusUnavailable) as exc:
-            print(f"auv-launch: {exc}", file=sys.stderr)
-            return EXIT_USAGE
-        print(_summary(status, rep, opts.out), flush=True)
-        return status
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,7 +1,7 @@
 """The run report: report.json from the files of one run folder (sitl_result.json, autopilot.json, truth.npz
 and, when the autopilot wrote one, flight.npz). Reads files only: the simulator never imports the autopilot.
 
-    python -m sitl.report RUN_DIR        # (re)writes RUN_DIR/report.json and prints it
+    python -m harness.report RUN_DIR        # (re)writes RUN_DIR/report.json and prints it
 """
 from __future__ import annotations
 
@@ -230,7 +230,7 @@ def _nan_to_none(x: Any) -> Any:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 1:
-        print("usage: python -m sitl.report RUN_DIR", file=sys.stderr)
+        print("usage: python -m harness.report RUN_DIR", file=sys.stderr)
         return 2
     print(json.dumps(write_report(Path(argv[0])), indent=2, default=float))
     return 0

@@ -20,7 +20,13 @@ import can
 
 from configs.can import load_can_profile
 from drivers.can_bus import open_bus
-from drivers.fin_codec import COUNTER_MODULO, FIN_CMD_ID, FinCodec, FinCommand, next_counter
+from drivers.fin_codec import (
+    COUNTER_MODULO,
+    FIN_CMD_ID,
+    FinCodec,
+    FinCommand,
+    next_counter,
+)
 from drivers.mavlink_link import open_link
 
 try:  # pymavlink's CRC dependency, as drivers.mavlink_link uses it

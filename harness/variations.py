@@ -31,8 +31,16 @@ from dataclasses import replace
 
 import numpy as np
 
-from configs.scenario import (PLANT_GROUPS, BeaconConfig, DockConfig, LblConfig, PlantConfig, Scenario, dock_to_ned,
-                              ned_to_dock)
+from configs.scenario import (
+    PLANT_GROUPS,
+    BeaconConfig,
+    DockConfig,
+    LblConfig,
+    PlantConfig,
+    Scenario,
+    dock_to_ned,
+    ned_to_dock,
+)
 from configs.sweep import AcousticRanges, PlantRanges, SweepRanges, load_sweep
 from sitl.vehicle.turning import cached_hard_turn_track
 
