@@ -59,14 +59,12 @@ def run_pair(out: Path, *, sitl_args: Sequence[str] = (), ap_args: Sequence[str]
     case. `*_prefix` replaces [python, -m] for one side (e.g. a profiler)."""
     from drivers.can_loopback import free_port as free_can_port
     from drivers.mavlink_link import free_udp_port
+    from harness.pair import autopilot_command, sitl_command
 
     sim_port, can_port = free_udp_port(), free_can_port()
-    py = [sys.executable, "-m"]
-    sitl_cmd = list(sitl_prefix or py) + ["sitl", "--sim-url", f"udpin:127.0.0.1:{sim_port}", "--can-port",
-                                          str(can_port), "--out", str(out), "--quiet", *sitl_args]
-    ap_cmd = list(ap_prefix or py) + ["autopilot", "--sim-url", f"udpout:127.0.0.1:{sim_port}", "--can-port",
-                                      str(can_port), "--arm", "--mode", "AUTO", "--out", str(out), "--quiet",
-                                      "--idle-timeout", "2", "--no-state", "--gcs", gcs, *ap_args]
+    sitl_cmd = sitl_command(sim_port, can_port, out, "--quiet", *sitl_args, prefix=sitl_prefix)
+    ap_cmd = autopilot_command(sim_port, can_port, out, "--arm", "--mode", "AUTO", "--quiet", "--idle-timeout", "2",
+                               "--no-state", *ap_args, gcs=[gcs], prefix=ap_prefix or (sys.executable, "-m"))
     t0 = time.monotonic()
     sitl = subprocess.Popen(sitl_cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     ap = subprocess.Popen(ap_cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

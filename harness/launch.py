@@ -43,8 +43,9 @@ from configs.scenario import (
     load_scenario,
 )
 from configs.schema import ConfigError
+from harness.pair import ROOT, autopilot_base, sitl_command
+from harness.pair import autopilot_command as pair_autopilot_command
 
-ROOT = Path(__file__).resolve().parents[1]
 GCS_SYSTEM_ID, GCS_COMPONENT_ID = 255, 190  # a ground station's usual ids
 MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE = 400, 176
 RUN_FILES = ("scenario.json", "sitl_result.json", "truth.npz", "autopilot.json", "flight.npz", "gcs.tlog", "can.log", "report.json",
@@ -75,8 +76,8 @@ class LaunchOptions:
 # ------------------------------------------------------------------------------------------------ helpers
 
 def autopilot_command() -> list[str]:
-    env = os.environ.get("AUV_LAUNCH_AUTOPILOT")
-    return shlex.split(env) if env else [sys.executable, "-m", "autopilot"]
+    """The start of the autopilot's command line (harness.pair.autopilot_base)."""
+    return autopilot_base()
 
 
 def mavproxy_executable() -> str:
@@ -292,8 +293,7 @@ def run_once(opts: LaunchOptions, stop_flag: threading.Event | None = None,
     try:
         if opts.can_log:
             recorder = CanRecorder(profile, out / "can.log")
-        ap_cmd = autopilot_command() + ["--sim-url", f"udpout:127.0.0.1:{sim_port}", "--can-port", str(can_port),
-                                        "--out", str(out), "--idle-timeout", "5"]
+        ap_cmd = pair_autopilot_command(sim_port, can_port, out, "--idle-timeout", "5")
         if opts.can_profile:
             ap_cmd += ["--can-profile", opts.can_profile]
         if ap_config is not None:
@@ -318,9 +318,7 @@ def run_once(opts: LaunchOptions, stop_flag: threading.Event | None = None,
         children.append(Child("autopilot", ap_cmd, out / "autopilot.log", on_ap))
         if gcs is not None:  # arm and start AUTO before the simulator owns time, so nothing runs unarmed
             _arm_and_auto(gcs, drain, prog, children[0], stop_flag, timeout_s=20.0)
-        sitl_cmd = [sys.executable, "-m", "sitl", "--scenario", str(scenario_file), "--sim-url",
-                    f"udpin:127.0.0.1:{sim_port}", "--can-port", str(can_port), "--out", str(out),
-                    "--connect-timeout", "60"]
+        sitl_cmd = sitl_command(sim_port, can_port, out, "--scenario", str(scenario_file), "--connect-timeout", "60")
         if opts.can_profile:
             sitl_cmd += ["--can-profile", opts.can_profile]
         if realtime:

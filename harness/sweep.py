@@ -1,6 +1,7 @@
 """`auv-launch --sweep N --seed S [--jobs J]`: N seeded variations of the scenario (harness.variations: start pose,
 current, LBL noise and outliers, dock motion), each a full launched run (simulator and autopilot processes, its
-own ports and run folder OUT/run_000 ...), J at a time; then OUT/sweep.json and a table: the docking success
+own ports and run folder OUT/run_000 ...), J at a time as tasks of the campaign engine (harness.engine: a Dask
+LocalCluster); then OUT/sweep.json and a table: the docking success
 rate, the entrance errors (mean and 95th percentile of their magnitudes) and the time to dock.
 
 sweep.json: {"runs": N, "docked": k, "success_rate": k / N, "sweep_seed": S, "summary": {...},
@@ -8,10 +9,10 @@ sweep.json: {"runs": N, "docked": k, "success_rate": k / N, "sweep_seed": S, "su
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import threading
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -75,41 +76,85 @@ def table(results: list[dict], summary: dict) -> str:
     return "\n".join(rows)
 
 
+def launch_task(index: int, opts: LaunchOptions, cancel_event: str | None = None) -> tuple[int, int, dict]:
+    """One launched run of a sweep, as a task of the campaign engine (it runs where a worker runs it, and starts
+    the simulator and autopilot processes there): (index, exit status, report). cancel_event: the name of a
+    distributed.Event that, once set, ends the run early as Ctrl-C ends a single launch (a run not yet started
+    when it is set is not started: its report is {"started": False})."""
+    stop = threading.Event()
+    if cancel_event is not None:
+        from distributed import Event
+
+        ev = Event(cancel_event)
+        if ev.is_set():
+            return index, EXIT_INTERRUPTED, {"started": False}
+
+        def watch() -> None:
+            while not stop.is_set():
+                try:
+                    if ev.wait(timeout=0.5):
+                        stop.set()
+                except Exception:  # noqa: BLE001 - the scheduler gone: the run goes on, as a lone launch does
+                    return
+
+        threading.Thread(target=watch, daemon=True).start()
+    try:
+        status, rep = run_once(opts, stop, echo=lambda s: None)
+    except Exception as exc:  # noqa: BLE001 - one broken run is reported, the sweep goes on
+        status, rep = 3, {"docked": False, "reason": f"{type(exc).__name__}: {exc}"}
+    finally:
+        stop.set()
+    return index, status, rep
+
+
 def run_sweep(base: LaunchOptions, n: int, sweep_seed: int, jobs: int, stop: threading.Event | None = None,
               echo=lambda s: print(s, flush=True)) -> int:
-    """Run the sweep, write OUT/sweep.json, print the table. Exit 0 when every run completed (docked or not),
-    130 when interrupted, 3 when a run could not be completed. A configuration error raises ConfigError."""
+    """Run the sweep on the campaign engine (harness.engine: a Dask LocalCluster of `jobs` worker processes on
+    127.0.0.1, one launched run at a time each), write OUT/sweep.json, print the table. Exit 0 when every run
+    completed (docked or not), 130 when interrupted (`stop` set: the runs in flight end early, no new one
+    starts), 3 when a run could not be completed. A configuration error raises ConfigError."""
     stop = stop or threading.Event()
+    from distributed import Event, as_completed
+
     from configs.autopilot import DEFAULT_AUTOPILOT, load_autopilot
+    from harness.engine import cluster_client
     from harness.launch import effective_scenario
 
     load_autopilot(DEFAULT_AUTOPILOT)  # a configuration error is every run's: raise it once, before any run
     effective_scenario(replace(base, vary=(sweep_seed, 0)))
-    out = Path(base.out)
+    out = Path(base.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     jobs = max(1, min(jobs, n))
     results: list[dict | None] = [None] * n
-    lock = threading.Lock()
+    name = f"auv-sweep-cancel-{out}-{sweep_seed}"
+    with cluster_client(jobs) as client:
+        cancel = Event(name, client=client)
+        finished = threading.Event()
 
-    def one(i: int) -> None:
-        if stop.is_set():
-            return
-        run_dir = out / f"run_{i:03d}"
-        opts = replace(base, out=run_dir, vary=(sweep_seed, i), seed=None, progress="none", gcs_out=[],
-                       mavproxy=False)
-        try:
-            status, rep = run_once(opts, stop, echo=lambda s: None)
-        except Exception as exc:  # noqa: BLE001 - one broken run is reported, the sweep goes on
-            status, rep = 3, {"docked": False, "reason": f"{type(exc).__name__}: {exc}"}
-        e = _entry(i, status, rep, run_dir)
-        with lock:
+        def forward() -> None:  # Ctrl-C (the launcher's stop) reaches the runs in flight through the scheduler
+            while not finished.is_set():
+                if stop.wait(0.2):
+                    with contextlib.suppress(Exception):  # the cluster already closing
+                        cancel.set()
+                    return
+
+        threading.Thread(target=forward, daemon=True).start()
+        futures = []
+        for i in range(n):
+            opts = replace(base, out=out / f"run_{i:03d}", vary=(sweep_seed, i), seed=None, progress="none",
+                           gcs_out=[], mavproxy=False)
+            futures.append(client.submit(launch_task, i, opts, name, key=f"auv-sweep-{out}-{sweep_seed}-{i}",
+                                         pure=False))
+        for fut in as_completed(futures):
+            i, status, rep = fut.result()
+            if rep.get("started") is False:
+                continue  # cancelled before it started: not a run of the sweep
+            e = _entry(i, status, rep, out / f"run_{i:03d}")
             results[i] = e
             ent = e.get("entrance") or {}
             echo(f"run {i:3d}: {'DOCKED' if e['docked'] else 'miss  '} {e['reason']}"
                  + (f"  lateral {ent['lateral_err_m']:+.2f} m  t {e['time_s']:.1f} s" if ent else ""))
-
-    with ThreadPoolExecutor(max_workers=jobs) as pool:
-        list(pool.map(one, range(n)))
+        finished.set()
     done = [r for r in results if r is not None]
     summary = summarise(done)
     doc = {"runs": len(done), "docked": summary["docked"], "success_rate": summary["success_rate"],

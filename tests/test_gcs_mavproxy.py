@@ -20,6 +20,7 @@ from pymavlink import mavutil  # noqa: E402
 
 from drivers.can_loopback import free_port as free_can_port  # noqa: E402
 from drivers.mavlink_link import free_udp_port  # noqa: E402
+from harness.pair import sitl_command
 
 ROOT = Path(__file__).resolve().parents[1]
 MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).parent / "mavproxy.py")
@@ -47,12 +48,11 @@ def _kill(procs) -> None:
 
 
 def autopilot_cmd(out: Path, sim_port: int, can_port: int, gcs_urls: list[str], extra: list[str] | None = None):
-    cmd = [sys.executable, "-m", "autopilot", "--realtime", "--sim-url", f"udpout:127.0.0.1:{sim_port}",
-           "--can-port", str(can_port), "--out", str(out), "--tlog", str(out / "gcs.tlog"),
-           "--params", str(out / "params.json"), "--mission-store", str(out / "mission.json"), "--quiet"]
-    for u in gcs_urls:
-        cmd += ["--gcs", u]
-    return cmd + (extra or [])
+    from harness.pair import autopilot_command
+
+    return autopilot_command(sim_port, can_port, out, "--realtime", "--tlog", str(out / "gcs.tlog"), "--params",
+                             str(out / "params.json"), "--mission-store", str(out / "mission.json"), "--quiet",
+                             gcs=gcs_urls, prefix=(sys.executable, "-m")) + (extra or [])
 
 
 class Observer(threading.Thread):
@@ -86,8 +86,7 @@ def session(tmp_path_factory):
     sim_port, can_port, mp_port, obs_port = free_udp_port(), free_can_port(), free_udp_port(), free_udp_port()
     obs = Observer(obs_port)
     obs.start()
-    sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--sim-url", f"udpin:127.0.0.1:{sim_port}", "--can-port",
-                             str(can_port), "--realtime", "--time-limit", "900", "--quiet", "--out", str(out)],
+    sitl = subprocess.Popen(sitl_command(sim_port, can_port, out, "--realtime", "--time-limit", "900", "--quiet"),
                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     ap = subprocess.Popen(autopilot_cmd(out, sim_port, can_port, [f"udpout:127.0.0.1:{mp_port}",
                                                                   f"udpout:127.0.0.1:{obs_port}"]),

@@ -183,3 +183,46 @@ def test_two_run_sweep(tmp_path):
         assert res["time_s"] == pytest.approx(30.0, abs=0.05)
     assert sw["results"][0]["seed"] != sw["results"][1]["seed"]
     assert "docked 0 of 2 (0 %)" in proc.stdout
+
+
+def test_sigint_ends_a_sweep_on_the_engine_and_every_process_it_started(tmp_path):
+    """auv-launch --sweep runs its launches as tasks of the campaign engine (a Dask LocalCluster): Ctrl-C ends
+    the run in flight (its simulator and autopilot stopped by pid), starts no other, writes sweep.json and
+    exits 130; no process of the sweep's session is left."""
+    proc = subprocess.Popen([sys.executable, "-m", "harness.launch_cli", "--sweep", "3", "--jobs", "1", "--out",
+                             str(tmp_path), "--no-plots"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:  # the first run's simulator is stepping
+            log = tmp_path / "run_000" / "sitl.log"
+            times = re.findall(r"^t\s+([\d.]+) s", log.read_text(), re.M) if log.is_file() else []
+            if times and float(times[-1]) >= 20.0:
+                break
+            time.sleep(0.2)
+        else:
+            pytest.fail("the sweep's first run did not start")
+        os.kill(proc.pid, signal.SIGINT)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130, err
+    sw = json.loads((tmp_path / "sweep.json").read_text())
+    assert sw["requested_runs"] == 3 and sw["runs"] == 1 and sw["results"][0]["reason"] == "interrupted"
+    assert not (tmp_path / "run_001").exists()
+    deadline = time.monotonic() + 10.0  # the cluster's processes exit after the launcher (a worker's last breath)
+    while True:
+        left = [p for p in os.listdir("/proc") if p.isdigit() and _pgid(int(p)) == proc.pid]
+        if not left or time.monotonic() > deadline:
+            break
+        time.sleep(0.2)
+    assert left == [], left
+
+
+def _pgid(pid: int) -> int | None:
+    try:
+        return os.getpgid(pid)
+    except ProcessLookupError:
+        return None
