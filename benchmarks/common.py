@@ -21,14 +21,16 @@ def write_json(path: Path, result: Any, *, allow_nan: bool = True) -> None:
     path.write_text(json.dumps(result, indent=2, default=float, allow_nan=allow_nan))
 
 
-def stop(proc: subprocess.Popen, grace_s: float = 5.0) -> None:
-    """End a process we started, by its pid: SIGTERM, then SIGKILL after grace_s. No-op if it has exited."""
+def stop(proc: subprocess.Popen, grace_s: float = 5.0, *, group: bool = False) -> None:
+    """End a process we started, by its pid: SIGTERM, then SIGKILL after grace_s. No-op if it has exited.
+    group: the whole process group it leads (started with start_new_session=True: a campaign and its cluster)."""
+    kill = os.killpg if group else os.kill
     if proc.poll() is None:
-        os.kill(proc.pid, signal.SIGTERM)
+        kill(proc.pid, signal.SIGTERM)
         try:
             proc.wait(timeout=grace_s)
         except subprocess.TimeoutExpired:
-            os.kill(proc.pid, signal.SIGKILL)
+            kill(proc.pid, signal.SIGKILL)
     proc.wait()
 
 

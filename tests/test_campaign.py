@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from benchmarks.common import stop
 from configs.schema import ConfigError
 from drivers.mavlink_link import free_tcp_port
 from harness.campaign import campaign_jobs, load_campaign
@@ -35,13 +36,7 @@ def _stable(rows: dict) -> dict:
 
 def _stop(proc: subprocess.Popen) -> None:
     """End a process group we started, by its pid."""
-    if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=10)
+    stop(proc, 10.0, group=True)
 
 
 # ---------------------------------------------------------------------------------------------- files
@@ -181,7 +176,7 @@ def test_resume_after_a_sigkill_loses_and_repeats_no_run(tmp_path):
         os.killpg(proc.pid, signal.SIGKILL)  # the campaign and its cluster, mid-way
         proc.wait(timeout=10)
     finally:
-        _stop(proc) if proc.poll() is None else None
+        _stop(proc)
     before = read_rows(out)
     assert 2 <= len(before) < 6
     again = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=300)  # without --resume: refused
