@@ -8,8 +8,10 @@ start is printed apart), the scaling efficiency rate(2) / (2 rate(1)), the engin
 worker ((campaign wall time - sum of the runs' own wall times) / sum of the runs' wall times: scheduling,
 transfer and the table's writing), and whether the two campaigns' rows are identical (but wall time and
 worker). The runs are cut at --time-limit simulated seconds so that they are of about one length: the
-figure is the engine's, not the tail of one long docking. `--json` keys: runs, rate_1_runs_per_h,
-rate_2_runs_per_h, scaling_efficiency, overhead_fraction, identical_rows (and the startup and wall times).
+figure is the engine's, not the tail of one long docking. Also printed: how much longer the same runs took two
+at a time (run_slowdown_2: the machine's share of the loss). `--json` keys: runs, rate_1_runs_per_h,
+rate_2_runs_per_h, scaling_efficiency, overhead_fraction, identical_rows (and run_slowdown_2, the startup and
+wall times).
 """
 from __future__ import annotations
 
@@ -63,8 +65,12 @@ def main(argv: list[str] | None = None) -> int:
                   f"{run.startup_s:.1f} s): {out[f'rate_{n}_runs_per_h']:.0f} runs/h; the runs' own wall time "
                   f"{work:.1f} s", flush=True)
     out["scaling_efficiency"] = out["rate_2_runs_per_h"] / (2.0 * out["rate_1_runs_per_h"])
+    # how much longer the same runs took two at a time (the two cores' shared caches, memory and clock): the
+    # machine's share of what the efficiency loses, beside the engine's
+    out["run_slowdown_2"] = out["run_wall_sum_2_s"] / out["run_wall_sum_1_s"]
     out["identical_rows"] = tables[1] == tables[2]
-    print(f"scaling efficiency rate(2) / (2 rate(1)) = {out['scaling_efficiency']:.3f}; engine overhead per run "
+    print(f"scaling efficiency rate(2) / (2 rate(1)) = {out['scaling_efficiency']:.3f} (the runs themselves took "
+          f"{100.0 * (out['run_slowdown_2'] - 1.0):.1f} % longer two at a time); engine overhead per run "
           f"{100.0 * out['overhead_fraction']:.2f} % of its wall time (1 worker); rows identical: "
           f"{out['identical_rows']}")
     if args.json is not None:
