@@ -8,22 +8,23 @@ from pathlib import Path
 
 def write_atomic(path: Path | str, data: bytes) -> None:
     """Write data to path atomically: a temporary file in the same directory, fsync, rename over the target,
-    fsync of the directory (so the rename itself survives a power cut)."""
+    fsync of the directory (so the rename itself survives a power cut). On an OSError (a full disk, a file-size
+    limit) the temporary file is removed and the error raised: the target keeps its old content."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
     try:
-        view = memoryview(data)
-        while view:
-            n = os.write(fd, view)
-            view = view[n:]
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-    try:
+        try:
+            view = memoryview(data)
+            while view:
+                n = os.write(fd, view)
+                view = view[n:]
+            os.fsync(fd)
+        finally:
+            os.close(fd)
         os.replace(tmp, path)
-    except OSError:
+    except OSError:  # a full disk or a file-size limit: the old file stays, and no partial temporary file
         tmp.unlink(missing_ok=True)
         raise
     try:

@@ -126,9 +126,17 @@ class ParamStore:
 
     def load_store(self) -> list[str]:
         """Apply the store file's overrides (at start). A missing file is an empty store; an unreadable one or an
-        entry that no longer validates is reported (the returned messages) and skipped, never fatal."""
+        entry that no longer validates is reported (the returned messages) and skipped, never fatal. Temporary
+        files of writes interrupted by a kill (their target is intact) are removed."""
         msgs: list[str] = []
-        if self.store_path is None or not self.store_path.exists():
+        if self.store_path is None:
+            return msgs
+        try:
+            for stale in self.store_path.parent.glob(f".{self.store_path.name}.*.tmp"):
+                stale.unlink(missing_ok=True)
+        except OSError:
+            pass
+        if not self.store_path.exists():
             return msgs
         try:
             body = json.loads(self.store_path.read_text())
