@@ -23,7 +23,13 @@ import numpy as np
 
 from benchmarks.common import write_json
 from harness.engine import run_many
-from harness.families import DEFAULT_FAMILIES, attempts, load_families, wilson
+from harness.families import (
+    DEFAULT_FAMILIES,
+    NO_CROSSING,
+    attempts,
+    load_families,
+    wilson,
+)
 from harness.inproc import Job
 
 
@@ -41,7 +47,7 @@ def summarise(results: Sequence[dict]) -> dict[str, Any]:
     first = [r for r in docked if attempts(r) == 1]
     lo, hi = wilson(len(docked), n)
     crossed = [r for r in results if math.isfinite(r["entrance"]["lateral_err_m"])
-               and r["reason"] not in ("obstacle", "platform", "time_limit")]
+               and r["reason"] not in NO_CROSSING]
     t_dock = _stats([r["time_s"] for r in docked])
     return {
         "runs": n,

@@ -20,13 +20,14 @@ from typing import Any
 
 import numpy as np
 
+from harness.families import NO_CROSSING as _JUDGE_NO_CROSSING
 from harness.families import wilson
 from harness.table import read_rows
 
 __all__ = ["replay_command", "summarise_rows", "write_campaign_report"]
 
 CONTACT = ("obstacle", "platform")
-NO_CROSSING = ("obstacle", "platform", "time_limit", "error")
+NO_CROSSING = (*_JUDGE_NO_CROSSING, "error")  # and a run that raised
 
 
 def _stats(xs: list[float]) -> dict[str, float] | None:

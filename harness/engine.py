@@ -21,12 +21,11 @@ from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
+from harness.families import NO_CROSSING
 from harness.inproc import Job, job_scenario, run_job, run_scenario
 from harness.table import ResultTable
 
-__all__ = ["NO_CROSSING", "CampaignRun", "cluster_client", "run_campaign", "run_many", "run_row"]
-
-NO_CROSSING = ("obstacle", "platform", "time_limit")  # the judge's reasons of a run that never crossed the entrance
+__all__ = ["CampaignRun", "cluster_client", "run_campaign", "run_many", "run_row"]
 
 
 def _worker_name() -> str:

@@ -8,9 +8,10 @@ from pathlib import Path
 
 from configs.schema import CONFIG_DIR, ConfigError, Table, read_toml
 
-__all__ = ["DEFAULT_FAMILIES", "Z95", "attempts", "load_families", "wilson"]
+__all__ = ["DEFAULT_FAMILIES", "NO_CROSSING", "Z95", "attempts", "load_families", "wilson"]
 
 DEFAULT_FAMILIES = CONFIG_DIR / "scenarios" / "families.toml"
+NO_CROSSING = ("obstacle", "platform", "time_limit")  # sitl.judge's reasons of a run that never crossed the entrance
 Z95 = 1.959963984540054
 
 

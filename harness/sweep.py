@@ -19,10 +19,10 @@ from typing import Any
 
 import numpy as np
 
+from harness.families import NO_CROSSING
 from harness.launch import EXIT_INTERRUPTED, LaunchOptions, run_once
 
 ENTRANCE_KEYS = ("lateral_err_m", "vertical_err_m", "heading_err_deg", "speed_m_s")
-NO_CROSSING = ("obstacle", "platform", "time_limit")  # sitl.judge reasons without an entrance crossing
 
 
 def _entry(index: int, status: int, rep: dict, run_dir: Path) -> dict[str, Any]:
