@@ -2,6 +2,8 @@
 both directions to a .tlog, and sign / check signatures when a MAVLink 2 key is configured."""
 from __future__ import annotations
 
+import os
+import stat
 import time
 from typing import Any, Callable, Iterable
 
@@ -12,7 +14,16 @@ GCS_SCHEMES = ("udpout", "udpin", "tcpin")
 
 
 def load_signing_key(path) -> bytes:
-    """A 32-byte MAVLink 2 signing key from a file of 64 hex digits (ValueError naming the file otherwise)."""
+    """A 32-byte MAVLink 2 signing key from a file of 64 hex digits (ValueError naming the file otherwise). The
+    file must be the owner's alone, as ssh asks of a private key: a key that group or others can read (or write)
+    is refused, since anyone who reads it can sign commands to the vehicle."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read the signing key ({exc.strerror})") from None
+    if mode & 0o077:
+        raise ValueError(f"{path}: the signing key is open to group or others (mode {stat.S_IMODE(mode):04o}); "
+                         f"chmod 600 {path}")
     text = open(path, encoding="ascii").read().strip()
     try:
         key = bytes.fromhex(text)

@@ -13,6 +13,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil  # noqa: E402
 
@@ -83,6 +85,7 @@ def wait_ack(c, command: int, timeout: float = 2.0):
 
 def test_signing_rejects_unsigned_and_wrongly_signed_state_changes(tmp_path):
     (tmp_path / "key").write_text(KEY.hex())
+    (tmp_path / "key").chmod(0o600)
     port = free_udp_port()
     p = start(tmp_path, port, ["--signing-key-file", str(tmp_path / "key")])
     try:
@@ -271,3 +274,30 @@ def test_uploaded_waypoints_are_flown_and_reported_then_homing(tmp_path):
     summary = json.loads((tmp_path / "autopilot.json").read_text())
     modes = [m for _, m in summary["modes"]]
     assert modes[:2] == ["AUTO", "HOMING"], modes
+
+
+def test_a_signing_key_open_to_others_is_refused_naming_the_file(tmp_path):
+    """Anyone who can read the key can sign commands to the vehicle: like ssh with a private key, a key file
+    that group or others can read or write is refused, with the chmod that fixes it; a bad key is named too."""
+    from drivers.gcs_link import load_signing_key
+
+    key = tmp_path / "key"
+    key.write_text(KEY.hex())
+    for mode in (0o644, 0o640, 0o604, 0o620):
+        key.chmod(mode)
+        with pytest.raises(ValueError, match=f"{key}: the signing key is open to group or others .*chmod 600"):
+            load_signing_key(key)
+    key.chmod(0o600)
+    assert load_signing_key(key) == KEY
+    key.write_text("zz" * 32)
+    with pytest.raises(ValueError, match="64 hex digits"):
+        load_signing_key(key)
+    with pytest.raises(ValueError, match="cannot read the signing key"):
+        load_signing_key(tmp_path / "missing")
+    # and the daemon says so at start, without a traceback
+    key.write_text(KEY.hex())
+    key.chmod(0o644)
+    r = subprocess.run([sys.executable, "-m", "autopilot", "--signing-key-file", str(key), "--no-state",
+                        "--sim-url", "udpout:127.0.0.1:9", "--idle-timeout", "1"], capture_output=True, text=True,
+                       timeout=60, check=False)
+    assert r.returncode != 0 and "chmod 600" in r.stderr and "Traceback" not in r.stderr
