@@ -79,6 +79,20 @@ def main(argv: list[str] | None = None) -> int:
     folder = args.out if args.out is not None else Path("out/campaigns") / spec.name
     folder = folder.resolve()
     jobs = campaign_jobs(spec)
+    from harness.table import read_rows
+
+    meta_path = folder / "campaign.json"
+    held = read_rows(folder) if folder.is_dir() else {}
+    if held and not args.resume:
+        print(f"auv-campaign: {folder} already holds {len(held)} runs: --resume to complete it, or another --out",
+              file=sys.stderr)
+        return EXIT_FAILED
+    if held and meta_path.is_file():
+        other = json.loads(meta_path.read_text()).get("name")
+        if other != spec.name:
+            print(f"auv-campaign: {folder} holds campaign {other!r}, not {spec.name!r}: another --out",
+                  file=sys.stderr)
+            return EXIT_FAILED
     folder.mkdir(parents=True, exist_ok=True)
     meta = {"name": spec.name, "file": str(spec.path.resolve()), "runs": spec.runs,
             "families": {f.name: {"runs": f.runs, "seed": f.seed, "start": f.start, "scenario": str(f.scenario),
@@ -86,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
             "law": spec.law, "time_limit_s": spec.time_limit_s}
     tmp = folder / ".campaign.json.tmp"
     tmp.write_text(json.dumps(meta, indent=2))
-    os.replace(tmp, folder / "campaign.json")
+    os.replace(tmp, meta_path)
     _echo(f"campaign {spec.name}: {spec.runs} runs in {len(spec.families)} families -> {folder}")
     from harness.engine import run_campaign
 

@@ -179,8 +179,14 @@ def test_resume_after_a_sigkill_loses_and_repeats_no_run(tmp_path):
         _stop(proc)
     before = read_rows(out)
     assert 2 <= len(before) < 6
+    meta = (out / "campaign.json").read_bytes()
     again = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=300)  # without --resume: refused
     assert again.returncode == 1 and "--resume" in again.stderr
+    other = _campaign(tmp_path, 6, limit_s=30.0, name="other")  # another campaign into this folder: refused too
+    r2 = subprocess.run([str(BIN / "auv-campaign"), str(other), "--out", str(out), "--resume"], check=False,
+                        capture_output=True, text=True, timeout=300)
+    assert r2.returncode == 1 and "holds campaign 't'" in r2.stderr
+    assert (out / "campaign.json").read_bytes() == meta and read_rows(out) == before
     r = subprocess.run(cmd + ["--resume"], check=False, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert f"({len(before)} already in the table)" in r.stdout
