@@ -423,8 +423,7 @@ class Mission:
             return MissionOutput(self._wait_heading(pos_ne, psi), depth_d, s.mission.docking_rpm, self.phase,
                                  events=events, heading_rate_max_rad_s=self._homing_rate_max())
         px, py = float(pos_ne[0]), float(pos_ne[1])
-        dist_dock = (float(np.hypot(px - dock.position_ned[0], py - dock.position_ned[1])) if dock is not None
-                     else math.nan)
+        dist_dock = float(np.hypot(px - dock.position_ned[0], py - dock.position_ned[1]))
         homing_out = None
         if self.phase is Phase.HOMING:
             goal = self.approach_point(dock)

@@ -28,16 +28,15 @@ from harness.families import (
     NO_CROSSING,
     attempts,
     load_families,
+    spread,
     wilson,
 )
 from harness.inproc import Job
 
 
 def _stats(xs: Sequence[float]) -> dict[str, float]:
-    a = np.asarray([x for x in xs if math.isfinite(x)], dtype=float)
-    if a.size == 0:
-        return {"mean": math.nan, "p95": math.nan, "max": math.nan}
-    return {"mean": float(a.mean()), "p95": float(np.percentile(a, 95)), "max": float(a.max())}
+    """harness.families.spread, NaN when there is nothing (the benchmark's JSON and table print NaN)."""
+    return spread(xs) or {"mean": math.nan, "p95": math.nan, "max": math.nan}
 
 
 def summarise(results: Sequence[dict]) -> dict[str, Any]:

@@ -6,6 +6,21 @@ import os
 from pathlib import Path
 
 
+def remove_stale_temporaries(path: Path | str) -> int:
+    """Remove the temporary files write_atomic left beside path (and beside its siblings named path + suffix,
+    e.g. a backup copy) when a kill interrupted it before the rename: their targets are intact. The number
+    removed; an unreadable folder removes none."""
+    path = Path(path)
+    n = 0
+    try:
+        for stale in path.parent.glob(f".{path.name}*.tmp"):
+            stale.unlink(missing_ok=True)
+            n += 1
+    except OSError:
+        pass
+    return n
+
+
 def write_atomic(path: Path | str, data: bytes) -> None:
     """Write data to path atomically: a temporary file in the same directory, fsync, rename over the target,
     fsync of the directory (so the rename itself survives a power cut). On an OSError (a full disk, a file-size

@@ -20,21 +20,12 @@ from typing import Any
 
 import numpy as np
 
-from harness.families import NO_CROSSING as _JUDGE_NO_CROSSING
-from harness.families import wilson
+from harness.families import spread, wilson
 from harness.table import read_rows
 
 __all__ = ["replay_command", "summarise_rows", "write_campaign_report"]
 
 CONTACT = ("obstacle", "platform")
-NO_CROSSING = (*_JUDGE_NO_CROSSING, "error")  # and a run that raised
-
-
-def _stats(xs: list[float]) -> dict[str, float] | None:
-    a = np.asarray([x for x in xs if x is not None and math.isfinite(x)], dtype=float)
-    if a.size == 0:
-        return None
-    return {"mean": float(a.mean()), "p95": float(np.percentile(a, 95)), "max": float(a.max())}
 
 
 def summarise_rows(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -51,11 +42,10 @@ def summarise_rows(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "errors": sum(1 for r in rows if r["reason"] == "error"),
         "attempts_mean": float(np.mean([r["attempts"] for r in rows if r["attempts"] is not None]))
         if any(r["attempts"] is not None for r in rows) else None,
-        "time_to_dock_s": _stats([r["time_s"] for r in docked]),
-        "lateral_err_m": _stats([abs(r["lateral_err_m"]) for r in rows if r["reason"] not in NO_CROSSING
-                                 and r["lateral_err_m"] is not None]),
-        "heading_err_deg": _stats([abs(r["heading_err_deg"]) for r in rows if r["reason"] not in NO_CROSSING
-                                   and r["heading_err_deg"] is not None]),
+        "time_to_dock_s": spread(r["time_s"] for r in docked),
+        # a row's entrance errors are None when it never crossed the entrance plane (harness.engine.run_row)
+        "lateral_err_m": spread(abs(r["lateral_err_m"]) for r in rows if r["lateral_err_m"] is not None),
+        "heading_err_deg": spread(abs(r["heading_err_deg"]) for r in rows if r["heading_err_deg"] is not None),
         "reasons": dict(Counter(r["reason"] for r in rows).most_common()),
     }
 
@@ -84,8 +74,7 @@ def _plots(rows: list[dict[str, Any]], folder: Path, window_m: float, tol_deg: f
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    crossed = [r for r in rows if r["reason"] not in NO_CROSSING and r["lateral_err_m"] is not None
-               and r["heading_err_deg"] is not None]
+    crossed = [r for r in rows if r["lateral_err_m"] is not None and r["heading_err_deg"] is not None]
     fig, ax = plt.subplots(figsize=(6.5, 5.0))
     for ok, colour, label in ((True, "tab:green", "docked"), (False, "tab:red", "missed")):
         pts = [(r["lateral_err_m"], r["heading_err_deg"]) for r in crossed if bool(r["docked"]) is ok]

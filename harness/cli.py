@@ -11,8 +11,6 @@ Exit status: 0 when the campaign ran (whatever its success rate), 2 for a bad co
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
 from pathlib import Path
 
@@ -78,35 +76,16 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     folder = args.out if args.out is not None else Path("out/campaigns") / spec.name
     folder = folder.resolve()
-    jobs = campaign_jobs(spec)
-    from harness.table import read_rows
-
-    meta_path = folder / "campaign.json"
-    held = read_rows(folder) if folder.is_dir() else {}
-    if held and not args.resume:
-        print(f"auv-campaign: {folder} already holds {len(held)} runs: --resume to complete it, or another --out",
-              file=sys.stderr)
-        return EXIT_FAILED
-    if held and meta_path.is_file():
-        other = json.loads(meta_path.read_text()).get("name")
-        if other != spec.name:
-            print(f"auv-campaign: {folder} holds campaign {other!r}, not {spec.name!r}: another --out",
-                  file=sys.stderr)
-            return EXIT_FAILED
-    folder.mkdir(parents=True, exist_ok=True)
     meta = {"name": spec.name, "file": str(spec.path.resolve()), "runs": spec.runs,
             "families": {f.name: {"runs": f.runs, "seed": f.seed, "start": f.start, "scenario": str(f.scenario),
                                   "sweep": str(f.sweep)} for f in spec.families},
             "law": spec.law, "time_limit_s": spec.time_limit_s}
-    tmp = folder / ".campaign.json.tmp"
-    tmp.write_text(json.dumps(meta, indent=2))
-    os.replace(tmp, meta_path)
     _echo(f"campaign {spec.name}: {spec.runs} runs in {len(spec.families)} families -> {folder}")
     from harness.engine import run_campaign
 
     try:
-        run = run_campaign(jobs, folder, campaign=spec.name, workers=args.workers, scheduler=args.scheduler,
-                           resume=args.resume, echo=_echo)
+        run = run_campaign(campaign_jobs(spec), folder, campaign=spec.name, workers=args.workers,
+                           scheduler=args.scheduler, resume=args.resume, echo=_echo, meta=meta)
     except FileExistsError as exc:
         print(f"auv-campaign: {exc}", file=sys.stderr)
         return EXIT_FAILED

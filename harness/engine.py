@@ -13,6 +13,7 @@ Every cluster this module starts listens on 127.0.0.1 only (scheduler, workers, 
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
 import math
 import os
@@ -21,6 +22,7 @@ from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
+from drivers.atomic_file import write_atomic
 from harness.families import NO_CROSSING
 from harness.inproc import Job, job_scenario, run_job, run_scenario
 from harness.table import ResultTable
@@ -126,9 +128,11 @@ def _progress(done: int, total: int, docked: int, t0: float, skipped: int) -> st
 
 def run_campaign(jobs: Iterable[Job], folder: Path | str, *, campaign: str = "", workers: int | None = None,
                  scheduler: str | None = None, resume: bool = False, echo: Callable[[str], None] | None = None,
-                 flush_s: float = 5.0) -> CampaignRun:
+                 flush_s: float = 5.0, meta: dict[str, Any] | None = None) -> CampaignRun:
     """Run the jobs on Dask into the table in `folder`. Without resume, a folder whose table already holds
-    rows is refused (FileExistsError); with it, the runs already there are skipped."""
+    rows is refused (FileExistsError); with it, the runs already there are skipped. meta: the campaign's
+    description, written to FOLDER/campaign.json once the folder is accepted; a folder with rows whose
+    campaign.json names another campaign is refused (FileExistsError), before anything is written."""
     jobs = list(jobs)
     keys = [j.key for j in jobs]
     if len(set(keys)) != len(keys):
@@ -139,6 +143,14 @@ def run_campaign(jobs: Iterable[Job], folder: Path | str, *, campaign: str = "",
         if table.rows and not resume:
             raise FileExistsError(f"{folder} already holds {len(table.rows)} runs: --resume to complete it, or "
                                   "another --out")
+        if meta is not None:
+            meta_path = table.folder / "campaign.json"
+            if table.rows and meta_path.is_file():
+                other = json.loads(meta_path.read_text()).get("name")
+                if other != meta.get("name"):
+                    raise FileExistsError(f"{folder} holds campaign {other!r}, not {meta.get('name')!r}: another "
+                                          "--out")
+            write_atomic(meta_path, json.dumps(meta, indent=2).encode())
         todo = [j for j in jobs if j.key not in table]
         out.skipped = len(jobs) - len(todo)
         t0 = time.perf_counter()

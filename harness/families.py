@@ -4,11 +4,14 @@ Wilson interval of a success rate and the approaches a run flew."""
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from pathlib import Path
+
+import numpy as np
 
 from configs.schema import CONFIG_DIR, ConfigError, Table, read_toml
 
-__all__ = ["DEFAULT_FAMILIES", "NO_CROSSING", "Z95", "attempts", "load_families", "wilson"]
+__all__ = ["DEFAULT_FAMILIES", "NO_CROSSING", "Z95", "attempts", "load_families", "spread", "wilson"]
 
 DEFAULT_FAMILIES = CONFIG_DIR / "scenarios" / "families.toml"
 NO_CROSSING = ("obstacle", "platform", "time_limit")  # sitl.judge's reasons of a run that never crossed the entrance
@@ -42,6 +45,14 @@ def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
     centre = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1.0 - p) / n + z * z / (4 * n * n)) / den
     return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def spread(values: Iterable[float | None]) -> dict[str, float] | None:
+    """Mean, 95th percentile and maximum of the finite values (None and NaN left out); None when there are none."""
+    a = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
+    if a.size == 0:
+        return None
+    return {"mean": float(a.mean()), "p95": float(np.percentile(a, 95)), "max": float(a.max())}
 
 
 def attempts(res: dict) -> int:

@@ -43,8 +43,7 @@ from configs.scenario import (
     load_scenario,
 )
 from configs.schema import ConfigError
-from harness.pair import ROOT, autopilot_base, sitl_command
-from harness.pair import autopilot_command as pair_autopilot_command
+from harness.pair import ROOT, autopilot_command, sitl_command
 
 GCS_SYSTEM_ID, GCS_COMPONENT_ID = 255, 190  # a ground station's usual ids
 MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE = 400, 176
@@ -74,11 +73,6 @@ class LaunchOptions:
 
 
 # ------------------------------------------------------------------------------------------------ helpers
-
-def autopilot_command() -> list[str]:
-    """The start of the autopilot's command line (harness.pair.autopilot_base)."""
-    return autopilot_base()
-
 
 def mavproxy_executable() -> str:
     """mavproxy.py next to this interpreter (a venv's bin) or on PATH."""
@@ -293,7 +287,7 @@ def run_once(opts: LaunchOptions, stop_flag: threading.Event | None = None,
     try:
         if opts.can_log:
             recorder = CanRecorder(profile, out / "can.log")
-        ap_cmd = pair_autopilot_command(sim_port, can_port, out, "--idle-timeout", "5")
+        ap_cmd = autopilot_command(sim_port, can_port, out, "--idle-timeout", "5")
         if opts.can_profile:
             ap_cmd += ["--can-profile", opts.can_profile]
         if ap_config is not None:

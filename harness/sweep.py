@@ -17,9 +17,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from harness.families import NO_CROSSING
+from harness.families import NO_CROSSING, spread
 from harness.launch import EXIT_INTERRUPTED, LaunchOptions, run_once
 
 ENTRANCE_KEYS = ("lateral_err_m", "vertical_err_m", "heading_err_deg", "speed_m_s")
@@ -44,12 +42,8 @@ def summarise(results: list[dict]) -> dict[str, Any]:
     ent = [r["entrance"] for r in results if r.get("entrance") and r.get("reason") not in NO_CROSSING]
     out["entrance_runs"] = len(ent)
     for k in ENTRANCE_KEYS:
-        v = np.array([abs(e[k]) if k != "speed_m_s" else e[k] for e in ent if e.get(k) is not None], dtype=float)
-        out[k] = ({"mean": float(v.mean()), "p95": float(np.percentile(v, 95)), "max": float(v.max())}
-                  if v.size else None)
-    t = np.array([r["time_s"] for r in docked], dtype=float)
-    out["time_to_dock_s"] = {"mean": float(t.mean()), "p95": float(np.percentile(t, 95)), "max": float(t.max())} \
-        if t.size else None
+        out[k] = spread(abs(e[k]) if k != "speed_m_s" else e[k] for e in ent if e.get(k) is not None)
+    out["time_to_dock_s"] = spread(r["time_s"] for r in docked)
     return out
 
 

@@ -36,7 +36,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.gcs.mission_items import (ItemError, MissionItem, MissionLimits, PlanStep, is_home_item,
                                          item_from_message, result_name, to_plan, validate_item)
-from drivers.atomic_file import write_atomic
+from drivers.atomic_file import remove_stale_temporaries, write_atomic
 
 Send = Callable[[Any], None]
 
@@ -479,12 +479,7 @@ class MissionServer:
     def _load_store(self) -> None:
         if self.store_path is None:
             return
-        try:
-            for stale in self.store_path.parent.glob(f".{self.store_path.name}*.tmp"):
-                stale.unlink(missing_ok=True)  # a write interrupted by a kill: its target is intact
-                self.counters["stale_tmp_removed"] += 1
-        except OSError:
-            pass
+        self.counters["stale_tmp_removed"] += remove_stale_temporaries(self.store_path)  # writes a kill interrupted
         found: list[tuple[int, int, tuple[MissionItem, ...]]] = []
         bad_primary = False
         for rank, path in enumerate((self.store_path, self._backup_path())):

@@ -12,7 +12,7 @@ from typing import Any, Callable
 
 from configs.parameters import CHOICE, REBOOT_REQUIRED, SOURCES, ParamSpec, build_specs
 from configs.schema import ConfigError, read_toml
-from drivers.atomic_file import write_atomic
+from drivers.atomic_file import remove_stale_temporaries, write_atomic
 
 MAV_PARAM_TYPE_INT32 = 6
 MAV_PARAM_TYPE_REAL32 = 9
@@ -131,11 +131,7 @@ class ParamStore:
         msgs: list[str] = []
         if self.store_path is None:
             return msgs
-        try:
-            for stale in self.store_path.parent.glob(f".{self.store_path.name}.*.tmp"):
-                stale.unlink(missing_ok=True)
-        except OSError:
-            pass
+        remove_stale_temporaries(self.store_path)
         if not self.store_path.exists():
             return msgs
         try:

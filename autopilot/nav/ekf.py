@@ -617,12 +617,11 @@ class LblEkf:
         self.last_fit = fit
         for i, e in enumerate(entries):
             if fit.used[i]:
-                if e.gated:  # re-initialisation: a range the gate refused is the fit's now
+                if e.gated:  # re-initialisation: a range the gate refused is the fit's now (gated: never used)
                     self.ranges_rejected -= 1
                     self.rejected_by_reason["gate"] -= 1
                     e.gated = False
-                    self._accept_range(t_rx)
-                elif not e.used:
+                if not e.used:  # accepted ranges were counted when they passed the gate
                     self._accept_range(t_rx)
                 e.used = True
             elif i in fit.outliers:
