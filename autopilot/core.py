@@ -66,6 +66,7 @@ class Autopilot:
         self.params = None  # the parameter store, when the daemon has one (autopilot.gcs.params.ParamStore)
         self.armed = False
         self.mode = Mode.MANUAL
+        self.surfaced = False  # SURFACE has reached the surface (propeller stopped)
         self.started_s: float | None = None
         self.last_command = (0.0, 0.0, 0.0, 0.0, 0.0)
         self.hold_psi: float | None = None
@@ -102,7 +103,20 @@ class Autopilot:
     def set_mode(self, mode: Mode) -> str:
         self.mode = Mode(mode)
         self.hold_psi = self.hold_depth = None
+        self.surfaced = False
         return f"mode {self.mode.value}"
+
+    def _surfaced(self, depth_m: float, events: list[str]) -> bool:
+        """SURFACE's end: True once the depth is within surfaced_depth_m, until the vehicle sinks
+        surfaced_hysteresis_m below it (a heavy or neutral hull), when it rises again."""
+        fs = self.cfg.failsafe
+        if not self.surfaced and depth_m <= fs.surfaced_depth_m:
+            self.surfaced = True
+            events.append(f"surfaced at {depth_m:.2f} m: propeller stopped")
+        elif self.surfaced and depth_m > fs.surfaced_depth_m + fs.surfaced_hysteresis_m:
+            self.surfaced = False
+            events.append(f"sinking at {depth_m:.2f} m: rising again")
+        return self.surfaced
 
     def reconfigure_control(self, control: ControlConfig) -> str:
         """New control gains or law (a parameter write): the laws are rebuilt from the next tick on; their
@@ -225,6 +239,8 @@ class Autopilot:
         rpm = self.cfg.mission.cruise_rpm
         self.steering.heading_ref_omega = self.steering.heading_ref_rate_max = None  # terminal homing sets them
         if self.mode is Mode.SURFACE:
+            if self._surfaced(depth, events):  # at the surface: propeller stopped, fins neutral
+                return self._out(self._neutral(), events)
             psi_d, depth_d, rpm = self._hold(att.yaw_rad, 0.0)[0], 0.0, self.cfg.failsafe.surface_rpm
         elif self.mode is Mode.HOLD or pos is None:
             psi_d, depth_d = self._hold(att.yaw_rad, depth if self.mode is Mode.HOLD else self.cfg.mission.cruise_depth_m)

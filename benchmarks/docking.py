@@ -57,6 +57,7 @@ def summarise(results: Sequence[dict]) -> dict[str, Any]:
         "first_attempt_rate": len(first) / n if n else math.nan,
         "obstacle_contacts": sum(r["reason"] == "obstacle" for r in results),
         "platform_contacts": sum(r["reason"] == "platform" for r in results),
+        "floor_contacts": sum(r["reason"] == "floor" for r in results),
         "time_limits": sum(r["reason"] == "time_limit" for r in results),
         "lateral_err_m": _stats([abs(r["entrance"]["lateral_err_m"]) for r in crossed]),
         "heading_err_deg": _stats([abs(r["entrance"]["heading_err_deg"]) for r in crossed]),
@@ -71,7 +72,7 @@ def summarise(results: Sequence[dict]) -> dict[str, Any]:
 def _row(name: str, f: dict) -> str:
     return (f"{name:<11} {f['docked']:>3}/{f['runs']:<3} {100 * f['success_rate']:5.1f} % "
             f"[{100 * f['wilson_low']:5.1f}, {100 * f['wilson_high']:5.1f}]  first {100 * f['first_attempt_rate']:5.1f} %"
-            f"  contacts obst {f['obstacle_contacts']} plat {f['platform_contacts']}  |lat| "
+            f"  contacts obst {f['obstacle_contacts']} plat {f['platform_contacts']} floor {f['floor_contacts']}  |lat| "
             f"{f['lateral_err_m']['mean']:.2f}/{f['lateral_err_m']['p95']:.2f}/{f['lateral_err_m']['max']:.2f} m  "
             f"|hdg| {f['heading_err_deg']['mean']:.1f}/{f['heading_err_deg']['p95']:.1f}/"
             f"{f['heading_err_deg']['max']:.1f} deg  attempts {f['attempts_mean']:.2f}  t {f['time_to_dock_s']['mean']:.0f}"

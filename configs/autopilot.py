@@ -63,6 +63,8 @@ class FailsafeConfig:
     fin_mismatch_s: float
     max_depth_m: float
     surface_rpm: float
+    surfaced_depth_m: float
+    surfaced_hysteresis_m: float
     action_nav: str
     action_fin: str
     action_depth: str
@@ -191,6 +193,8 @@ def load_autopilot(path: Path | str = DEFAULT_AUTOPILOT, data: dict | None = Non
         fin_mismatch_s=fs.number("fin_mismatch_s", 0.02, 60.0),
         max_depth_m=fs.number("max_depth_m", 1.0, 6000.0),
         surface_rpm=fs.number("surface_rpm", 0.0, 1500.0),
+        surfaced_depth_m=fs.number("surfaced_depth_m", 0.0, 10.0),
+        surfaced_hysteresis_m=fs.number("surfaced_hysteresis_m", 0.1, 50.0),
         action_nav=fs.string("action_nav", ACTIONS),
         action_fin=fs.string("action_fin", ACTIONS),
         action_depth=fs.string("action_depth", ACTIONS),

@@ -89,6 +89,8 @@ _TABLE: tuple[tuple[str, str, str], ...] = (
     ("FS_FIN_MISM_S", "autopilot", "failsafe.fin_mismatch_s"),
     ("FS_MAX_DEPTH", "autopilot", "failsafe.max_depth_m"),
     ("FS_SURFACE_RPM", "autopilot", "failsafe.surface_rpm"),
+    ("FS_SURF_DEPTH", "autopilot", "failsafe.surfaced_depth_m"),
+    ("FS_SURF_HYST", "autopilot", "failsafe.surfaced_hysteresis_m"),
     ("FS_GCS_TIMEOUT", "autopilot", "failsafe.gcs_timeout_s"),
     ("FS_NAV_ACTION", "autopilot", "failsafe.action_nav"),
     ("FS_FIN_ACTION", "autopilot", "failsafe.action_fin"),

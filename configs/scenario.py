@@ -366,6 +366,7 @@ class JudgeConfig:
     vehicle_length_m: float = 5.3
     time_limit_s: float = math.inf
     obstacles: tuple[Obstacle, ...] = ()
+    water_depth_m: float = math.inf  # the flat sea floor ([sensors.dvl] water_depth_m): touching it is contact
 
 
 @dataclass(frozen=True)
@@ -700,7 +701,8 @@ def _sensors(root: Table, path: Path, step_s: float) -> SensorsConfig:
     return SensorsConfig(ahrs, depth, dvl)
 
 
-def _judge(root: Table, path: Path, run: RunConfig, length_m: float, obstacles: tuple[Obstacle, ...]) -> JudgeConfig:
+def _judge(root: Table, path: Path, run: RunConfig, length_m: float, obstacles: tuple[Obstacle, ...],
+           water_depth_m: float) -> JudgeConfig:
     t = root.table("judge")
     cfg = JudgeConfig(
         lateral_window_m=t.number("lateral_window_m", 0.01, 10.0),
@@ -716,6 +718,7 @@ def _judge(root: Table, path: Path, run: RunConfig, length_m: float, obstacles: 
         vehicle_length_m=length_m,
         time_limit_s=run.time_limit_s,
         obstacles=obstacles,
+        water_depth_m=water_depth_m,
     )
     if cfg.speed_max_m_s <= cfg.speed_min_m_s:
         raise ConfigError(path, t.key("speed_max_m_s"), "must be larger than speed_min_m_s")
@@ -783,7 +786,7 @@ def load_scenario(path: Path | str = DEFAULT_SCENARIO) -> Scenario:
     sensors = _sensors(root, path, run.step_s)
     lbl = _lbl(root, path, dock, sensors.dvl.water_depth_m)
     plant = _plant(root, path, vehicle)
-    judge = _judge(root, path, run, vehicle.length_m, obstacles)
+    judge = _judge(root, path, run, vehicle.length_m, obstacles, sensors.dvl.water_depth_m)
     fn = root.table("fin_node")
     fin_node = FinNodeConfig(
         command_timeout_s=fn.number("command_timeout_s", run.step_s, 60.0),

@@ -87,6 +87,8 @@ class VehicleConfig:
     # factor on the hull's |u| u surge drag in the propeller-hull surge force (1 for a vehicle file; the
     # simulator's plant deviations set it, configs.scenario.PlantConfig)
     surge_drag_scale: float = 1.0
+    # [surface]: heave damping while breaching, share of critical (sitl.vehicle.dynamics)
+    surface_heave_damping_ratio: float = 0.2
 
     @property
     def mass_kg(self) -> float:
@@ -185,6 +187,7 @@ def load_vehicle(path: Path | str = DEFAULT_VEHICLE) -> VehicleConfig:
     fins = root.table("fins")
     prop = root.table("propeller")
     cf = root.table("crossflow")
+    srf = root.table("surface")
     am = root.table("added_mass")
     _exact_names(am, REQUIRED_ADDED_MASS)
     added = {n: _derivative(am, n, n[0], set(ACCELERATIONS)) for n in REQUIRED_ADDED_MASS}
@@ -221,9 +224,10 @@ def load_vehicle(path: Path | str = DEFAULT_VEHICLE) -> VehicleConfig:
         cf_height_m=cf.number("height_m", 0.0, 20.0),
         cf_width_m=cf.number("width_m", 0.0, 20.0),
         cf_strips=cf.integer("strips", 2, 1000),
+        surface_heave_damping_ratio=srf.number("heave_damping_ratio", 0.0, 2.0),
         added_mass=added,
         hydro=hydro,
     )
-    for t in (veh, fins, prop, cf, root):
+    for t in (veh, fins, prop, cf, srf, root):
         t.finish()
     return cfg

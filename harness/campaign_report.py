@@ -25,7 +25,7 @@ from harness.table import read_rows
 
 __all__ = ["replay_command", "summarise_rows", "write_campaign_report"]
 
-CONTACT = ("obstacle", "platform")
+CONTACT = ("obstacle", "floor", "platform")
 
 
 def summarise_rows(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -39,6 +39,7 @@ def summarise_rows(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "first_attempt_rate": sum(1 for r in docked if r["attempts"] == 1) / n if n else 0.0,
         "obstacle_contacts": sum(1 for r in rows if r["reason"] == "obstacle"),
         "platform_contacts": sum(1 for r in rows if r["reason"] == "platform"),
+        "floor_contacts": sum(1 for r in rows if r["reason"] == "floor"),
         "errors": sum(1 for r in rows if r["reason"] == "error"),
         "attempts_mean": float(np.mean([r["attempts"] for r in rows if r["attempts"] is not None]))
         if any(r["attempts"] is not None for r in rows) else None,
@@ -62,7 +63,7 @@ def replay_command(row: dict[str, Any], out_root: str = "out/replay") -> str:
 
 def _badness(r: dict[str, Any], window_m: float, tol_deg: float) -> tuple[int, float]:
     """Sort key, worst first: contacts, errors, misses, time limits, then docked runs by their use of the window."""
-    rank = {"obstacle": 0, "platform": 0, "error": 1, "time_limit": 3}.get(r["reason"], 2 if not r["docked"] else 4)
+    rank = {"obstacle": 0, "floor": 0, "platform": 0, "error": 1, "time_limit": 3}.get(r["reason"], 2 if not r["docked"] else 4)
     lat, hdg = r["lateral_err_m"], r["heading_err_deg"]
     use = max(abs(lat) / window_m if lat is not None else 0.0, abs(hdg) / tol_deg if hdg is not None else 0.0)
     return rank, -use

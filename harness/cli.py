@@ -43,7 +43,7 @@ def _print_summary(rep: dict, folder: Path) -> None:
         print(f"{name:>12}: {f['docked']}/{f['runs']} docked ({100 * f['success_rate']:.1f} %, 95 % "
               f"[{100 * f['wilson_low']:.1f}, {100 * f['wilson_high']:.1f}]), first attempt "
               f"{100 * f['first_attempt_rate']:.1f} %, contacts {f['obstacle_contacts']} obstacle / "
-              f"{f['platform_contacts']} platform")
+              f"{f['platform_contacts']} platform / {f['floor_contacts']} floor")
     print(f"report: {folder / 'report.html'} (report.json, entrance.png, distributions.png)")
 
 

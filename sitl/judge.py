@@ -20,10 +20,12 @@ Decisions, in this order within a step:
    joined by '+': lateral, vertical, heading, pitch, too_fast, too_slow (e.g. "lateral" or
    "lateral+heading").
 2. Obstacle: the hull capsule, projected horizontally, touches an obstacle (vertical columns): "obstacle".
-3. Platform: the hull capsule touches the platform box ("platform"); not tested while the bow point is in
+3. Sea floor: the lower end of the hull capsule reaches the flat floor at water_depth_m (the DVL's water
+   depth): "floor".
+4. Platform: the hull capsule touches the platform box ("platform"); not tested while the bow point is in
    front of the face (x < 0) within the inflated face, where only the face itself can be touched and the
    entry test of step 1 decides when the bow crosses.
-4. Time: t >= time_limit_s: "time_limit".
+5. Time: t >= time_limit_s: "time_limit".
 Errors are reported with signs: lateral = dock-frame y of the bow (+ starboard), vertical = dock-frame z
 (+ below the axis), heading error = wrap(psi - axis heading), pitch = theta. For failures other than an
 entry they are the values at the deciding step. Once decided, `update` keeps returning the same result.
@@ -260,7 +262,12 @@ class DockingJudge:
                     return self._result(False, "obstacle", t, (bx, by, bz), xs, dock_pose, obstacle=i,
                                         detail=f"hull touches obstacle {i}")
 
-        # 3. the platform body outside the entrance
+        # 3. the sea floor: the lower of the two hull ends, plus the hull's radius
+        if max(d - hd, bdn) + self._r >= c.water_depth_m:
+            return self._result(False, "floor", t, (bx, by, bz), xs, dock_pose,
+                                detail=f"hull touches the sea floor at {c.water_depth_m:.1f} m")
+
+        # 4. the platform body outside the entrance
         qn, qe, qd = n - pn, e - pe, d - pd
         if qn * qn + qe * qe + qd * qd < self._near2:
             in_front = bx < 0.0 and abs(by) <= self._face_y and abs(bz) <= self._face_z
@@ -274,7 +281,7 @@ class DockingJudge:
                     return self._result(False, "platform", t, bow_d, xs, dock_pose,
                                         detail="hull touches the platform outside the entrance")
 
-        # 4. time limit
+        # 5. time limit
         if t >= c.time_limit_s:
             return self._result(False, "time_limit", t, (bx, by, bz), xs, dock_pose,
                                 detail=f"undecided at {t:.2f} s (limit {c.time_limit_s:.2f} s)")

@@ -6,6 +6,7 @@ import json
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from benchmarks.common import run_pair
@@ -92,6 +93,35 @@ def test_surfacing_from_rest_does_not_stop_the_autopilot(tmp_path):
     truth, cols = _truth(tmp_path)
     depth = truth[:, cols.index("x8")]
     assert depth[0] == 8.0 and depth[-1] < 7.0  # rising
+
+
+@pytest.mark.parametrize("plant, depth_range", [("", (0.3, 0.5)), ("[plant]\nnet_buoyancy_n = -267.0\n", None)],
+                         ids=["neutral", "reserve_0.5pct"])
+def test_surface_ends_at_the_surface_with_the_propeller_stopped(tmp_path, plant, depth_range):
+    """SURFACE from a cruise at 8 m: rise, and at FS_SURF_DEPTH (0.5 m) stop the propeller and neutralise the fins.
+    With a reserve of 0.5 % of the weight the hull floats at its draught (origin depth h W/B - h/2 = 0.262 m for
+    h = 0.53 m) and stays; the neutral NPS AUV stops just below the waterline and stays there. The origin
+    never leaves the water and no "rising again" follows."""
+    text = (Path(__file__).resolve().parents[1] / "configs" / "scenarios" / "dock.toml").read_text()
+    away = re.sub(r"(?m)^heading_deg = 30\.0 .*$", "heading_deg = 210.0", text, count=1)  # open water
+    (tmp_path / "s.toml").write_text(away + "\n" + plant)
+    res, ap = mission(tmp_path, time_limit=120.0, sitl_extra=["--scenario", str(tmp_path / "s.toml")],
+                      ap_extra=["--mode", "SURFACE"])
+    assert res["reason"] == "time_limit" and ap["final_mode"] == "SURFACE"
+    surfaced = [(t, e) for t, e in ap["events"] if e.startswith("surfaced at")]
+    assert len(surfaced) == 1 and 15.0 < surfaced[0][0] < 60.0, ap["events"]
+    assert not any("rising again" in e for _, e in ap["events"])
+    truth, cols = _truth(tmp_path)
+    t, depth, rpm = truth[:, 0], truth[:, cols.index("x8")], truth[:, cols.index("cmd_prop_rpm")]
+    assert depth.min() > 0.0
+    after = t >= surfaced[0][0] + 0.2
+    assert np.all(rpm[after] == 0.0)
+    last = t >= t[-1] - 30.0
+    if depth_range is None:
+        assert np.all(np.abs(depth[last] - (0.53 / 1.005 - 0.265)) < 0.01)
+    else:
+        assert np.all((depth[last] > depth_range[0]) & (depth[last] < depth_range[1]))
+    assert np.ptp(depth[last]) < 0.01
 
 
 def test_a_tick_that_raises_gets_a_safe_command_and_the_loop_goes_on(tmp_path, monkeypatch):

@@ -197,3 +197,34 @@ def test_actuator_lag_rate_limit_and_saturation(model, vehicle):
     x = model.trim_state(U0)
     traj = simulate(model, x, np.array([np.radians(1.0), 0, 0, 0, 1300.0]), 0.1, dt=0.001)
     assert traj[-1, 12] == pytest.approx(np.radians(1.0) * (1 - np.exp(-1)), rel=0.01)
+
+
+def test_a_neutral_hull_that_breaches_falls_back_and_never_leaves_the_water(model, vehicle):
+    """A neutrally buoyant hull rising at 0.6 m/s with everything stopped: as it breaches it loses buoyancy and
+    falls back below the surface, where (neutral) nothing brings it up again: only a reserve of buoyancy
+    floats a vehicle."""
+    h2 = 0.5 * vehicle.cf_height_m
+    x = model.trim_state(0.0, depth_m=1.5)
+    x[2] = -0.6  # heave, body z down: rising
+    traj = simulate(model, x, np.zeros(5), 60.0)
+    assert traj[:, 8].min() > 0.0  # the origin never leaves the water ...
+    assert traj[:, 8].min() < h2 - 0.1  # ... though the hull breached
+    assert traj[-1, 8] > h2 + 0.5  # and it sank back
+
+
+def test_a_positively_buoyant_hull_surfaces_and_floats_at_its_equilibrium_draught(vehicle):
+    """B = 1.005 W (a typical reserve, and the sweep's +0.5 % bound): from 5 m at rest it rises and floats with
+    the wet share W / B, i.e. at origin depth h W / B - h / 2; the Python and C paths agree."""
+    from dataclasses import replace
+
+    light = replace(vehicle, buoyancy_n=1.005 * vehicle.weight_n)
+    h = vehicle.cf_height_m
+    z_eq = h * light.weight_n / light.buoyancy_n - 0.5 * h
+    for kernel in ("c", "python"):
+        m = SixDofModel(light)
+        if kernel == "python":
+            m._ck = None
+        traj = simulate(m, m.trim_state(0.0, depth_m=5.0), np.zeros(5), 100.0)
+        assert traj[:, 8].min() > 0.0
+        assert traj[-1, 8] == pytest.approx(z_eq, abs=0.01)
+        assert np.ptp(traj[-250:, 8]) < 0.01

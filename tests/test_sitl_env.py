@@ -765,3 +765,12 @@ def test_judge_obstacle_early_outs_miss_no_contact(scenario):
                 break
             assert res is None, (run, k, res)
     assert 10 <= hits < 20, hits  # most runs end on an obstacle, some pass
+
+
+def test_judge_sea_floor_contact():
+    """Sinking level at 0.5 m/s from 10 m over a 20 m floor: the hull (radius 0.3 m) touches it at 19.4 s; at
+    0.4 m above the floor it is clear."""
+    res = _fly(DockingJudge(JudgeConfig(water_depth_m=20.0)), [-100.0, 0.0, 0.0], [0.0, 0.0, 0.5], t_end=40.0)
+    assert res.reason == "floor" and not res.docked and res.time_s == pytest.approx(19.4, abs=0.03)
+    j = DockingJudge(JudgeConfig(water_depth_m=20.3 + 0.4, time_limit_s=30.0))
+    assert _fly(j, [-100.0, 0.0, 10.0], [0.0, 0.0, 0.0], t_end=40.0).reason == "time_limit"

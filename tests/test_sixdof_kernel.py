@@ -59,6 +59,8 @@ def random_cases(model: SixDofModel, n: int, seed: int):
             x[0] = abs(x[0])  # reversing while moving ahead
         elif kind == 3:
             x[:6] = 0.0  # at rest
+        elif kind == 4:
+            x[8] = rng.uniform(-0.4, 0.4)  # breaching the sea surface (half height 0.265 m)
         cmd = rng.uniform(-1.0, 1.0, 5) * lim
         if i % 3 == 0:
             cmd *= rng.uniform(1.0, 4.0, 5)  # saturating commands
@@ -231,6 +233,7 @@ def test_bad_model_parameters_raise(model):
         "r_g": np.zeros(2),
         "cf_k": float("nan"),
         "weight": float("inf"),
+        "half_height": 0.0,
     }
     for key, val in cases_value.items():
         with pytest.raises(ValueError):

@@ -19,7 +19,7 @@
  * ----------
  *     m = Model(m_inv, m_rb, m_a3, coeff, dof, idx, cf_x, cf_k, cf_cdy_h, cf_cdz_w,
  *               prop_k, prop_r2_cd0, prop_ct, prop_sqrt_ct1, weight, buoyancy, r_g, r_b,
- *               limit, inv_lag, rate, prop_u_min[, prop_drag_scale])
+ *               limit, inv_lag, rate, prop_u_min[, prop_drag_scale], half_height=h2[, surface_damping=c])
  *     m.step(x, command, current_ned, tau_ext, dt, out) -> out
  *         one RK4 step; the command is saturated to +-limit and held over the step.
  *     m.derivative(x, command_sat, current_ned, tau_ext, out) -> out
@@ -42,6 +42,9 @@
  *     prop_drag_scale  factor on the |u| u hull drag (optional, 1)
  *     prop_ct      ct_coeff L^2 / 2                 prop_sqrt_ct1  sqrt(ct + 1) - 1
  *     weight, buoyancy [N], r_g (3), r_b (3) [m]
+ *     half_height  half the hull's height [m], > 0 (must be given): above this origin depth the
+ *                  buoyancy is B clip((z + h2) / (2 h2), 0, 1) (the sea surface, SixDofModel.restoring)
+ *     surface_damping  heave damping [N s/m] while -h2 < z < h2 (optional, 0)
  *     limit (5), inv_lag (5), rate (5)             actuator saturation, 1/lag, rate limit
  */
 #define PY_SSIZE_T_CLEAN
@@ -85,6 +88,9 @@ typedef struct {
     double prop_k, prop_r2_cd0, prop_ct, prop_sqrt_ct1, prop_u_min, prop_drag_scale;
     double wb;        /* W - B */
     double gw[3];     /* r_g[i] W - r_b[i] B */
+    double weight, buoyancy, rg[3], rb[3];
+    double half_h;    /* half the hull's height: above depth half_h the hull breaches */
+    double surf_c;    /* heave damping while breaching [N s/m] */
     double limit[N_ACT], inv_lag[N_ACT], rate[N_ACT];
 } ModelObject;
 
@@ -231,7 +237,16 @@ static void derivative(const ModelObject *m, const double *x, const double *u, c
         crb[4] = (n1[2] * a[0] - n1[0] * a[2]) + (n2[2] * a[3] - n2[0] * a[5]);
         crb[5] = (n1[0] * a[1] - n1[1] * a[0]) + (n2[0] * a[4] - n2[1] * a[3]);
 
-        const double wb = m->wb, *gw = m->gw;
+        double wb = m->wb, gws[3];
+        const double *gw = m->gw;
+        if (x[8] < m->half_h) { /* SixDofModel.restoring: the buoyancy times the wet share */
+            const double h2 = m->half_h;
+            const double b = m->buoyancy * clip((x[8] + h2) / (2.0 * h2), 0.0, 1.0);
+            wb = m->weight - b;
+            for (int i = 0; i < 3; i++)
+                gws[i] = m->rg[i] * m->weight - m->rb[i] * b;
+            gw = gws;
+        }
         const double g[6] = {
             wb * st,
             -wb * ct * sf,
@@ -251,6 +266,8 @@ static void derivative(const ModelObject *m, const double *x, const double *u, c
         for (int i = 0; i < 6; i++)
             tau[i] += m->m_a3[i * 3 + 0] * c[0] + m->m_a3[i * 3 + 1] * c[1] + m->m_a3[i * 3 + 2] * c[2];
     }
+    if (-m->half_h < x[8] && x[8] < m->half_h) /* breaching: wave radiation damps the heave */
+        tau[2] -= m->surf_c * nu[2];
 
     /* nu_dot = M^-1 tau */
     for (int i = 0; i < 6; i++) {
@@ -425,21 +442,27 @@ static PyObject *Model_new(PyTypeObject *type, PyObject *args, PyObject *kwargs)
     static char *kwlist[] = {"m_inv", "m_rb", "m_a3", "coeff", "dof", "idx", "cf_x", "cf_k", "cf_cdy_h",
                              "cf_cdz_w", "prop_k", "prop_r2_cd0", "prop_ct", "prop_sqrt_ct1", "weight",
                              "buoyancy", "r_g", "r_b", "limit", "inv_lag", "rate", "prop_u_min", "prop_drag_scale",
-                             NULL};
+                             "half_height", "surface_damping", NULL};
     PyObject *o_minv, *o_mrb, *o_ma3, *o_coeff, *o_dof, *o_idx, *o_cfx, *o_rg, *o_rb, *o_lim, *o_lag, *o_rate;
     double cf_k, cf_cdy_h, cf_cdz_w, prop_k, prop_r2_cd0, prop_ct, prop_sqrt_ct1, weight, buoyancy, prop_u_min;
-    double prop_drag_scale = 1.0;
-    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "OOOOOOOdddddddddOOOOOd|d:Model", kwlist, &o_minv, &o_mrb, &o_ma3,
+    double prop_drag_scale = 1.0, half_height = 0.0, surface_damping = 0.0;
+    if (!PyArg_ParseTupleAndKeywords(args, kwargs, "OOOOOOOdddddddddOOOOOd|ddd:Model", kwlist, &o_minv, &o_mrb, &o_ma3,
                                      &o_coeff, &o_dof, &o_idx, &o_cfx, &cf_k, &cf_cdy_h, &cf_cdz_w, &prop_k,
                                      &prop_r2_cd0, &prop_ct, &prop_sqrt_ct1, &weight, &buoyancy, &o_rg, &o_rb,
-                                     &o_lim, &o_lag, &o_rate, &prop_u_min, &prop_drag_scale))
+                                     &o_lim, &o_lag, &o_rate, &prop_u_min, &prop_drag_scale,
+                                     &half_height, &surface_damping))
         return NULL;
     if (finite_scalar(cf_k, "cf_k") || finite_scalar(cf_cdy_h, "cf_cdy_h") || finite_scalar(cf_cdz_w, "cf_cdz_w") ||
         finite_scalar(prop_k, "prop_k") || finite_scalar(prop_r2_cd0, "prop_r2_cd0") ||
         finite_scalar(prop_ct, "prop_ct") || finite_scalar(prop_sqrt_ct1, "prop_sqrt_ct1") ||
         finite_scalar(weight, "weight") || finite_scalar(buoyancy, "buoyancy") ||
-        finite_scalar(prop_u_min, "prop_u_min") || finite_scalar(prop_drag_scale, "prop_drag_scale"))
+        finite_scalar(prop_u_min, "prop_u_min") || finite_scalar(prop_drag_scale, "prop_drag_scale") ||
+        finite_scalar(half_height, "half_height") || finite_scalar(surface_damping, "surface_damping"))
         return NULL;
+    if (!(half_height > 0.0)) {
+        PyErr_SetString(PyExc_ValueError, "half_height must be > 0");
+        return NULL;
+    }
     if (!(prop_u_min > 0.0)) {
         PyErr_SetString(PyExc_ValueError, "prop_u_min must be > 0");
         return NULL;
@@ -531,8 +554,15 @@ static PyObject *Model_new(PyTypeObject *type, PyObject *args, PyObject *kwargs)
     self->prop_u_min = prop_u_min;
     self->prop_drag_scale = prop_drag_scale;
     self->wb = weight - buoyancy;
-    for (int i = 0; i < 3; i++)
+    for (int i = 0; i < 3; i++) {
         self->gw[i] = rg[i] * weight - rb[i] * buoyancy;
+        self->rg[i] = rg[i];
+        self->rb[i] = rb[i];
+    }
+    self->weight = weight;
+    self->buoyancy = buoyancy;
+    self->half_h = half_height;
+    self->surf_c = surface_damping;
 
     for (size_t i = 0; i < sizeof(all) / sizeof(all[0]); i++)
         release(all[i]);

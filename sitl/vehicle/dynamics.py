@@ -14,6 +14,13 @@ with nu_r = nu - nu_c the velocity relative to an irrotational ocean current tha
   tests/test_physics.py), so the bracket is evaluated as the measured derivative terms
   sum value * r_k * product(terms) plus strip-theory cross-flow drag.
 - Restoring g(eta) from W, B, r_G, r_B; fins and propeller after Healey & Lienard (MSS form).
+- The sea surface: the hull's section is the cross-flow block (height h), so when the depth z of the
+  origin (on the centreline) is less than h/2 only the share clip((z + h/2) / h, 0, 1) of the hull is wet
+  and the buoyancy is that share of B, still acting at r_B (the shift of the centre of buoyancy as the
+  hull breaches, and wave making, are left out). A breaching hull therefore sinks back: the vehicle floats
+  with its deck at the waterline (z = h/2 when neutrally buoyant) and z never goes negative. While it
+  breaches, wave radiation damps the heave: Z = -c w with c = 2 zeta sqrt(m33 B / h) (zeta from the
+  vehicle file's [surface]).
 
 `SixDofModel.step` runs the RK4 step in the optional C kernel `sitl.vehicle._sixdof` (built by setup.py;
 the same formulas term by term, from the arrays precomputed here, agreeing with the Python RK4 to ~1e-15
@@ -99,6 +106,9 @@ class SixDofModel:
         self._b = cfg.buoyancy_n
         self._rg = np.array(cfg.r_g_m)
         self._rb = np.array(cfg.r_b_m)
+        self._half_h = 0.5 * cfg.cf_height_m
+        m33 = float((self.m_rb + self.m_a)[2, 2])
+        self._surf_c = 2.0 * cfg.surface_heave_damping_ratio * math.sqrt(m33 * cfg.buoyancy_n / cfg.cf_height_m)
         self._ck = None if _ckernel is None or _kernel_disabled() else self._build_kernel()
 
     def kernel_params(self) -> dict:
@@ -129,6 +139,8 @@ class SixDofModel:
             inv_lag=f64(self.actuators.inv_lag, dtype=np.float64),
             rate=f64(self.actuators.rate, dtype=np.float64),
             prop_u_min=float(cfg.prop_min_advance_speed_m_s),
+            half_height=float(self._half_h),
+            surface_damping=float(self._surf_c),
         )
 
     def _build_kernel(self):
@@ -185,9 +197,18 @@ class SixDofModel:
         n1, n2 = nu[:3], nu[3:]
         return np.concatenate([_cross(n2, a[:3]), _cross(n1, a[:3]) + _cross(n2, a[3:])])
 
-    def restoring(self, phi: float, theta: float) -> np.ndarray:
-        """g(eta): gravity and buoyancy (Fossen 2011, eq. 4.6)."""
+    def wet_share(self, depth_m: float) -> float:
+        """The share of the hull below the sea surface at origin depth z: 1 below h/2, 0 above -h/2."""
+        h2 = self._half_h
+        if depth_m >= h2:
+            return 1.0
+        return min(max((depth_m + h2) / (2.0 * h2), 0.0), 1.0)
+
+    def restoring(self, phi: float, theta: float, depth_m: float = math.inf) -> np.ndarray:
+        """g(eta): gravity and buoyancy (Fossen 2011, eq. 4.6), the buoyancy scaled by `wet_share`."""
         W, B, rg, rb = self._w, self._b, self._rg, self._rb
+        if depth_m < self._half_h:
+            B = B * self.wet_share(depth_m)
         cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
         return np.array(
             [
@@ -211,9 +232,11 @@ class SixDofModel:
         x_prop, eps = self.propeller_factor(nu_r[0], act[4])
         tau = self.hydrodynamic(nu_r, act, eps) + self.crossflow(nu_r)
         tau[0] += x_prop
-        tau += env.tau_ext - self.coriolis_rigid_body(nu) - self.restoring(phi, theta)
+        tau += env.tau_ext - self.coriolis_rigid_body(nu) - self.restoring(phi, theta, x[8])
         # M_A acts on the relative acceleration; for a current constant in NED, d/dt(nu_c) = nu_c x omega.
         tau += self.m_a[:, :3] @ _cross(vc, nu[3:])
+        if -self._half_h < x[8] < self._half_h:  # breaching: wave radiation damps the heave
+            tau[2] -= self._surf_c * nu[2]
         return tau
 
     def derivative(self, x: np.ndarray, command_sat: np.ndarray, env: Environment) -> np.ndarray:
@@ -256,8 +279,9 @@ class SixDofModel:
         u = self.actuators.saturate(np.asarray(command, dtype=float))
         return rk4_step(lambda s: self.derivative(s, u, env), x, dt)
 
-    def trim_state(self, u_m_s: float, depth_m: float = 0.0, psi_rad: float = 0.0) -> np.ndarray:
-        """Straight, level run at speed u with neutral fins and the equilibrium propeller speed."""
+    def trim_state(self, u_m_s: float, depth_m: float = 10.0, psi_rad: float = 0.0) -> np.ndarray:
+        """Straight, level run at speed u with neutral fins and the equilibrium propeller speed (submerged:
+        at the surface, `restoring` takes buoyancy away)."""
         x = np.zeros(N_STATE)
         x[0] = u_m_s
         x[8] = depth_m
