@@ -117,14 +117,21 @@ def make_gcs(args: argparse.Namespace, cfg, ap, rate_hz: float, log):
     g = cfg.gcs
     key_file = args.signing_key_file if args.signing_key_file is not None else g.signing_key_file
     key = load_signing_key(key_file) if key_file else None
+    if args.require_signing and key is None:
+        raise ValueError("--require-signing: no signing key (--signing-key-file or [gcs] signing_key_file)")
+    if key is None:
+        log("MAVLink signing is off: any ground station on the links can command the vehicle")
+
+    def signing_required() -> bool:  # read at every refusal: GCS_SIGNING takes effect at once
+        return bool(args.require_signing) or ap.cfg.gcs.signing == "required"
     tlog = TlogWriter(args.tlog) if args.tlog else None
     store = args.mission_store if args.mission_store is not None else (
         None if args.no_state else default_state_dir() / "mission.json")
     missions = MissionServer(store, g.origin_lat_deg, g.origin_lon_deg, cfg.failsafe.max_depth_m,
                              g.mission_max_range_m, capacity=g.mission_capacity, system_id=g.system_id,
                              component_id=1)
-    links = [GcsLink(u, system_id=g.system_id, tlog=tlog, signing_key=key, may_be_unsigned=GcsServer.may_be_unsigned)
-             for u in urls]
+    links = [GcsLink(u, system_id=g.system_id, tlog=tlog, signing_key=key, may_be_unsigned=GcsServer.may_be_unsigned,
+                     signing_required=signing_required) for u in urls]
     server = GcsServer(ap, links, ap.params, system_id=g.system_id, origin=Origin(g.origin_lat_deg, g.origin_lon_deg),
                        stream_hz=g.stream_hz,
                        apply_param=lambda source: apply_params(ap, ap.params, source), missions=missions,
@@ -157,7 +164,11 @@ def main(argv: list[str] | None = None) -> int:
     ap_.add_argument("--mission-store", type=Path, default=None, help="mission store (default: STATE_DIR/mission.json)")
     ap_.add_argument("--no-state", action="store_true", help="keep no parameter or mission store")
     ap_.add_argument("--signing-key-file", type=Path, default=None,
-                     help="MAVLink 2 signing key (64 hex digits); state-changing messages must then be signed")
+                     help="MAVLink 2 signing key (64 hex digits, mode 600); state-changing messages must then be "
+                          "signed ([gcs] signing / GCS_SIGNING = required)")
+    ap_.add_argument("--require-signing", action="store_true",
+                     help="refuse to start without a signing key, and refuse unsigned state-changing messages "
+                          "whatever [gcs] signing / GCS_SIGNING say")
     ap_.add_argument("--flight-log", type=Path, default=None, help="write the flight log (.npz) here at exit")
     ap_.add_argument("--out", type=Path, default=None, help="write autopilot.json (modes, events) here")
     ap_.add_argument("--idle-timeout", type=float, default=10.0,

@@ -9,6 +9,7 @@ from configs.schema import CONFIG_DIR, ConfigError, Table, read_toml
 
 DEFAULT_AUTOPILOT = CONFIG_DIR / "autopilot.toml"
 ACTIONS = ("surface", "hold", "continue")
+SIGNING = ("required", "optional")
 
 
 @dataclass(frozen=True)
@@ -84,6 +85,7 @@ class GcsConfig:
     mission_capacity: int
     mission_max_range_m: float
     signing_key_file: Path | None
+    signing: str  # SIGNING: what happens to unsigned state-changing messages when there is a key
     stream_hz: dict[str, float]  # STREAMS -> rate (0 = off)
 
 
@@ -131,7 +133,8 @@ def _gcs(t: Table) -> GcsConfig:
                     origin_lon_deg=t.number("origin_lon_deg", -180.0, 180.0),
                     mission_capacity=t.integer("mission_capacity", 1, 10000),
                     mission_max_range_m=t.number("mission_max_range_m", 10.0, 1e6),
-                    signing_key_file=(Path(key).expanduser() if key else None), stream_hz=streams)
+                    signing_key_file=(Path(key).expanduser() if key else None),
+                    signing=t.string("signing", SIGNING), stream_hz=streams)
     t.finish()
     return cfg
 

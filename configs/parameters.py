@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from configs.autopilot import ACTIONS
+from configs.autopilot import ACTIONS, SIGNING
 from configs.control import LAWS
 from configs.los import SWITCHING
 
@@ -96,6 +96,7 @@ _TABLE: tuple[tuple[str, str, str], ...] = (
     ("FS_FIN_ACTION", "autopilot", "failsafe.action_fin"),
     ("FS_DEPTH_ACTION", "autopilot", "failsafe.action_depth"),
     ("FS_GCS_ACTION", "autopilot", "failsafe.action_gcs"),
+    ("GCS_SIGNING", "autopilot", "gcs.signing"),
     ("LOOP_RATE_HZ", "autopilot", "loop.rate_hz"),
     ("SR_EXT_STAT", "autopilot", "gcs.streams.extended_status_hz"),
     ("SR_POSITION", "autopilot", "gcs.streams.position_hz"),
@@ -109,6 +110,7 @@ CHOICES: dict[tuple[str, str], tuple[str, ...]] = {
     ("control", "law"): LAWS,
     ("los", "switching"): SWITCHING,
     **{("autopilot", f"failsafe.action_{k}"): ACTIONS for k in ("nav", "fin", "depth", "gcs")},
+    ("autopilot", "gcs.signing"): SIGNING,
 }
 
 # changes of these take effect at the next start, not at the next tick (the daemon says so when one is set)

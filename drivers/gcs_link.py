@@ -8,6 +8,7 @@ import time
 from typing import Any, Callable, Iterable
 
 from drivers.mavlink_link import drain, open_link
+from drivers.mavlink_signing import SignaturePolicy
 from drivers.tlog import TlogWriter
 
 GCS_SCHEMES = ("udpout", "udpin", "tcpin")
@@ -37,10 +38,12 @@ def load_signing_key(path) -> bytes:
 class GcsLink:
     """One ground-station connection. `receive()` returns the messages pending now (bad packets counted in
     `bad_packets`, signature rejections in `signature_rejected`); `send(msg)` packs (signing if enabled), writes
-    and logs. With a key, messages whose id `may_be_unsigned` accepts pass unsigned; all others must be signed."""
+    and logs. With a key, messages whose id `may_be_unsigned` accepts pass unsigned; all others must be signed
+    while `signing_required()` (drivers.mavlink_signing.SignaturePolicy: refusals counted by reason)."""
 
     def __init__(self, url: str, *, system_id: int, component_id: int = 1, tlog: TlogWriter | None = None,
-                 signing_key: bytes | None = None, may_be_unsigned: Callable[[int], bool] | None = None) -> None:
+                 signing_key: bytes | None = None, may_be_unsigned: Callable[[int], bool] | None = None,
+                 signing_required: Callable[[], bool] = lambda: True) -> None:
         scheme = url.split(":", 1)[0]
         if scheme not in GCS_SCHEMES:
             raise ValueError(f"ground-station URL {url!r}: expected udpout:, udpin: or tcpin:")
@@ -49,10 +52,11 @@ class GcsLink:
         self.mav = self.link.mav
         self.tlog = tlog
         self.signed = signing_key is not None
+        self.signing: SignaturePolicy | None = None
         if signing_key is not None:
-            allow = may_be_unsigned or (lambda _id: False)
-            self.link.setup_signing(signing_key, sign_outgoing=True,
-                                    allow_unsigned_callback=lambda _mav, msg_id: allow(msg_id))
+            self.signing = SignaturePolicy(signing_key, may_be_unsigned or (lambda _id: False), signing_required)
+            self.link.setup_signing(signing_key, sign_outgoing=True)
+            self.signing.attach(self.mav)
         self.sent = 0
         self.received = 0
         self.send_errors = 0
@@ -64,8 +68,16 @@ class GcsLink:
 
     @property
     def signature_rejected(self) -> int:
-        # with a key the callback is always set, so every drop (unsigned or a bad signature) is a reject
-        return int(self.mav.signing.reject_count) if self.signed else 0
+        """Messages refused for their signature (none, bad, replayed or stale)."""
+        return sum(self.signing.refused.values()) if self.signing is not None else 0
+
+    @property
+    def signing_refused(self) -> dict[str, int]:
+        return dict(self.signing.refused) if self.signing is not None else {}
+
+    @property
+    def unsigned_accepted(self) -> int:
+        return self.signing.unsigned_accepted if self.signing is not None else 0
 
     def receive(self) -> list[Any]:
         msgs = drain(self.link, post=False)

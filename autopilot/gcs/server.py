@@ -14,6 +14,7 @@ from autopilot.gcs.modes import MODES_BY_NUMBER, MAV_MODE_FLAG_CUSTOM_MODE_ENABL
 from autopilot.gcs.params import ParamStore
 from autopilot.gcs.telemetry import MSG_IDS, MSG_NAMES, Builders, LinkStreams, Origin
 from drivers.gcs_link import GcsLink
+from drivers.mavlink_signing import REASONS
 
 MAV_TYPE_GCS = 6
 # the links are served at most this often (wall s): a ground station needs no more, and a lockstep run ticking
@@ -25,16 +26,16 @@ FTP_NAK, FTP_ERR_UNKNOWN_COMMAND = 129, 7
 FLIGHT_SW_VERSION = (0 << 24) | (1 << 16) | (0 << 8) | 255  # 0.1.0, official release
 CAPABILITIES = 4 | 8 | 8192  # MISSION_INT, COMMAND_INT, MAVLINK2 (all parameters are REAL32: no encoding bit)
 
-# messages that change the vehicle's state: with signing on they must be signed (everything else may be read
-# unsigned, so a ground station without the key can still watch)
-STATE_CHANGING = frozenset({
-    11,  # SET_MODE
-    23,  # PARAM_SET
-    39, 73, 44, 45, 41, 47,  # MISSION_ITEM, MISSION_ITEM_INT, MISSION_COUNT, MISSION_CLEAR_ALL, SET_CURRENT, ACK
-    75, 76,  # COMMAND_INT, COMMAND_LONG
-    66,  # REQUEST_DATA_STREAM
-    110,  # FILE_TRANSFER_PROTOCOL
-    256,  # SETUP_SIGNING
+# the messages a ground station may send unsigned when the vehicle has a signing key: the read-only ones, so that
+# a station without the key can still watch. Everything else (modes, parameters, missions, commands, stream
+# rates, FTP, signing setup, and any message added later) changes state and must be signed.
+READ_ONLY = frozenset({
+    0,  # HEARTBEAT
+    2,  # SYSTEM_TIME
+    20, 21,  # PARAM_REQUEST_READ, PARAM_REQUEST_LIST
+    40, 43, 51,  # MISSION_REQUEST, MISSION_REQUEST_LIST, MISSION_REQUEST_INT
+    109,  # RADIO_STATUS
+    111,  # TIMESYNC
 })
 
 
@@ -106,7 +107,7 @@ class GcsServer:
 
     @staticmethod
     def may_be_unsigned(msg_id: int) -> bool:
-        return msg_id not in STATE_CHANGING
+        return msg_id in READ_ONLY
 
     # -- receive ----------------------------------------------------------------------------------------------
     def poll(self, t_sim: float | None) -> None:
@@ -408,6 +409,8 @@ class GcsServer:
         out = dict(c.__dict__)
         out["bad_packets"] = sum(p.link.bad_packets for p in self.peers)
         out["signature_rejected"] = sum(p.link.signature_rejected for p in self.peers)
+        out["signing_refused"] = {r: sum(p.link.signing_refused.get(r, 0) for p in self.peers) for r in REASONS}
+        out["unsigned_accepted"] = sum(p.link.unsigned_accepted for p in self.peers)
         out["links"] = [{"url": p.link.url, "sent": p.link.sent, "received": p.link.received,
                          "bad_packets": p.link.bad_packets} for p in self.peers]
         if self.missions is not None and hasattr(self.missions, "counters"):
