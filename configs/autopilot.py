@@ -10,6 +10,7 @@ from configs.schema import CONFIG_DIR, ConfigError, Table, read_toml
 DEFAULT_AUTOPILOT = CONFIG_DIR / "autopilot.toml"
 ACTIONS = ("surface", "hold", "continue")
 SIGNING = ("required", "optional")
+MAX_STREAM_HZ = 50.0  # the fastest telemetry stream, from the config or a ground station's request
 
 
 @dataclass(frozen=True)
@@ -127,7 +128,7 @@ def _gcs(t: Table) -> GcsConfig:
     sid = t.integer("system_id", 1, 255)
     key = t.string("signing_key_file")
     st = t.table("streams")
-    streams = {name: st.number(f"{name}_hz", 0.0, 50.0) for name in STREAMS}
+    streams = {name: st.number(f"{name}_hz", 0.0, MAX_STREAM_HZ) for name in STREAMS}
     st.finish()
     cfg = GcsConfig(urls=tuple(urls), system_id=sid, origin_lat_deg=t.number("origin_lat_deg", -89.0, 89.0),
                     origin_lon_deg=t.number("origin_lon_deg", -180.0, 180.0),

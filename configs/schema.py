@@ -34,6 +34,10 @@ def read_toml(path: Path | str) -> dict[str, Any]:
         raise ConfigError(p, "<file>", "file not found") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(p, "<file>", f"not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:  # TOML is UTF-8
+        raise ConfigError(p, "<file>", f"not UTF-8 text: {exc}") from None
+    except OSError as exc:
+        raise ConfigError(p, "<file>", f"cannot read: {exc.strerror or exc}") from None
 
 
 def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:

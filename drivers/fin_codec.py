@@ -457,8 +457,11 @@ class CounterTracker:
 
     A frame is accepted when its counter advances the last accepted one by 1..max_delta (mod 16): a delta of
     k > 1 means k - 1 frames were lost. A repeated counter (delta 0) or one further ahead (which, mod 16, is an
-    older frame) raises FrameError("stale") and is not adopted. Two consecutive frames that follow each other
-    but not the last accepted one (the sender restarted) resynchronise the tracker on the second.
+    older frame) raises FrameError("stale") and is not adopted. After a burst of lost frames (a delta of
+    max_delta + 1 .. 7: ahead, not behind), two consecutive such frames resynchronise the tracker on the
+    second. Frames behind the last accepted one (a delta of 0 or 8..15: repeats, replays, a stale spoofer)
+    never resynchronise it, even two consecutive ones: a sender that restarted is taken back by `reset`, which
+    the receiver calls when the sender has been silent for its command timeout (sitl.fin_node).
     """
 
     def __init__(self, max_delta: int = 3, modulo: int = COUNTER_MODULO) -> None:
@@ -487,9 +490,10 @@ class CounterTracker:
             self.last, self._candidate = counter, None
             self.lost += delta - 1
             return delta - 1
-        if self._candidate is not None and (counter - self._candidate) % self.modulo == 1:
+        ahead = delta < self.modulo // 2  # (delta 0 is a repeat: behind)
+        if ahead and delta and self._candidate is not None and (counter - self._candidate) % self.modulo == 1:
             self.last, self._candidate = counter, None
             return 0
-        self._candidate = counter
+        self._candidate = counter if ahead and delta else None
         self.stale += 1
         raise FrameError("stale", f"counter {counter} after {self.last} ({'repeated' if delta == 0 else 'out of sequence'})")

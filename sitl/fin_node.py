@@ -61,6 +61,8 @@ class FinNode:
             return None  # other traffic on the bus (our own status, other nodes) is not for us
         try:
             cmd = self.codec.decode_command(msg)
+            if self.timed_out(t_s):  # the sender was silent for the timeout (restarted): take its counter anew
+                self.tracker.reset()
             self.tracker.check(cmd.counter)
         except FrameError as err:
             kind = err.kind if err.kind in self.counters.rejected else "range"

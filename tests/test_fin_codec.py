@@ -341,15 +341,31 @@ def test_counter_tracker_flags_repeated_and_old_counters():
     assert t.stale == 5
 
 
-def test_counter_tracker_resynchronises_after_a_sender_restart():
+def test_counter_tracker_resynchronises_after_a_burst_loss_but_never_on_frames_behind():
     t = CounterTracker()
     for c in (5, 6, 7):
         t.check(c)
     with pytest.raises(FrameError):
-        t.check(0)  # restarted sender: first frame looks out of sequence
-    assert t.check(1) == 0 and t.last == 1  # the next consecutive one resynchronises
-    with pytest.raises(FrameError):
-        t.check(1)
+        t.check(13)  # 6 ahead: 5 frames lost in a burst
+    assert t.check(14) == 0 and t.last == 14  # the next consecutive one resynchronises
+    for pair in ((12, 13), (13, 14)):  # behind (replays, a stale spoofer): never, even in sequence
+        for c in pair:
+            with pytest.raises(FrameError, match="stale"):
+                t.check(c)
+    assert t.last == 14 and t.check(15) == 0
+    t.reset()  # a restarted sender, after its silence (the node's command timeout)
+    assert t.check(3) == 0 and t.last == 3
+
+
+def test_fin_node_takes_a_restarted_sender_back_after_the_timeout(codec):
+    from sitl.fin_node import FinNode
+
+    node = FinNode(codec, timeout_s=0.2)
+    for k, c in enumerate((5, 6, 7)):
+        assert node.on_frame(codec.encode_command(FinCommand(0, 0, 0, 0, 1000.0, c)), 0.02 * k) is not None
+    assert node.on_frame(codec.encode_command(FinCommand(0, 0, 0, 0, 1000.0, 0)), 0.1) is None  # behind: stale
+    assert node.on_frame(codec.encode_command(FinCommand(0, 0, 0, 0, 1000.0, 1)), 0.12) is None
+    assert node.on_frame(codec.encode_command(FinCommand(0, 0, 0, 0, 1000.0, 0)), 0.5) is not None  # after 0.2 s
 
 
 # -- cantools' own tooling reads our frames --------------------------------------------------------------------

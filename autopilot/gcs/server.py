@@ -46,8 +46,17 @@ class Peer:
     last_gcs_heartbeat: float | None = None  # monotonic s
 
 
+def _whole(x: float, limit: int = 2**31) -> int | None:
+    """x as an int if it is a finite whole number within +-limit, else None."""
+    if not math.isfinite(x) or x != int(x) or abs(x) > limit:
+        return None
+    return int(x)
+
+
 @dataclass
 class Counters:
+    handled: int = 0  # messages given to a handler (for this vehicle, of a type it serves)
+    unhandled: int = 0  # well-formed messages of a type the vehicle does not serve: ignored
     wrong_target: int = 0
     unknown_message: int = 0
     param_refused: int = 0
@@ -131,12 +140,15 @@ class GcsServer:
         if handler is None:
             if kind.startswith("UNKNOWN_"):
                 self.counters.unknown_message += 1
+            else:
+                self.counters.unhandled += 1
             return
         ts = getattr(msg, "target_system", None)
         tc = getattr(msg, "target_component", None)
         if (ts is not None and ts not in (0, self.sysid)) or (tc is not None and tc not in (0, 1)):
             self.counters.wrong_target += 1
             return
+        self.counters.handled += 1
         self._guard(lambda: handler(peer, msg))
 
     def _guard(self, fn: Callable[[], None]) -> None:
@@ -242,26 +254,39 @@ class GcsServer:
             if armed != self.ap.armed:
                 self._event(self.ap.arm(armed))
             self._ack(peer, msg, cmd, ACCEPTED)
-        elif cmd == 176:  # DO_SET_MODE
-            if not int(p[0]) & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-                self._ack(peer, msg, cmd, DENIED)
-                return
-            self._ack(peer, msg, cmd, self._set_mode_number(int(p[1])))
         elif cmd == 20:  # NAV_RETURN_TO_LAUNCH: home is the dock, so return = homing (then docking)
             self._ack(peer, msg, cmd, self._set_mode_number(custom_mode(Mode.HOMING)))
+        elif cmd in (176, 300, 224, 511, 510, 512, 520, 410):
+            self._command_with_numbers(peer, msg, cmd, p)
+        else:
+            self._ack(peer, msg, cmd, UNSUPPORTED)
+
+    def _command_with_numbers(self, peer: Peer, msg: Any, cmd: int, p: list[float]) -> None:
+        """The commands whose parameters carry integers (modes, items, message ids): a parameter that is not a
+        finite whole number in range (NaN, inf, 2.5, 1e30) is DENIED before anything is done with it."""
+        n0 = _whole(p[0])
+        if cmd not in (520, 410) and n0 is None:
+            self._ack(peer, msg, cmd, DENIED)
+            return
+        if cmd == 176:  # DO_SET_MODE
+            n1 = _whole(p[1])
+            if n1 is None or not n0 & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                self._ack(peer, msg, cmd, DENIED)
+                return
+            self._ack(peer, msg, cmd, self._set_mode_number(n1))
         elif cmd == 300:  # MISSION_START: AUTO from item param1 (0: from the current item)
-            if self.missions is not None and p[0] >= 1:
+            if self.missions is not None and n0 >= 1:
                 seqs = [st.seq for st in self.missions.plan()]
-                first = min((q for q in seqs if q >= int(p[0])), default=None)
+                first = min((q for q in seqs if q >= n0), default=None)
                 if first is None or not self.missions.set_current(first, self.broadcast):
                     self._ack(peer, msg, cmd, DENIED)
                     return
             self._ack(peer, msg, cmd, self._set_mode_number(custom_mode(Mode.AUTO)))
         elif cmd == 224:  # DO_SET_MISSION_CURRENT (MAVProxy's `wp set`)
-            ok = self.missions is not None and self.missions.set_current(int(p[0]), self.broadcast)
+            ok = self.missions is not None and 0 <= n0 <= 65535 and self.missions.set_current(n0, self.broadcast)
             self._ack(peer, msg, cmd, ACCEPTED if ok else DENIED)
         elif cmd == 511:  # SET_MESSAGE_INTERVAL
-            name = MSG_NAMES.get(int(p[0]))
+            name = MSG_NAMES.get(n0)
             if name is None or name in ("AUTOPILOT_VERSION", "HOME_POSITION", "HEARTBEAT") or not math.isfinite(p[1]):
                 self._ack(peer, msg, cmd, DENIED)
                 return
@@ -269,19 +294,17 @@ class GcsServer:
             peer.streams.set_interval(name, p[1], default)
             self._ack(peer, msg, cmd, ACCEPTED)
         elif cmd == 510:  # GET_MESSAGE_INTERVAL
-            name = MSG_NAMES.get(int(p[0]))
+            name = MSG_NAMES.get(n0)
             if name is None:
                 self._ack(peer, msg, cmd, DENIED)
                 return
             iv = 1.0 if name == "HEARTBEAT" else peer.streams.interval_s(name)
-            peer.link.send(peer.link.mav.message_interval_encode(int(p[0]), -1 if iv == math.inf else int(iv * 1e6)))
+            peer.link.send(peer.link.mav.message_interval_encode(n0, -1 if iv == math.inf else int(iv * 1e6)))
             self._ack(peer, msg, cmd, ACCEPTED)
-        elif cmd in (512, 520, 410):  # REQUEST_MESSAGE, REQUEST_AUTOPILOT_CAPABILITIES, GET_HOME_POSITION
-            want = int(p[0]) if cmd == 512 else (148 if cmd == 520 else 242)
+        else:  # REQUEST_MESSAGE, REQUEST_AUTOPILOT_CAPABILITIES, GET_HOME_POSITION
+            want = n0 if cmd == 512 else (148 if cmd == 520 else 242)
             ok = self._send_one(peer, MSG_NAMES.get(want, ""))
             self._ack(peer, msg, cmd, ACCEPTED if ok else DENIED)
-        else:
-            self._ack(peer, msg, cmd, UNSUPPORTED)
 
     def _default_interval(self, name: str) -> float:
         return LinkStreams(self.default_hz).interval_s(name)

@@ -10,6 +10,7 @@ import numpy as np
 
 from autopilot.gcs.mission_items import ned_to_geodetic
 from autopilot.gcs.modes import base_mode, custom_mode
+from configs.autopilot import MAX_STREAM_HZ
 from guidance.los import leg_geometry
 
 # stream groups of REQUEST_DATA_STREAM (MAV_DATA_STREAM ids) and the messages in each (ArduPilot's grouping)
@@ -54,9 +55,11 @@ class LinkStreams:
         return 1.0 / hz if hz > 0 else math.inf
 
     def request_stream(self, stream_id: int, rate_hz: float, start: bool) -> bool:
+        """REQUEST_DATA_STREAM: a group (0: all) at rate_hz, at most MAX_STREAM_HZ (the request's field is up to
+        65535 Hz); stop, a rate <= 0 or NaN turns it off."""
         names = list(GROUPS) if stream_id == 0 else ([STREAM_IDS[stream_id]] if stream_id in STREAM_IDS else [])
         for n in names:
-            self.group_hz[n] = rate_hz if start and rate_hz > 0 else 0.0
+            self.group_hz[n] = min(rate_hz, MAX_STREAM_HZ) if start and rate_hz > 0 else 0.0
             for m in GROUPS[n][1]:
                 self.next_due.pop(m, None)
         return bool(names)
@@ -70,7 +73,7 @@ class LinkStreams:
             if default_s != self.interval_s(msg):
                 self.explicit_s[msg] = default_s
         else:
-            self.explicit_s[msg] = interval_us * 1e-6
+            self.explicit_s[msg] = max(interval_us * 1e-6, 1.0 / MAX_STREAM_HZ)
         self.next_due.pop(msg, None)
 
     def due(self, now: float) -> list[str]:
