@@ -10,7 +10,7 @@ from enum import Enum
 
 import numpy as np
 
-from autopilot.inputs import Snapshot
+from autopilot.inputs import Attitude, Snapshot
 from autopilot.mission import DockEstimate as MissionDock
 from autopilot.mission import Mission, MissionSettings, Phase
 from autopilot.nav.dock_estimator import DockEstimator, DockParams, usbl_relative
@@ -18,7 +18,7 @@ from autopilot.nav.ekf import EkfParams, LblEkf, body_to_ned, water_speed_from_r
 from autopilot.nav.motion_filter import MotionFilter, MotionFilterParams
 from autopilot.sequencer import Sequencer
 from autopilot.steering import Steering
-from autopilot.supervision import Failsafes, FinSupervisor
+from autopilot.supervision import STEERLESS, Failsafes, FinSupervisor, SensorSupervisor
 from configs.autopilot import AutopilotConfig
 from configs.control import ControlConfig
 from configs.vehicle import VehicleConfig
@@ -46,6 +46,12 @@ class TickOutput:
     depth_d_m: float = math.nan
 
 
+def _actions(f) -> dict[str, str]:
+    """Failsafe name -> configured action (configs.autopilot.FailsafeConfig)."""
+    return {"nav": f.action_nav, "fin": f.action_fin, "depth": f.action_depth, "depth_sensor": f.action_depth,
+            "propulsion": f.action_prop}
+
+
 class Autopilot:
     def __init__(self, cfg: AutopilotConfig, vehicle: VehicleConfig, control: ControlConfig, mission: MissionSettings,
                  obstacles: tuple, ekf_params: EkfParams, dock_params: DockParams, *, law: str | None = None,
@@ -61,8 +67,11 @@ class Autopilot:
         self.motion = MotionFilter(motion) if motion is not None else None
         f = cfg.failsafe
         self.fins = FinSupervisor(f.fin_status_timeout_s, f.fin_mismatch_rad, f.fin_mismatch_s)
-        self.failsafes = Failsafes(f.nav_silence_s, f.nav_sigma_m, f.max_depth_m,
-                                   {"nav": f.action_nav, "fin": f.action_fin, "depth": f.action_depth})
+        self.failsafes = Failsafes(f.nav_silence_s, f.nav_sigma_m, f.max_depth_m, _actions(f))
+        self.sensors = SensorSupervisor(f.depth_stuck_samples, f.prop_loss_ratio, f.prop_loss_s)
+        self._dz_since_change = 0.0  # DVL-integrated depth change since the pressure reading last moved
+        self._dr_t: float | None = None
+        self._dr_depth: float | None = None  # the dead-reckoned depth once the depth sensor is stuck
         self.params = None  # the parameter store, when the daemon has one (autopilot.gcs.params.ParamStore)
         self.armed = False
         self.mode = Mode.MANUAL
@@ -106,6 +115,39 @@ class Autopilot:
         self.surfaced = False
         return f"mode {self.mode.value}"
 
+    def _depth_estimate(self, t: float, depth_m: float, snap: Snapshot, att: Attitude) -> float:
+        """The depth the tick uses: the pressure sensor's, or, once it is known to be stuck (the depth_sensor
+        failsafe), dead reckoning from the DVL's vertical velocity over ground (the current has no vertical
+        part) since its reading last changed. The vertical velocity of the latest valid DVL sample is held
+        between samples."""
+        if snap.pressure_new and self.sensors.on_pressure(snap.pressure_hpa):
+            self._dz_since_change = 0.0  # a reading that moved: the sensor is alive
+        if self._dr_t is not None and self.last_dvl_body is not None:
+            w_down = float(body_to_ned(self.last_dvl_body, att.roll_rad, att.pitch_rad, att.yaw_rad)[2])
+            step = w_down * max(0.0, t - self._dr_t)
+            self._dz_since_change += step
+            if self._dr_depth is not None:
+                self._dr_depth += step
+        self._dr_t = t
+        if "depth_sensor" not in self.failsafes.active:
+            return depth_m
+        if self._dr_depth is None:  # the stuck value is the depth when it froze
+            self._dr_depth = depth_m + self._dz_since_change
+        return self._dr_depth
+
+    def _crash_stop(self, u_water_m_s: float, events: list[str]) -> tuple[float, float, float, float, float]:
+        """SURFACE after a fault that takes the steering: fins neutral and the propeller full astern
+        (FS_BRAKE_RPM) until the speed through the water is below 0.2 m/s, then stopped: a jammed rudder
+        would otherwise carry the coasting vehicle round a circle for tens of metres (1.4 -> 0.8 m/s in 22 s
+        unpowered). The vehicle then rises on its reserve of buoyancy, if it has one."""
+        if not self.surfaced:
+            rpm = -self.cfg.failsafe.brake_rpm if u_water_m_s > 0.2 else 0.0
+            if rpm == 0.0:
+                self.surfaced = True
+                events.append(f"stopped without steering at {u_water_m_s:.2f} m/s: propeller stopped")
+            return (0.0, 0.0, 0.0, 0.0, rpm)
+        return self._neutral()
+
     def _surfaced(self, depth_m: float, events: list[str]) -> bool:
         """SURFACE's end: True once the depth is within surfaced_depth_m, until the vehicle sinks
         surfaced_hysteresis_m below it (a heavy or neutral hull), when it rises again."""
@@ -137,7 +179,9 @@ class Autopilot:
             f.fin_status_timeout_s, f.fin_mismatch_rad, f.fin_mismatch_s)
         fs = self.failsafes
         fs.nav_silence_s, fs.nav_sigma_m, fs.max_depth_m = f.nav_silence_s, f.nav_sigma_m, f.max_depth_m
-        fs.actions.update({"nav": f.action_nav, "fin": f.action_fin, "depth": f.action_depth})
+        fs.actions.update(_actions(f))
+        ss = self.sensors
+        ss.stuck_samples, ss.prop_ratio, ss.prop_s = f.depth_stuck_samples, f.prop_loss_ratio, f.prop_loss_s
         return []
 
     def tick_failed(self, t: float, exc: BaseException, first: bool) -> TickOutput:
@@ -176,6 +220,8 @@ class Autopilot:
         self.last_t = t
         if att is not None:
             self.last_att = att
+        if depth is not None and att is not None:
+            depth = self._depth_estimate(t, depth, snap, att)
         if depth is not None:
             self.last_depth_m = depth
         if att is None or depth is None:  # no AHRS or depth yet: nothing can be steered
@@ -226,7 +272,7 @@ class Autopilot:
         fin_fault = self.fins.check(t, self.started_s) if self.armed else None
         for name, action, reason in self.failsafes.evaluate(
                 nav_initialised=nav_ok, since_range_s=since_range_s, nav_sigma_m=nav_sigma_m, depth_m=depth,
-                fin_fault=fin_fault):
+                fin_fault=fin_fault, depth_fault=self.sensors.depth_fault, prop_fault=self.sensors.prop_fault):
             events.extend(self.failsafe_action(name, action, reason))
         if not self.armed or self.mode is Mode.MANUAL:
             return self._out(self._neutral(), events)
@@ -239,9 +285,13 @@ class Autopilot:
         rpm = self.cfg.mission.cruise_rpm
         self.steering.heading_ref_omega = self.steering.heading_ref_rate_max = None  # terminal homing sets them
         if self.mode is Mode.SURFACE:
+            if any(n in self.failsafes.active for n in STEERLESS):  # cannot steer: stop, rise on buoyancy
+                return self._out(self._crash_stop(u_w, events), events)
             if self._surfaced(depth, events):  # at the surface: propeller stopped, fins neutral
                 return self._out(self._neutral(), events)
             psi_d, depth_d, rpm = self._hold(att.yaw_rad, 0.0)[0], 0.0, self.cfg.failsafe.surface_rpm
+            if pos is not None:  # rising, it keeps clear of the chart as a vehicle waiting for the dock does
+                psi_d = self.mission._wait_heading(pos, psi_d)
         elif self.mode is Mode.HOLD or pos is None:
             psi_d, depth_d = self._hold(att.yaw_rad, depth if self.mode is Mode.HOLD else self.cfg.mission.cruise_depth_m)
         elif self.mode is Mode.AUTO and (wpc := self.sequencer.step(t, pos, self.mission.phase)) is not None:
@@ -297,6 +347,8 @@ class Autopilot:
         else:
             u_r, v_r, w_r = u_w, 0.0, 0.0
         u_r = max(u_r, 0.0)
+        if snap.dvl_body is not None and self.armed:  # over ground: the filter's current would absorb a loss
+            self.sensors.on_speed(t, float(snap.dvl_body[0]), u_w)
         psi, theta, z, q, r = att.yaw_rad, att.pitch_rad, depth, att.q_rad_s, att.r_rad_s
         if self.motion is not None:
             est = self.motion.update(t, att.roll_rad, theta, psi, q, r, z, u_r, v_r, w_r)

@@ -64,6 +64,7 @@ class Snapshot:
     usbl: list[UsblMsg] = field(default_factory=list)
     position_fixes: list[tuple[float, float, float, float]] = field(default_factory=list)  # (t, north, east, sigma)
     rejected: int = 0  # messages with values that make no sense (NaN where not allowed, ...)
+    pressure_new: bool = False  # pressure_hpa is a new sample (not carried over from an earlier tick)
 
 
 # the fields of each message type the collector reads, in the order its handlers take them (one source for the
@@ -170,6 +171,7 @@ class InputCollector:
         s = self._cur
         if s.attitude is None:
             s.attitude = self.last_attitude
+        s.pressure_new = s.pressure_hpa is not None
         if s.pressure_hpa is None:
             s.pressure_hpa = self.last_pressure_hpa
         self.last_attitude, self.last_pressure_hpa = s.attitude, s.pressure_hpa

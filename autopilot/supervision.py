@@ -7,8 +7,9 @@ from dataclasses import dataclass, field
 
 @dataclass
 class FinSupervisor:
-    """Fin fault when no FIN_STATUS arrives for status_timeout_s, or a measured fin stays more than mismatch_rad
-    from its command for mismatch_s (allowing for the lag and rate limit of the servos)."""
+    """Fin fault when no FIN_STATUS arrives for status_timeout_s, a measured fin stays more than mismatch_rad
+    from its command for mismatch_s (allowing for the lag and rate limit of the servos), or the node reports an
+    actuator fault (FIN_STATUS fault_actuator, `actuator_fault_bit`)."""
 
     status_timeout_s: float
     mismatch_rad: float
@@ -16,10 +17,13 @@ class FinSupervisor:
     last_status_t: float | None = None
     mismatch_since: float | None = None
     fault: str | None = None
+    actuator_fault_bit: int = 1 << 3  # configs/fins.dbc FIN_STATUS fault_actuator
 
     def on_status(self, t_s: float, measured: tuple[float, float, float, float], commanded: tuple[float, ...],
                   node_faults: int) -> None:
         self.last_status_t = t_s
+        if node_faults & self.actuator_fault_bit and self.fault is None:
+            self.fault = "the fin node reports an actuator fault"
         worst = max(abs(m - c) for m, c in zip(measured, commanded))
         if worst > self.mismatch_rad:
             if self.mismatch_since is None:
@@ -38,6 +42,58 @@ class FinSupervisor:
 
 
 @dataclass
+class SensorSupervisor:
+    """Faults the sensors cannot report themselves, from the samples (pure):
+
+    - a stuck depth sensor: a real pressure sensor's reading moves with its noise (a few hPa here, one in
+      2**24 of full scale on a 24-bit converter), so `stuck_samples` new samples in a row with the very same
+      value mean a frozen sensor or converter;
+    - lost propulsion: the DVL's speed over ground along the hull stays below `prop_ratio` of the speed
+      through the water that the surge model predicts from the commanded propeller speed (which includes the
+      acceleration from rest) for `prop_s`, while that prediction is above `prop_min_speed_m_s`. Over ground,
+      not through the water: the navigation filter would take a missing speed for a current against the
+      vehicle. A current of up to (1 - prop_ratio) of the cruise speed against the vehicle is not taken for a
+      loss; a fouled propeller at half thrust gives ~0.7 of the speed and is no fault either: the mission
+      goes on, slower."""
+
+    stuck_samples: int
+    prop_ratio: float
+    prop_s: float
+    prop_min_speed_m_s: float = 0.3
+    _last_p: float | None = None
+    _same: int = 0
+    _slow_since: float | None = None
+    depth_fault: str | None = None
+    prop_fault: str | None = None
+
+    def on_pressure(self, p_hpa: float) -> bool:
+        """A new depth sample; True if its value differs from the last one."""
+        moved = p_hpa != self._last_p
+        self._same = 0 if moved else self._same + 1
+        self._last_p = p_hpa
+        if self._same + 1 >= self.stuck_samples and self.depth_fault is None:
+            self.depth_fault = f"depth sensor stuck: {self._same + 1} samples at {p_hpa:.2f} hPa"
+        return moved
+
+    def on_speed(self, t_s: float, u_ground_m_s: float, u_model_m_s: float) -> None:
+        if u_model_m_s > self.prop_min_speed_m_s and u_ground_m_s < self.prop_ratio * u_model_m_s:
+            if self._slow_since is None:
+                self._slow_since = t_s
+            elif t_s - self._slow_since >= self.prop_s and self.prop_fault is None:
+                self.prop_fault = (f"propulsion lost: {u_ground_m_s:.2f} m/s over ground against "
+                                   f"{u_model_m_s:.2f} m/s expected, for {self.prop_s:.0f} s")
+        else:
+            self._slow_since = None
+
+
+# failsafes after which the vehicle cannot steer safely: SURFACE then stops (Autopilot._crash_stop) and rises
+# on its reserve of buoyancy. With a fin that does not follow, driving ahead makes the vehicle circle (a jammed
+# rudder) or dive (a jammed plane). (A stuck depth sensor is not among them: the depth is dead-reckoned from
+# the DVL and SURFACE steers on that.)
+STEERLESS = ("fin",)
+
+
+@dataclass
 class Failsafes:
     """Latching failsafe conditions with their configured actions."""
 
@@ -48,7 +104,8 @@ class Failsafes:
     active: dict[str, str] = field(default_factory=dict)  # name -> reason
 
     def evaluate(self, *, nav_initialised: bool, since_range_s: float, nav_sigma_m: float, depth_m: float | None,
-                 fin_fault: str | None) -> list[tuple[str, str, str]]:
+                 fin_fault: str | None, depth_fault: str | None = None,
+                 prop_fault: str | None = None) -> list[tuple[str, str, str]]:
         """New failsafes as (name, action, reason)."""
         new: list[tuple[str, str, str]] = []
 
@@ -63,6 +120,10 @@ class Failsafes:
             trip("nav", f"navigation lost: position sigma {nav_sigma_m:.1f} m")
         if fin_fault is not None:
             trip("fin", f"fin fault: {fin_fault}")
-        if depth_m is not None and depth_m > self.max_depth_m:
+        if depth_fault is not None:
+            trip("depth_sensor", depth_fault)
+        elif depth_m is not None and depth_m > self.max_depth_m:
             trip("depth", f"depth limit: {depth_m:.1f} m > {self.max_depth_m:.1f} m")
+        if prop_fault is not None:
+            trip("propulsion", prop_fault)
         return new

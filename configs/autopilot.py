@@ -64,12 +64,17 @@ class FailsafeConfig:
     fin_mismatch_rad: float
     fin_mismatch_s: float
     max_depth_m: float
+    depth_stuck_samples: int
+    prop_loss_ratio: float
+    prop_loss_s: float
+    brake_rpm: float
     surface_rpm: float
     surfaced_depth_m: float
     surfaced_hysteresis_m: float
     action_nav: str
     action_fin: str
     action_depth: str
+    action_prop: str
     gcs_timeout_s: float
     action_gcs: str
 
@@ -196,12 +201,17 @@ def load_autopilot(path: Path | str = DEFAULT_AUTOPILOT, data: dict | None = Non
         fin_mismatch_rad=math.radians(fs.number("fin_mismatch_deg", 0.1, 45.0)),
         fin_mismatch_s=fs.number("fin_mismatch_s", 0.02, 60.0),
         max_depth_m=fs.number("max_depth_m", 1.0, 6000.0),
+        depth_stuck_samples=fs.integer("depth_stuck_samples", 2, 10000),
+        prop_loss_ratio=fs.number("prop_loss_ratio", 0.0, 1.0),
+        prop_loss_s=fs.number("prop_loss_s", 1.0, 3600.0),
+        brake_rpm=fs.number("brake_rpm", 0.0, 1500.0),
         surface_rpm=fs.number("surface_rpm", 0.0, 1500.0),
         surfaced_depth_m=fs.number("surfaced_depth_m", 0.0, 10.0),
         surfaced_hysteresis_m=fs.number("surfaced_hysteresis_m", 0.1, 50.0),
         action_nav=fs.string("action_nav", ACTIONS),
         action_fin=fs.string("action_fin", ACTIONS),
         action_depth=fs.string("action_depth", ACTIONS),
+        action_prop=fs.string("action_prop", ACTIONS),
         gcs_timeout_s=fs.number("gcs_timeout_s", 1.0, 3600.0),
         action_gcs=fs.string("action_gcs", ACTIONS),
     )

@@ -88,6 +88,10 @@ _TABLE: tuple[tuple[str, str, str], ...] = (
     ("FS_FIN_MISM_DEG", "autopilot", "failsafe.fin_mismatch_deg"),
     ("FS_FIN_MISM_S", "autopilot", "failsafe.fin_mismatch_s"),
     ("FS_MAX_DEPTH", "autopilot", "failsafe.max_depth_m"),
+    ("FS_DEPTH_STUCK", "autopilot", "failsafe.depth_stuck_samples"),
+    ("FS_PROP_RATIO", "autopilot", "failsafe.prop_loss_ratio"),
+    ("FS_PROP_S", "autopilot", "failsafe.prop_loss_s"),
+    ("FS_BRAKE_RPM", "autopilot", "failsafe.brake_rpm"),
     ("FS_SURFACE_RPM", "autopilot", "failsafe.surface_rpm"),
     ("FS_SURF_DEPTH", "autopilot", "failsafe.surfaced_depth_m"),
     ("FS_SURF_HYST", "autopilot", "failsafe.surfaced_hysteresis_m"),
@@ -95,6 +99,7 @@ _TABLE: tuple[tuple[str, str, str], ...] = (
     ("FS_NAV_ACTION", "autopilot", "failsafe.action_nav"),
     ("FS_FIN_ACTION", "autopilot", "failsafe.action_fin"),
     ("FS_DEPTH_ACTION", "autopilot", "failsafe.action_depth"),
+    ("FS_PROP_ACTION", "autopilot", "failsafe.action_prop"),
     ("FS_GCS_ACTION", "autopilot", "failsafe.action_gcs"),
     ("GCS_SIGNING", "autopilot", "gcs.signing"),
     ("LOOP_RATE_HZ", "autopilot", "loop.rate_hz"),
@@ -109,7 +114,7 @@ _TABLE: tuple[tuple[str, str, str], ...] = (
 CHOICES: dict[tuple[str, str], tuple[str, ...]] = {
     ("control", "law"): LAWS,
     ("los", "switching"): SWITCHING,
-    **{("autopilot", f"failsafe.action_{k}"): ACTIONS for k in ("nav", "fin", "depth", "gcs")},
+    **{("autopilot", f"failsafe.action_{k}"): ACTIONS for k in ("nav", "fin", "depth", "prop", "gcs")},
     ("autopilot", "gcs.signing"): SIGNING,
 }
 

@@ -369,6 +369,92 @@ class JudgeConfig:
     water_depth_m: float = math.inf  # the flat sea floor ([sensors.dvl] water_depth_m): touching it is contact
 
 
+# [[faults]]: kind -> its parameters (name -> bounds). What each does and what the autopilot is expected to do
+# about it: docs/faults.md. fin: 0 rudder, 1 stern plane, 2 bow port, 3 bow starboard.
+FAULT_KINDS: dict[str, dict[str, tuple[float, float]]] = {
+    "fin_jam": {"fin": (0, 3), "angle_deg": (-25.0, 25.0)},  # the fin stuck at an angle (and reported there)
+    "fin_offset": {"fin": (0, 3), "offset_deg": (-25.0, 25.0)},  # the fin off its reported angle
+    "fin_loss": {"fin": (0, 3)},  # the fin gone: no force; the servo still turns and reports
+    "prop_degraded": {"thrust_factor": (0.0, 1.0)},  # thrust x k (fouled or damaged blades)
+    "prop_lost": {},  # no thrust; the motor still reports its speed
+    "beacon_dead": {"beacon": (0, 1000)},  # one LBL beacon (by id) silent
+    "acoustics_lost": {},  # every LBL range, USBL fix and dock report lost
+    "usbl_off": {},  # the dock's USBL fixes lost
+    "dvl_lost": {},  # DVL bottom lock lost
+    "depth_stuck": {},  # the pressure sensor repeats its last reading
+    "depth_bias": {"bias_m": (-100.0, 100.0)},  # the pressure sensor reads this much deeper
+    "heading_step": {"step_deg": (-180.0, 180.0)},  # the AHRS heading jumps by this much
+    "actuator_fault": {},  # the fin node reports an actuator fault (FIN_STATUS fault_actuator)
+}
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    """One scheduled fault: active for start_s <= t < start_s + duration_s (simulated time)."""
+
+    kind: str
+    start_s: float
+    duration_s: float = math.inf
+    params: tuple[tuple[str, float], ...] = ()
+
+    def active(self, t_s: float) -> bool:
+        return self.start_s <= t_s < self.start_s + self.duration_s
+
+    def param(self, name: str) -> float:
+        return dict(self.params)[name]
+
+
+def parse_fault(text: str, where: str = "--fault") -> FaultSpec:
+    """KIND@START[+DURATION][:NAME=VALUE,...], e.g. fin_jam@30:fin=0,angle_deg=15 or dvl_lost@60+30 (the
+    command-line form of a [[faults]] entry); ValueError naming what is wrong."""
+    head, _, rest = text.partition(":")
+    kind, _, when = head.partition("@")
+    start, _, dur = when.partition("+")
+    params = {}
+    for item in filter(None, rest.split(",")):
+        name, eq, value = item.partition("=")
+        if not eq:
+            raise ValueError(f"{where} {text!r}: expected NAME=VALUE, got {item!r}")
+        params[name.strip()] = value.strip()
+    doc: dict = {"kind": kind.strip(), "start_s": _float_text(start, where, text), **params}
+    if dur:
+        doc["duration_s"] = _float_text(dur, where, text)
+    for k, v in params.items():
+        doc[k] = _float_text(v, where, text)
+    try:
+        return _fault(Table(doc, where, "fault"), where)
+    except ConfigError as exc:
+        raise ValueError(f"{where} {text!r}: {exc.key}: {exc.problem}") from None
+
+
+def _float_text(v: str, where: str, text: str) -> float:
+    try:
+        return float(v)
+    except ValueError:
+        raise ValueError(f"{where} {text!r}: {v!r} is not a number") from None
+
+
+def _fault(t: Table, path: Path | str) -> FaultSpec:
+    kind = t.string("kind", tuple(FAULT_KINDS))
+    start = t.number("start_s", 0.0, 1e7)
+    dur = t.number("duration_s", 0.0, 1e7) if t.has("duration_s") else math.inf  # absent: to the end
+    params = []
+    for name, (lo, hi) in FAULT_KINDS[kind].items():
+        v = t.number(name, lo, hi)
+        if name in ("fin", "beacon") and v != int(v):
+            raise ConfigError(path, t.key(name), f"expected a whole number, got {v}")
+        params.append((name, float(v)))
+    t.finish()
+    return FaultSpec(kind, start, dur, tuple(params))
+
+
+def _faults(root: Table, path: Path) -> tuple[FaultSpec, ...]:
+    raw = root._get("faults", [])
+    if not isinstance(raw, list):
+        raise ConfigError(path, "faults", "expected an array of tables ([[faults]])")
+    return tuple(_fault(Table(entry, path, f"faults[{i}]"), path) for i, entry in enumerate(raw))
+
+
 @dataclass(frozen=True)
 class FinNodeConfig:
     """The simulated fin and propeller node on CAN."""
@@ -441,6 +527,7 @@ class Scenario:
     judge: JudgeConfig
     fin_node: FinNodeConfig = FinNodeConfig()
     plant: PlantConfig = PlantConfig()
+    faults: tuple[FaultSpec, ...] = ()  # [[faults]], scheduled in simulated time (sitl.faults)
 
     def rng(self, name: str) -> np.random.Generator:
         """The independent random stream of component `name` (e.g. "current", "lbl", "ahrs", "depth",
@@ -793,6 +880,7 @@ def load_scenario(path: Path | str = DEFAULT_SCENARIO) -> Scenario:
         heartbeat_period_s=fn.number("heartbeat_period_s", 0.01, 60.0),
     )
     fn.finish()
+    faults = _faults(root, path)
     root.finish()
 
     # Geometry checks: the vehicle must start clear of every obstacle and of the dock, and no obstacle may
@@ -808,4 +896,4 @@ def load_scenario(path: Path | str = DEFAULT_SCENARIO) -> Scenario:
     start_dock = ned_to_dock(vehicle.position_ned, dock.mean_position_ned, dock.axis_heading_rad)
     if np.hypot(start_dock[0], start_dock[1]) < vehicle.length_m + judge.platform_length_m:
         raise ConfigError(path, "vehicle.north_m", "the vehicle starts on the dock")
-    return Scenario(str(path), run, vehicle, current, obstacles, lbl, sensors, dock, judge, fin_node, plant)
+    return Scenario(str(path), run, vehicle, current, obstacles, lbl, sensors, dock, judge, fin_node, plant, faults)

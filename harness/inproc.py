@@ -120,7 +120,7 @@ def run_scenario(scenario: Scenario, *, law: str | None = None, probe: Probe | N
         if log is not None:
             log.add_parts(world.truth_parts(command), sensed.ranges)
         world.advance(command)
-        f = node.status_frame(world.measured_actuators(), world.t_s)
+        f = node.status_frame(world.measured_actuators(), world.t_s, world.faults.node_faults(world.t_s))
         if f.arbitration_id == FIN_STATUS_ID:
             status_frames.append(f)
         node.heartbeat_frame(world.t_s)  # the node's heartbeat (the autopilot does not read it)

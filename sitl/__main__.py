@@ -37,6 +37,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="fault injection: the LBL network stops answering after S simulated seconds")
     ap.add_argument("--fin-silent-after", type=float, default=None, metavar="S",
                     help="fault injection: the fin node stops sending status frames after S simulated seconds")
+    ap.add_argument("--fault", action="append", default=[], metavar="KIND@START[+DUR][:NAME=V,...]",
+                    help="schedule a fault (repeatable), added to the scenario's [[faults]]: e.g. "
+                         "fin_jam@30:fin=0,angle_deg=15, dvl_lost@60+30, beacon_dead@0:beacon=1 (docs/faults.md)")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
     from sitl.app import SitlOptions, Stop, run
@@ -55,6 +58,10 @@ def main(argv: list[str] | None = None) -> int:
             if args.time_limit is not None:
                 run_cfg = replace(run_cfg, time_limit_s=args.time_limit)
             scenario = replace(scenario, run=run_cfg, judge=replace(scenario.judge, time_limit_s=run_cfg.time_limit_s))
+        if args.fault:
+            from configs.scenario import parse_fault
+
+            scenario = replace(scenario, faults=scenario.faults + tuple(parse_fault(f) for f in args.fault))
         profile = load_can_profile(args.can_profile, port=args.can_port)
     except (ConfigError, ValueError, ImportError) as exc:
         print(f"auv-sitl: {exc}", file=sys.stderr)

@@ -126,9 +126,9 @@ def run(scenario: Scenario, opts: SitlOptions) -> dict:
             if silent:
                 pass  # fault injection: the fin node still drives the fins but no longer answers
             elif send_status is not None:
-                send_status(node.status_data(world.measured_actuators(), t_next))
+                send_status(node.status_data(world.measured_actuators(), t_next, world.faults.node_faults(t_next)))
             else:
-                bus.send(node.status_frame(world.measured_actuators(), t_next))
+                bus.send(node.status_frame(world.measured_actuators(), t_next, world.faults.node_faults(t_next)))
             hb = None if silent else node.heartbeat_frame(t_next)
             if hb is not None:
                 bus.send(hb)

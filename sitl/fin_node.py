@@ -93,14 +93,15 @@ class FinNode:
             self._vector_of = c
         return self._vector
 
-    def status_frame(self, actuators: np.ndarray, t_s: float) -> can.Message:
+    def status_frame(self, actuators: np.ndarray, t_s: float, extra_faults: int = 0) -> can.Message:
         """FIN_STATUS for the executed step: measured positions, faults since the last status, echoed counter."""
         return can.Message(arbitration_id=FIN_STATUS_ID, is_extended_id=False, dlc=8,
-                           data=self.status_data(actuators, t_s), check=False)
+                           data=self.status_data(actuators, t_s, extra_faults), check=False)
 
-    def status_data(self, actuators: np.ndarray, t_s: float) -> bytes:
-        """The data bytes of status_frame (same state change: the pending faults are reported and cleared)."""
-        faults = self._faults_pending | (FAULT_TIMEOUT_NEUTRAL if self.timed_out(t_s) else 0)
+    def status_data(self, actuators: np.ndarray, t_s: float, extra_faults: int = 0) -> bytes:
+        """The data bytes of status_frame (same state change: the pending faults are reported and cleared);
+        extra_faults: bits the node diagnoses itself (an actuator fault, sitl.faults)."""
+        faults = self._faults_pending | extra_faults | (FAULT_TIMEOUT_NEUTRAL if self.timed_out(t_s) else 0)
         self._faults_pending = 0
         counter = self.last_command.counter if self.last_command is not None else 0
         if type(actuators) is np.ndarray and actuators.dtype is _F64:

@@ -10,6 +10,7 @@ import numpy as np
 
 from configs.scenario import Scenario
 from sitl.dock import DockPlatform, DockStep
+from sitl.faults import FaultInjector
 from sitl.judge import DockingJudge, JudgeResult
 from sitl.lbl import LblNetwork, LblRange
 from sitl.ocean import OceanCurrent
@@ -46,6 +47,9 @@ class World:
         self.sensors = SensorSuite.from_scenario(scenario)
         self.dock = DockPlatform.from_scenario(scenario)
         self.judge = DockingJudge.from_scenario(scenario)
+        self.faults = FaultInjector.from_scenario(scenario)
+        self._has_faults = bool(scenario.faults)
+        self._last_command = np.zeros(5)
         v = scenario.vehicle
         self.x = self.model.trim_state(v.speed_m_s, depth_m=v.depth_m, psi_rad=v.heading_rad)
         self.x[6], self.x[7] = v.north_m, v.east_m
@@ -75,11 +79,15 @@ class World:
         self.last_dock = dock
         self.lbl.set_beacon_positions(dock.beacons_ned)
         ranges = self.lbl.update(t, pos)
-        return Sensed(t, self.sensors.update(t, x), ranges, dock, self.prior if self.step_index == 0 else None)
+        s = Sensed(t, self.sensors.update(t, x), ranges, dock, self.prior if self.step_index == 0 else None)
+        return self.faults.sense(t, s) if self._has_faults else s
 
     def advance(self, actuator_command: np.ndarray) -> JudgeResult | None:
         """Integrate one step with the given actuator set-points, then let the judge look at the result."""
         self._env.current_ned_m_s = self.current_ned
+        if self._has_faults:
+            self._last_command = actuator_command
+            actuator_command = self.faults.water_command(self.t_s, actuator_command)
         if self._fin_offset is not None:
             actuator_command = actuator_command + self._fin_offset
         self.x = self.model.step(self.x, actuator_command, self._env, self.dt)
@@ -91,10 +99,10 @@ class World:
         return self.result
 
     def measured_actuators(self) -> np.ndarray:
-        """The fin and propeller positions the fin node measures and reports (x[12:17] less the offsets)."""
-        if self._fin_offset is None:
-            return self.x[12:17]
-        return self.x[12:17] - self._fin_offset
+        """The fin and propeller positions the fin node measures and reports (x[12:17] less the offsets, as
+        the scheduled faults let the encoders see them)."""
+        m = self.x[12:17] if self._fin_offset is None else self.x[12:17] - self._fin_offset
+        return self.faults.measured(self.t_s, m, self._last_command) if self._has_faults else m
 
     def truth_row(self, command: np.ndarray) -> list[float]:
         """One truth-log row: t, x (17), command (5), current (3), dock pose (north, east, down, heading)."""

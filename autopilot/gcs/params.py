@@ -92,6 +92,11 @@ class ParamStore:
                 return spec, None, f"{name}: {value:g} is not one of 0..{len(spec.choices) - 1} " \
                                    f"({', '.join(spec.choices)})"
             return spec, spec.choices[int(value)], ""
+        current = _get_in(self.docs[spec.source], spec.key, spec.index)
+        if isinstance(current, int) and not isinstance(current, bool):  # a count: a whole number stays an int
+            if value != int(value):
+                return spec, None, f"{name}: {value:g} is not a whole number"
+            return spec, int(value), ""
         return spec, float(value), ""
 
     def set(self, name: str, value: float, param_type: int | None = None, *, persist: bool = True) -> SetResult:

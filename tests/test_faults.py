@@ -1,0 +1,102 @@
+"""The fault matrix in flight (docs/faults.md): each scheduled fault (`auv-sitl --fault`, the scenario's
+[[faults]]) in a lockstep flight of the two processes on the default scenario, with the response the matrix
+promises: which failsafe trips and when (detection time), the action taken, or a mission that still docks."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import tomli_w
+
+from configs.schema import CONFIG_DIR, read_toml
+from tests.test_e2e import _truth, mission
+
+pytestmark = pytest.mark.slow
+
+
+def fly(tmp_path: Path, fault: str | None, time_limit: float | None = None, ap_extra: list[str] | None = None):
+    sitl = ["--fault", fault] if fault else []
+    res, ap = mission(tmp_path, time_limit=time_limit, sitl_extra=sitl, ap_extra=ap_extra)
+    return res, ap
+
+
+def first(ap: dict, prefix: str) -> float | None:
+    return next((t for t, e in ap["events"] if e.startswith(prefix)), None)
+
+
+def test_fault_specs_are_checked_at_the_command_line(tmp_path):
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "sitl", "--fault", "fin_jam@30:fin=7,angle_deg=5", "--out",
+                        str(tmp_path)], capture_output=True, text=True, timeout=60, check=False)
+    assert r.returncode == 2 and "fault.fin: 7.0 is out of range" in r.stderr and "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("fault, t0, lo, hi", [
+    ("fin_jam@30:fin=1,angle_deg=-10", 30.0, 2.0, 2.4),  # FS_FIN_MISM_S = 2 s, plus the servo's travel
+    ("actuator_fault@30", 30.0, 0.0, 0.1),  # the node's own report: at its next status
+], ids=["stern_jammed", "actuator_fault"])
+def test_a_fin_fault_stops_the_vehicle(tmp_path, fault, t0, lo, hi):
+    res, ap = fly(tmp_path, fault, time_limit=120.0)
+    t_fs = first(ap, "FAILSAFE fin")
+    assert t_fs is not None and lo <= t_fs - t0 <= hi, ap["events"]
+    assert ap["final_mode"] == "SURFACE" and res["reason"] == "time_limit"  # no contact
+    t_stop = first(ap, "stopped without steering")
+    assert t_stop is not None and t_stop > t_fs
+    truth, cols = _truth(tmp_path)
+    t, u, rpm = truth[:, 0], truth[:, cols.index("x0")], truth[:, cols.index("cmd_prop_rpm")]
+    assert rpm[(t > t_fs + 0.1) & (t < t_stop)].max() < 0.0  # full astern while moving ...
+    assert np.all(rpm[t > t_stop + 0.1] == 0.0) and abs(u[-1]) < 0.25  # ... then stopped
+
+
+def test_all_acoustics_lost_trips_navigation_and_surfaces(tmp_path):
+    res, ap = fly(tmp_path, "acoustics_lost@30", time_limit=130.0)
+    t_fs = first(ap, "FAILSAFE nav")
+    assert t_fs is not None and 30.0 + 25.0 <= t_fs <= 30.0 + 30.5, ap["events"]  # FS_NAV_SILENCE after the last
+    assert first(ap, "surfaced at") is not None and res["reason"] == "time_limit"
+
+
+def test_a_stuck_depth_sensor_is_found_and_the_vehicle_surfaces_on_dead_reckoned_depth(tmp_path):
+    """Before: the frozen reading held the vehicle 'at depth' while it dove into the sea floor (293 s)."""
+    res, ap = fly(tmp_path, "depth_stuck@60", time_limit=160.0)
+    t_fs = first(ap, "FAILSAFE depth_sensor")
+    assert t_fs is not None and 1.8 <= t_fs - 60.0 <= 2.2, ap["events"]  # 20 samples at 10 Hz
+    t_up = first(ap, "surfaced at")
+    assert t_up is not None and res["reason"] == "time_limit"
+    truth, cols = _truth(tmp_path)
+    t, depth = truth[:, 0], truth[:, cols.index("x8")]
+    assert depth.max() < 9.0 and 0.2 < depth[t >= t_up].mean() < 1.5  # the true depth: it did surface
+
+
+def test_a_lost_propeller_is_found_from_the_speed(tmp_path):
+    _res, ap = fly(tmp_path, "prop_lost@30", time_limit=150.0)
+    t_fs = first(ap, "FAILSAFE propulsion")
+    assert t_fs is not None and 30.0 + 20.0 <= t_fs <= 30.0 + 100.0, ap["events"]
+
+
+@pytest.mark.parametrize("fault", ["prop_degraded@30:thrust_factor=0.5", "beacon_dead@0:beacon=1", "dvl_lost@60+60",
+                                   "fin_offset@0:fin=0,offset_deg=1.5", "fin_loss@60:fin=1",
+                                   "depth_bias@0:bias_m=0.3"])
+def test_degraded_but_docks(tmp_path, fault):
+    res, ap = fly(tmp_path, fault)
+    assert res["docked"], (res["reason"], res["detail"])
+    assert ap["failsafes"] == {}, ap["failsafes"]
+    if fault.startswith("prop_degraded"):
+        assert res["time_s"] > 285.2 + 60.0  # slower: half the thrust
+    if fault.startswith("depth_bias"):
+        assert -0.4 < res["entrance"]["vertical_err_m"] < -0.2  # it flies 0.3 m shallower than it believes
+
+
+def test_the_depth_limit_trips_and_surfaces(tmp_path):
+    doc = read_toml(CONFIG_DIR / "autopilot.toml")
+    doc["failsafe"]["max_depth_m"] = 6.0  # the vehicle starts at 8 m
+    cfg = tmp_path / "autopilot.toml"
+    cfg.write_text(tomli_w.dumps(doc))
+    _res, ap = fly(tmp_path, None, time_limit=120.0, ap_extra=["--config", str(cfg)])
+    t_fs = first(ap, "FAILSAFE depth")
+    assert t_fs is not None and t_fs <= 0.1, ap["events"]
+    assert first(ap, "surfaced at") is not None and ap["final_mode"] == "SURFACE"
+    assert json.loads((tmp_path / "sitl_result.json").read_text())["reason"] == "time_limit"
