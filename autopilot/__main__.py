@@ -81,6 +81,24 @@ def build(args: argparse.Namespace):
     return cfg, ap, profile
 
 
+def session_store(args: argparse.Namespace, ap) -> tuple:
+    """The session record; after a crash while armed (and without --arm / --mode) the vehicle comes back armed in
+    SURFACE (autopilot.session)."""
+    from autopilot.core import Mode
+    from autopilot.session import SessionStore, crashed_while_armed
+
+    path = args.session_store if args.session_store is not None else (
+        None if args.no_state else default_state_dir() / "session.json")
+    store = SessionStore(path)
+    before = store.load()
+    events: list[str] = []
+    if crashed_while_armed(before) and not args.arm and args.mode is None:
+        ap.arm(True)
+        ap.set_mode(Mode.SURFACE)
+        events.append(f"restarted after an unclean stop while armed in {before.get('mode')}: armed, SURFACE")
+    return store, events
+
+
 def apply_params(ap, params, source: str) -> list[str]:
     """Make an accepted parameter write take effect at the next tick."""
     obj = params.objects
@@ -162,7 +180,9 @@ def main(argv: list[str] | None = None) -> int:
     ap_.add_argument("--tlog", type=Path, default=None, help="write the ground-station links (both ways) here")
     ap_.add_argument("--params", type=Path, default=None, help="parameter store (default: STATE_DIR/params.json)")
     ap_.add_argument("--mission-store", type=Path, default=None, help="mission store (default: STATE_DIR/mission.json)")
-    ap_.add_argument("--no-state", action="store_true", help="keep no parameter or mission store")
+    ap_.add_argument("--session-store", type=Path, default=None,
+                     help="session record: armed, mode, clean stop (default: STATE_DIR/session.json)")
+    ap_.add_argument("--no-state", action="store_true", help="keep no parameter, mission or session store")
     ap_.add_argument("--signing-key-file", type=Path, default=None,
                      help="MAVLink 2 signing key (64 hex digits, mode 600); state-changing messages must then be "
                           "signed ([gcs] signing / GCS_SIGNING = required)")
@@ -182,6 +202,7 @@ def main(argv: list[str] | None = None) -> int:
         if not 10.0 <= rate <= 200.0:
             raise ValueError("--rate must be within 10-200 Hz")
         gcs = make_gcs(args, cfg, ap, rate, log)
+        session, start_events = session_store(args, ap)
     except (ConfigError, ValueError, OSError) as exc:
         print(f"auv-autopilot: {exc}", file=sys.stderr)
         return 2
@@ -197,7 +218,9 @@ def main(argv: list[str] | None = None) -> int:
     bus = open_bus(profile)
     try:
         run(ap, sim_url=args.sim_url or cfg.sim_url, can_bus=bus, lockstep=lockstep, rate_hz=rate, out_dir=args.out,
-            idle_timeout_s=args.idle_timeout, log=log, gcs=gcs, flight_log=flight_log)
+            idle_timeout_s=args.idle_timeout, log=log, gcs=gcs, flight_log=flight_log, session=session,
+            start_events=start_events)
+        session.record(ap.armed, ap.mode.value, clean=True)  # an exception or a SIGKILL never gets here
     finally:
         bus.shutdown()
         if gcs is not None and getattr(gcs, "tlog", None) is not None:

@@ -16,10 +16,10 @@ import signal
 import sys
 import time
 import traceback
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -30,6 +30,7 @@ from drivers.mavlink_link import FieldReader, drain_fields, open_link
 
 LOCKSTEP_SPIN_S = 0.0003  # lockstep: poll this long for the next sensors before sleeping (see wait_input)
 PLANNER_SWITCH_S = 0.001  # real time: the interpreter's thread switch interval while the planner thread runs
+SENSOR_SILENT_S = 0.5  # real time: wall seconds without sensor data that the daemon reports (the sim stalled)
 _yield = getattr(os, "sched_yield", lambda: None)
 
 MAV_TYPE_SUBMARINE = 12
@@ -53,9 +54,11 @@ class LoopStats:
 
 def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float, idle_timeout_s: float = 10.0,
         out_dir: Path | None = None, log: Callable[[str], None] = print, max_ticks: int | None = None,
-        gcs=None, flight_log=None) -> LoopStats:
+        gcs=None, flight_log=None, session=None, start_events: Sequence[str] = ()) -> LoopStats:
     """gcs: an autopilot.gcs.server.GcsServer (served before and after every tick, and while waiting for the
-    simulator); flight_log: an autopilot.flight_log.FlightLog recording every tick."""
+    simulator); flight_log: an autopilot.flight_log.FlightLog recording every tick; session: an
+    autopilot.session.SessionStore told the armed state and mode after every tick (it writes on a change) and
+    of a clean stop at the end."""
     link = open_link(sim_url, source_system=1, source_component=1)
     reader = FieldReader(link, FIELDS)  # the sensor messages decoded straight into the collector's fields
     codec = FinCodec()
@@ -74,6 +77,11 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
         can_fd = None
     wait_fds = [link.port] if can_fd is None else [link.port, can_fd]
     stats = LoopStats()
+    for e in start_events:  # what the start decided (a recovery after a crash)
+        stats.events.append((0.0, e))
+        log(f"[{0.0:8.2f}] {e}")
+        if gcs is not None:
+            gcs.text(2, e)  # MAV_SEVERITY_CRITICAL
     stop = {"sig": None}
 
     def on_signal(signum, _frame):
@@ -86,11 +94,13 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
         ap.set_planner(planner)
         switch = sys.getswitchinterval()
         sys.setswitchinterval(PLANNER_SWITCH_S)  # the loop gets the interpreter back within ~1 ms of waking
-    counter = 0
+    counter = 0  # FIN_CMD's rolling counter: the next command carries next_counter(counter)
+    commanded = False  # until the first command, the counter follows the fin node's echo (a restart resumes it)
     next_hb = 0.0
     last_mode = None
     started = False
     last_input = time.monotonic()
+    silent = False  # real time: no sensor data for SENSOR_SILENT_S (reported once, and again when it comes back)
     period = 1.0 / rate_hz
     t0_wall = time.monotonic()
     k = 0
@@ -103,7 +113,8 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
             next_hb = now + 1.0
 
     def send_command(cmd) -> None:
-        nonlocal counter
+        nonlocal counter, commanded
+        commanded = True
         counter = next_counter(counter)
         if send_cmd_data is not None:
             send_cmd_data(codec.command_data(cmd[0], cmd[1], cmd[2], cmd[3], cmd[4], counter))
@@ -134,13 +145,20 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
                 _yield()
 
     def read_fin_status() -> None:
-        """Every frame pending on the bus now: FIN_STATUS decoded into fin_pending, bad ones counted."""
+        """Every frame pending on the bus now: FIN_STATUS decoded into fin_pending, bad ones counted. Before
+        the first command the counter takes the status' echo, so that a restarted daemon continues the fin
+        node's sequence (the node refuses counters behind its last one)."""
+        nonlocal counter
         while (f := can_bus.recv(timeout=0)) is not None:
             if f.arbitration_id == FIN_STATUS_ID:
                 try:
-                    fin_pending.append(codec.decode_status(f))
+                    st = codec.decode_status(f)
                 except FrameError:
                     stats.bad_frames += 1
+                    continue
+                fin_pending.append(st)
+                if not commanded:
+                    counter = st.counter
 
     def do_tick(t_wall: float | None, io_ns: int) -> None:
         nonlocal last_mode
@@ -170,6 +188,8 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
             gcs.publish(t, out.events, (c3 - c0) * 1e-9)
         if flight_log is not None:
             flight_log.record(t, ap, out)
+        if session is not None:
+            session.record(ap.armed, ap.mode.value)
         stats.ticks += 1
         su = stats.stage_us
         nav_ns, gd_ns, ctl_ns = ap.stage_ns
@@ -221,6 +241,8 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
                             feed(name, m)
                         else:
                             inputs.feed(m)
+                        last_input = time.monotonic()
+                        started = True
                     remaining = deadline - time.monotonic()
                     if remaining <= 0:
                         break
@@ -234,6 +256,15 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
                 # real time: tick on the wall clock, stamped on the sensors' clock (the ranges and reports carry
                 # the sensors' time stamps, so navigation must run on the same clock)
                 t_tick = inputs.last_sensor_t if inputs.last_sensor_t is not None else k * period
+                silent_s = time.monotonic() - last_input
+                if started and (silent_s > SENSOR_SILENT_S) != silent:  # the simulator (the sensors) stalled
+                    silent = not silent
+                    e = (f"no sensor data for {silent_s:.1f} s: the tick holds its last command" if silent
+                         else "sensor data again")
+                    stats.events.append((t_tick, e))
+                    log(f"[{t_tick:8.2f}] {e}")
+                    if gcs is not None:
+                        gcs.text(4, e)  # MAV_SEVERITY_WARNING
                 do_tick(t_tick, 0)
                 k += 1
     finally:
@@ -260,6 +291,7 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
                    "events": stats.events, "bad_fin_frames": stats.bad_frames, "tick_errors": stats.tick_errors,
                    "armed": ap.armed,
                    "final_mode": ap.mode.value, "failsafes": ap.failsafes.active,
+                   "parameters": dict(ap.params.overrides) if ap.params is not None else {},
                    "nav": {"initialised": ap.ekf.initialised},
                    "control": {"law": ap.steering.law_name, **{
                        f"{name}_held_solves": law.held_solves for name, law in (("heading", ap.steering.heading),

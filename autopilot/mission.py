@@ -101,7 +101,7 @@ class Mission:
         self.planner = planner
         self._homing_job: tuple[Future, np.ndarray] | None = None  # a background plan and its goal
         self._docking_path = False  # the path flown is a docking (vector-field) path, not homing's
-        self._holding = False  # on the last approach with no clear docking path: holding clear of the chart
+        self._holding = False  # no clear docking path (the last approach, or at the approach point): holding clear
         self.approach = 1  # the approach to the entrance now flown (1 + aborted ones)
         self._backoff_side = 1.0  # +1: turning away to the axis' starboard side, -1: to port
 
@@ -140,20 +140,21 @@ class Mission:
         rate = self.s.mission.homing_heading_ref_rate_max_rad_s
         return rate if rate > 0.0 else None
 
-    def _wait_heading(self, pos_ne: np.ndarray, psi: float) -> float:
+    def _wait_heading(self, pos_ne: np.ndarray, psi: float, extra: tuple = ()) -> float:
         """The heading while no dock report has come (nothing to home to): the present one while the course
         ahead, wait_lookahead_m long, keeps the homing safety radius from every charted obstacle; else a turn to
         the side whose course is the clearer (kept until the course ahead is clear). With all of the first
         reports lost, a vehicle holding its course at cruise speed met the obstacle ahead 30 s after the start
         (sweep seed 15, acoustics #4 and #27, all #4)."""
         look = self.s.mission.wait_lookahead_m
-        if not self.obstacles or look <= 0.0:
+        obstacles = (*self.obstacles, *extra)  # extra: keep-outs off the chart (the platform)
+        if not obstacles or look <= 0.0:
             return psi
         p = np.asarray(pos_ne, dtype=float)[:2]
 
         def clearance(course: float) -> float:
             end = p + look * np.array([math.cos(course), math.sin(course)])
-            return float(segments_clearance(p[None], end[None], self.obstacles)[0])
+            return float(segments_clearance(p[None], end[None], obstacles)[0])
 
         if clearance(psi) >= self.s.safety_radius_m:
             self._wait_side = 0.0
@@ -441,9 +442,13 @@ class Mission:
             if near or out.done:
                 self.phase = Phase.DOCKING
                 events.append("mode DOCKING")
-                if not self._plan_docking(t, pos_ne, psi, speed, dock, events) and self.approach < s.mission.max_approaches:
+                if (not self._plan_docking(t, pos_ne, psi, speed, dock, events) and not near
+                        and self.approach < s.mission.max_approaches):
                     # no field path from where homing ended (the approach point moved since the plan): home
-                    # again to where it is now instead of entering along the axis from far off it
+                    # again to where it is now instead of entering along the axis from far off it. At the
+                    # approach point itself homing again would end at once: it holds and plans again instead
+                    # (below), keeping its approaches (sweep seed 29 #10 spent all three in 40 ms there, and on
+                    # the last one, which is flown whatever it predicts, ran into the platform's side)
                     events.append(f"docking abort (approach {self.approach} of {s.mission.max_approaches}): "
                                   "no docking path from here -> homing again to the approach point")
                     self.approach += 1
@@ -453,18 +458,23 @@ class Mission:
             else:
                 homing_out = out  # the step below is this one again (los_repeat)
         if self.phase is Phase.DOCKING and not self._docking_path:
-            # the last approach, and no docking path clear of the chart from here: the path in hand is homing's,
+            # no docking path clear of the chart from here (the last approach, or at the approach point itself):
+            # the path in hand is homing's,
             # whose end says nothing about the dock (seed 23 #9 declared arrival 100 m out and touched an obstacle
             # on its way in). Hold clear of the chart at docking speed, and plan again every replan period
             if t - self.last_plan_t >= s.mission.replan_period_s:
                 self._plan_docking(t, pos_ne, psi, speed, dock, events)
             if not self._docking_path:
                 if not self._holding:
-                    events.append("docking: no docking path clear of the chart on the last approach; holding clear "
-                                  "of it and planning again")
+                    events.append("docking: no docking path clear of the chart from here; holding clear of it and "
+                                  "planning again")
                 self._holding = True
-                return MissionOutput(self._wait_heading(pos_ne, psi), depth_d, s.mission.docking_rpm, self.phase,
-                                     events=events, heading_rate_max_rad_s=self._homing_rate_max())
+                # the platform is not on the chart: a keep-out of the homing safety radius round the dock (held
+                # on its course with the chart's clearance alone, sweep seed 29 #10 reached the approach point
+                # square to the axis, circled and ran past the entrance into the platform's side)
+                platform = Circle((float(dock.position_ned[0]), float(dock.position_ned[1])), s.safety_radius_m)
+                return MissionOutput(self._wait_heading(pos_ne, psi, (platform,)), depth_d, s.mission.docking_rpm,
+                                     self.phase, events=events, heading_rate_max_rad_s=self._homing_rate_max())
             self._holding = False
         elif (self.phase is Phase.DOCKING and dock.time_s > self.plan_dock_time
               and t - self.last_plan_t >= s.mission.replan_period_s):

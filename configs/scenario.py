@@ -385,6 +385,7 @@ FAULT_KINDS: dict[str, dict[str, tuple[float, float]]] = {
     "depth_bias": {"bias_m": (-100.0, 100.0)},  # the pressure sensor reads this much deeper
     "heading_step": {"step_deg": (-180.0, 180.0)},  # the AHRS heading jumps by this much
     "actuator_fault": {},  # the fin node reports an actuator fault (FIN_STATUS fault_actuator)
+    "sim_stall": {"stall_s": (0.01, 60.0)},  # the simulator stops for this long of wall time at start_s, once
 }
 
 

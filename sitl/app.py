@@ -88,8 +88,14 @@ def run(scenario: Scenario, opts: SitlOptions) -> dict:
         next_status_t = 0.0
         pending = None  # the last step's truth (parts) and LBL replies: logged while the autopilot works
         silent_since = None  # lockstep: wall time of the first of the late commands in a row
+        pace0 = wall0  # real time: step k ends at pace0 + k dt / speedup (a stall moves it on)
+        stalls = sorted((f for f in scenario.faults if f.kind == "sim_stall"), key=lambda f: f.start_s)
         while world.result is None and stopping["signal"] is None:
             t = world.t_s
+            while stalls and stalls[0].start_s <= t:  # fault injection: the whole simulator stops (wall time),
+                stall_s = stalls.pop(0).param("stall_s")  # then goes on at its pace (no catching up)
+                time.sleep(stall_s)
+                pace0 += stall_s
             sensed = world.sense()
             if opts.lbl_off_after_s is not None and t >= opts.lbl_off_after_s:
                 sensed.ranges = []
@@ -110,6 +116,7 @@ def run(scenario: Scenario, opts: SitlOptions) -> dict:
                     silent_since = None
                 else:
                     late += 1
+                    drain(link)  # a restarted autopilot speaks from a new address: answer it from the next step
                     now = time.monotonic()
                     if silent_since is None:  # when the first of these waits began
                         silent_since = now - opts.command_timeout_s
@@ -117,7 +124,7 @@ def run(scenario: Scenario, opts: SitlOptions) -> dict:
                         silence_reason = f"autopilot silent (no command for {now - silent_since:.1f} s)"
                         break
             else:
-                _pace(bus, node, t, wall0 + (world.step_index + 1) * dt / opts.speedup)
+                _pace(bus, node, t, pace0 + (world.step_index + 1) * dt / opts.speedup)
             command = node.actuator_command(t)
             pending = (world.truth_parts(command), sensed.ranges)
             world.advance(command)

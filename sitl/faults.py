@@ -10,6 +10,7 @@ from dataclasses import replace
 import numpy as np
 
 from configs.scenario import FaultSpec, Scenario
+from sitl.sensors import DepthSample
 from drivers.fin_codec import FAULT_ACTUATOR
 
 
@@ -19,7 +20,7 @@ class FaultInjector:
     def __init__(self, faults: tuple[FaultSpec, ...], hpa_per_m: float) -> None:
         self.faults = faults
         self.hpa_per_m = hpa_per_m
-        self._stuck: dict[int, object] = {}  # depth_stuck: the sample it repeats, per fault
+        self._stuck: dict[int, DepthSample] = {}  # depth_stuck: the sample it repeats, per fault
         self.started: dict[int, float] = {}  # index -> the time the fault was first applied (for the logs)
 
     @classmethod

@@ -100,3 +100,80 @@ def test_the_depth_limit_trips_and_surfaces(tmp_path):
     assert t_fs is not None and t_fs <= 0.1, ap["events"]
     assert first(ap, "surfaced at") is not None and ap["final_mode"] == "SURFACE"
     assert json.loads((tmp_path / "sitl_result.json").read_text())["reason"] == "time_limit"
+
+
+def test_a_daemon_killed_mid_mission_comes_back_armed_in_surface_with_its_parameters(tmp_path):
+    """SIGKILL of auv-autopilot while it homes, and a restart as a service manager would do it (no --arm, no
+    --mode): from its session record it knows it died armed, so it arms and surfaces, with the parameters of its
+    store; the fin node takes its commands at once (the counter resumes from the node's echo)."""
+    import os
+    import signal
+    import subprocess
+    import time
+
+    from benchmarks.common import ROOT, stop
+    from drivers.can_loopback import free_port as free_can_port
+    from drivers.mavlink_link import free_udp_port
+    from harness.pair import autopilot_command, sitl_command
+
+    params, session = tmp_path / "params.json", tmp_path / "session.json"
+    params.write_text(json.dumps({"format": "auv-autopilot parameters", "version": 1,
+                                  "parameters": {"LOS_LOOKAHEAD": 25.0}}))
+    stores = ["--params", str(params), "--mission-store", str(tmp_path / "mission.json"), "--session-store",
+              str(session), "--quiet", "--idle-timeout", "3"]
+    sim_port, can_port = free_udp_port(), free_can_port()
+    out1, out2 = tmp_path / "first", tmp_path / "second"
+    sitl = subprocess.Popen(sitl_command(sim_port, can_port, tmp_path, "--quiet", "--time-limit", "150"), cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    ap1 = subprocess.Popen(autopilot_command(sim_port, can_port, out1, "--arm", "--mode", "AUTO", *stores),
+                           cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    ap2 = None
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:  # homing, as the session record says
+            rec = json.loads(session.read_text()) if session.exists() else {}
+            if rec.get("mode") == "HOMING":
+                break
+            time.sleep(0.05)
+        assert rec.get("mode") == "HOMING" and rec["armed"] and not rec["clean_stop"], rec
+        time.sleep(0.5)
+        os.kill(ap1.pid, signal.SIGKILL)
+        ap1.wait()
+        ap2 = subprocess.Popen(autopilot_command(sim_port, can_port, out2, *stores), cwd=ROOT,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        _, err = sitl.communicate(timeout=300)
+        assert sitl.returncode == 0, err
+        ap2.wait(timeout=60)
+    finally:
+        for p in (sitl, ap1, ap2):
+            if p is not None:
+                stop(p)
+    res = json.loads((tmp_path / "sitl_result.json").read_text())
+    summary = json.loads((out2 / "autopilot.json").read_text())
+    assert res["reason"] == "time_limit", res  # no contact
+    assert summary["events"][0][1].startswith("restarted after an unclean stop while armed in HOMING")
+    assert summary["armed"] and summary["final_mode"] == "SURFACE" and summary["parameters"] == {"LOS_LOOKAHEAD": 25.0}
+    assert summary["bad_fin_frames"] == 0 and res["fin_node"]["rejected"]["stale"] == 0
+    assert json.loads(session.read_text())["clean_stop"] is True
+    truth, cols = _truth(tmp_path)
+    depth = truth[:, cols.index("x8")]
+    assert depth[-1] < 1.0 < depth.max()  # it surfaced
+
+
+def test_a_simulator_stall_in_real_time_is_reported_and_the_loop_goes_on(tmp_path):
+    """The simulator stops for 2 s of wall time at 10 s (real time, --speedup 2): the daemon says so once, holds
+    its last command (its ticks are stamped on the sensors' clock, which stands still), says when the data
+    comes back, and the flight goes on."""
+    from benchmarks.common import run_pair
+
+    run = run_pair(tmp_path, sitl_args=["--realtime", "--speedup", "2", "--time-limit", "30", "--connect-timeout",
+                                        "30", "--fault", "sim_stall@10:stall_s=2"],
+                   ap_args=["--realtime"], timeout_s=300, stop_autopilot=True)
+    run.check()
+    res = json.loads((tmp_path / "sitl_result.json").read_text())
+    ap = json.loads((tmp_path / "autopilot.json").read_text())
+    silent = [(t, e) for t, e in ap["events"] if e.startswith("no sensor data")]
+    back = [(t, e) for t, e in ap["events"] if e == "sensor data again"]
+    assert len(silent) == 1 and len(back) == 1 and 9.5 <= silent[0][0] <= 10.5, ap["events"]
+    assert res["reason"] == "time_limit" and ap["tick_errors"] == 0 and ap["failsafes"] == {}
+    assert res["fin_node"]["timeouts"] == 0  # the node stood still with the simulator: no timeout-neutral

@@ -306,12 +306,27 @@ def test_the_last_approach_after_refused_docking_paths_holds_and_docks_clear_of_
     """Sweep seed 23 variation 9 (nominal): homing ended where the vector field had no docking path, and the
     re-home reached the approach point heading away from the dock, twice, where the field's turn-round loop
     came 3.3 m from obstacle 3. On the last approach the mission took the end of homing's path for arrival 100 m
-    out and touched obstacle 3 on its way in; it now holds clear of the chart, plans again, and docks."""
+    out and touched obstacle 3 on its way in; it now holds clear of the chart, plans again, and docks. (At the
+    approach point itself a refused path no longer costs an approach: two, not three.)"""
     from benchmarks.docking import attempts
     from benchmarks.inproc import run_scenario, sweep_scenario
 
     res = run_scenario(sweep_scenario(23, 9), truth=False)
     assert res["docked"], res["detail"]
-    assert attempts(res) == 3
+    assert attempts(res) == 2
     assert any("holding clear" in e for _, e in res["events"])
     assert not any("end of the path reached" in e and t < 400.0 for t, e in res["events"])
+
+
+def test_a_refused_docking_path_at_the_approach_point_costs_no_approach():
+    """Sweep seed 29 variation 10 (nominal): homing ended at the approach point square to the axis, where the
+    vector field had no path; each re-home ended at once, the three approaches went in 40 ms, and the last one
+    (flown whatever it predicts) followed a field path round into the platform's side. Holding at the approach
+    point and planning again keeps the approaches, and the funnel's abort sees the next bad path off."""
+    from benchmarks.inproc import run_scenario, sweep_scenario
+
+    res = run_scenario(sweep_scenario(29, 10), truth=False)
+    assert res["docked"], res["detail"]
+    starts = [t for t, e in res["events"] if e.startswith("docking abort")]
+    assert len(starts) >= 1 and (len(starts) < 2 or starts[1] - starts[0] > 10.0), res["events"]
+    assert any("holding clear" in e for _, e in res["events"])
