@@ -87,8 +87,12 @@ def session_store(args: argparse.Namespace, ap) -> tuple:
     from autopilot.core import Mode
     from autopilot.session import SessionStore, crashed_while_armed
 
-    path = args.session_store if args.session_store is not None else (
-        None if args.no_state else default_state_dir() / "session.json")
+    if args.session_store is not None:
+        path = args.session_store
+    elif args.no_state:
+        path = None
+    else:  # beside the parameter store (a run folder's, or the state directory's)
+        path = (args.params.parent if args.params is not None else default_state_dir()) / "session.json"
     store = SessionStore(path)
     before = store.load()
     events: list[str] = []
@@ -181,7 +185,8 @@ def main(argv: list[str] | None = None) -> int:
     ap_.add_argument("--params", type=Path, default=None, help="parameter store (default: STATE_DIR/params.json)")
     ap_.add_argument("--mission-store", type=Path, default=None, help="mission store (default: STATE_DIR/mission.json)")
     ap_.add_argument("--session-store", type=Path, default=None,
-                     help="session record: armed, mode, clean stop (default: STATE_DIR/session.json)")
+                     help="session record: armed, mode, clean stop (default: session.json beside the parameter "
+                          "store)")
     ap_.add_argument("--no-state", action="store_true", help="keep no parameter, mission or session store")
     ap_.add_argument("--signing-key-file", type=Path, default=None,
                      help="MAVLink 2 signing key (64 hex digits, mode 600); state-changing messages must then be "

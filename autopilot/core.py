@@ -291,7 +291,7 @@ class Autopilot:
                 return self._out(self._neutral(), events)
             psi_d, depth_d, rpm = self._hold(att.yaw_rad, 0.0)[0], 0.0, self.cfg.failsafe.surface_rpm
             if pos is not None:  # rising, it keeps clear of the chart as a vehicle waiting for the dock does
-                psi_d = self.mission._wait_heading(pos, psi_d)
+                psi_d = self.mission.clear_course(pos, psi_d)
         elif self.mode is Mode.HOLD or pos is None:
             psi_d, depth_d = self._hold(att.yaw_rad, depth if self.mode is Mode.HOLD else self.cfg.mission.cruise_depth_m)
         elif self.mode is Mode.AUTO and (wpc := self.sequencer.step(t, pos, self.mission.phase)) is not None:

@@ -140,12 +140,13 @@ class Mission:
         rate = self.s.mission.homing_heading_ref_rate_max_rad_s
         return rate if rate > 0.0 else None
 
-    def _wait_heading(self, pos_ne: np.ndarray, psi: float, extra: tuple = ()) -> float:
-        """The heading while no dock report has come (nothing to home to): the present one while the course
-        ahead, wait_lookahead_m long, keeps the homing safety radius from every charted obstacle; else a turn to
-        the side whose course is the clearer (kept until the course ahead is clear). With all of the first
-        reports lost, a vehicle holding its course at cruise speed met the obstacle ahead 30 s after the start
-        (sweep seed 15, acoustics #4 and #27, all #4)."""
+    def clear_course(self, pos_ne: np.ndarray, psi: float, extra: tuple = ()) -> float:
+        """A heading that keeps clear, for a vehicle with nowhere to go (no dock report yet, a hold for a docking
+        path, SURFACE): psi while the course ahead, wait_lookahead_m long, keeps the homing safety radius from
+        every charted obstacle (and the `extra` keep-outs); else a turn to the side whose course is the clearer
+        (kept until the course ahead is clear). With all of the first reports lost, a vehicle holding its course
+        at cruise speed met the obstacle ahead 30 s after the start (sweep seed 15, acoustics #4 and #27,
+        all #4)."""
         look = self.s.mission.wait_lookahead_m
         obstacles = (*self.obstacles, *extra)  # extra: keep-outs off the chart (the platform)
         if not obstacles or look <= 0.0:
@@ -398,7 +399,7 @@ class Mission:
             self._collect_homing(events)
         if self.phase is Phase.WAIT_DOCK:
             if dock is None:  # no dock report yet (lost ones): slow down and keep clear of the chart
-                return MissionOutput(self._wait_heading(pos_ne, psi), depth_d, s.mission.docking_rpm, self.phase,
+                return MissionOutput(self.clear_course(pos_ne, psi), depth_d, s.mission.docking_rpm, self.phase,
                                      events=events, heading_rate_max_rad_s=self._homing_rate_max())
             self.phase = Phase.HOMING
             events.append("mode HOMING")
@@ -421,7 +422,7 @@ class Mission:
         if self.phase is Phase.FAILED or self.path is None:
             return MissionOutput(psi, depth_d, rpm, self.phase, events=events)
         if dock is None:  # no estimate of the dock (it is only ever None before the first report): keep clear
-            return MissionOutput(self._wait_heading(pos_ne, psi), depth_d, s.mission.docking_rpm, self.phase,
+            return MissionOutput(self.clear_course(pos_ne, psi), depth_d, s.mission.docking_rpm, self.phase,
                                  events=events, heading_rate_max_rad_s=self._homing_rate_max())
         px, py = float(pos_ne[0]), float(pos_ne[1])
         dist_dock = float(np.hypot(px - dock.position_ned[0], py - dock.position_ned[1]))
@@ -469,11 +470,10 @@ class Mission:
                     events.append("docking: no docking path clear of the chart from here; holding clear of it and "
                                   "planning again")
                 self._holding = True
-                # the platform is not on the chart: a keep-out of the homing safety radius round the dock (held
-                # on its course with the chart's clearance alone, sweep seed 29 #10 reached the approach point
-                # square to the axis, circled and ran past the entrance into the platform's side)
+                # the platform is not on the chart: a keep-out of the homing safety radius round the dock, so
+                # that a hold at the approach point square to the axis (seed 29 #10) never runs into its side
                 platform = Circle((float(dock.position_ned[0]), float(dock.position_ned[1])), s.safety_radius_m)
-                return MissionOutput(self._wait_heading(pos_ne, psi, (platform,)), depth_d, s.mission.docking_rpm,
+                return MissionOutput(self.clear_course(pos_ne, psi, (platform,)), depth_d, s.mission.docking_rpm,
                                      self.phase, events=events, heading_rate_max_rad_s=self._homing_rate_max())
             self._holding = False
         elif (self.phase is Phase.DOCKING and dock.time_s > self.plan_dock_time
