@@ -10,8 +10,8 @@ from dataclasses import replace
 import numpy as np
 
 from configs.scenario import FaultSpec, Scenario
-from sitl.sensors import DepthSample
 from drivers.fin_codec import FAULT_ACTUATOR
+from sitl.sensors import DepthSample
 
 
 class FaultInjector:
@@ -35,12 +35,14 @@ class FaultInjector:
         return out
 
     # -- actuators --------------------------------------------------------------------------------------------
+    def _acting(self, t_s: float, values: np.ndarray) -> tuple[list[tuple[int, FaultSpec]], np.ndarray]:
+        """The faults active now, and a copy of values to change (values itself when none is active)."""
+        act = self.active(t_s) if self.faults else []
+        return act, (np.array(values, dtype=float) if act else values)
+
     def water_command(self, t_s: float, cmd: np.ndarray) -> np.ndarray:
         """The set-points the actuators and the water see, from the fin node's command (rad, rpm)."""
-        act = self.active(t_s) if self.faults else []
-        if not act:
-            return cmd
-        out = np.array(cmd, dtype=float)
+        act, out = self._acting(t_s, cmd)
         for _i, f in act:
             k = f.kind
             if k == "fin_jam":
@@ -55,10 +57,7 @@ class FaultInjector:
 
     def measured(self, t_s: float, actual: np.ndarray, cmd: np.ndarray) -> np.ndarray:
         """What the servos' encoders and the motor report, from the actual actuator state and the command."""
-        act = self.active(t_s) if self.faults else []
-        if not act:
-            return actual
-        out = np.array(actual, dtype=float)
+        act, out = self._acting(t_s, actual)
         for _i, f in act:
             k = f.kind
             if k == "fin_offset":
