@@ -70,7 +70,6 @@ class Autopilot:
         self.failsafes = Failsafes(f.nav_silence_s, f.nav_sigma_m, f.max_depth_m, _actions(f))
         self.sensors = SensorSupervisor(f.depth_stuck_samples, f.prop_loss_ratio, f.prop_loss_s)
         self._dz_since_change = 0.0  # DVL-integrated depth change since the pressure reading last moved
-        self._dr_t: float | None = None
         self._dr_depth: float | None = None  # the dead-reckoned depth once the depth sensor is stuck
         self.params = None  # the parameter store, when the daemon has one (autopilot.gcs.params.ParamStore)
         self.armed = False
@@ -122,13 +121,12 @@ class Autopilot:
         between samples."""
         if snap.pressure_new and self.sensors.on_pressure(snap.pressure_hpa):
             self._dz_since_change = 0.0  # a reading that moved: the sensor is alive
-        if self._dr_t is not None and self.last_dvl_body is not None:
+        if self.t_prev is not None and self.last_dvl_body is not None:  # t_prev: this call's previous tick
             w_down = float(body_to_ned(self.last_dvl_body, att.roll_rad, att.pitch_rad, att.yaw_rad)[2])
-            step = w_down * max(0.0, t - self._dr_t)
+            step = w_down * max(0.0, t - self.t_prev)
             self._dz_since_change += step
             if self._dr_depth is not None:
                 self._dr_depth += step
-        self._dr_t = t
         if "depth_sensor" not in self.failsafes.active:
             return depth_m
         if self._dr_depth is None:  # the stuck value is the depth when it froze

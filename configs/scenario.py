@@ -411,17 +411,14 @@ def parse_fault(text: str, where: str = "--fault") -> FaultSpec:
     head, _, rest = text.partition(":")
     kind, _, when = head.partition("@")
     start, _, dur = when.partition("+")
-    params = {}
+    doc: dict = {"kind": kind.strip(), "start_s": _float_text(start, where, text)}
+    if dur:
+        doc["duration_s"] = _float_text(dur, where, text)
     for item in filter(None, rest.split(",")):
         name, eq, value = item.partition("=")
         if not eq:
             raise ValueError(f"{where} {text!r}: expected NAME=VALUE, got {item!r}")
-        params[name.strip()] = value.strip()
-    doc: dict = {"kind": kind.strip(), "start_s": _float_text(start, where, text), **params}
-    if dur:
-        doc["duration_s"] = _float_text(dur, where, text)
-    for k, v in params.items():
-        doc[k] = _float_text(v, where, text)
+        doc[name.strip()] = _float_text(value.strip(), where, text)
     try:
         return _fault(Table(doc, where, "fault"), where)
     except ConfigError as exc:

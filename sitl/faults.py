@@ -21,7 +21,6 @@ class FaultInjector:
         self.faults = faults
         self.hpa_per_m = hpa_per_m
         self._stuck: dict[int, DepthSample] = {}  # depth_stuck: the sample it repeats, per fault
-        self.started: dict[int, float] = {}  # index -> the time the fault was first applied (for the logs)
 
     @classmethod
     def from_scenario(cls, scenario: Scenario) -> FaultInjector:
@@ -29,10 +28,7 @@ class FaultInjector:
         return cls(scenario.faults, d.rho_kg_m3 * d.g_m_s2 / 100.0)
 
     def active(self, t_s: float) -> list[tuple[int, FaultSpec]]:
-        out = [(i, f) for i, f in enumerate(self.faults) if f.active(t_s)]
-        for i, _f in out:
-            self.started.setdefault(i, t_s)
-        return out
+        return [(i, f) for i, f in enumerate(self.faults) if f.active(t_s)]
 
     # -- actuators --------------------------------------------------------------------------------------------
     def _acting(self, t_s: float, values: np.ndarray) -> tuple[list[tuple[int, FaultSpec]], np.ndarray]:

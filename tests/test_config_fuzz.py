@@ -60,6 +60,7 @@ def _mutate(doc, path, how):
 @pytest.mark.parametrize("name", sorted(FILES))
 def test_every_mutated_key_gives_a_config_error_naming_it_or_loads(tmp_path, name):
     loader = FILES[name]
+    original = (CONFIG_DIR / name).read_bytes()
     base = read_toml(CONFIG_DIR / name)
     leaves = [p for p in _leaves(base) if p and p[0] != "extends"]
     rng = random.Random(f"config-fuzz-{name}")
@@ -79,13 +80,14 @@ def test_every_mutated_key_gives_a_config_error_naming_it_or_loads(tmp_path, nam
         else:
             loaded += 1
     assert errors >= PER_FILE // 3, (errors, loaded)  # most mutations are refused ...
-    assert (CONFIG_DIR / name).read_bytes() == (CONFIG_DIR / name).read_bytes()  # ... and nothing was written
+    assert (CONFIG_DIR / name).read_bytes() == original  # ... and the config file itself was not touched
 
 
 @pytest.mark.parametrize("name", sorted(FILES))
 def test_broken_text_gives_a_config_error_naming_the_file(tmp_path, name):
     text = (CONFIG_DIR / name).read_bytes()
     rng = random.Random(f"text-fuzz-{name}")
+    errors = 0
     for i in range(25):
         b = bytearray(text)
         kind = i % 5
@@ -107,7 +109,9 @@ def test_broken_text_gives_a_config_error_naming_the_file(tmp_path, name):
             FILES[name](target)
         except ConfigError as exc:
             assert exc.path == str(target), exc
+            errors += 1
         # a mutation that is still valid TOML with valid values (a truncation after a whole table) may load
+    assert errors >= 10  # the junk and the non-UTF-8 cases (10 of the 25) never load
 
 
 def test_broken_parameter_and_mission_stores_are_refused_and_kept(tmp_path):

@@ -11,7 +11,6 @@ import pytest
 
 from benchmarks.fuzz import (
     SPOOF_RPM,
-    UNKNOWN_COMMAND,
     VEHICLE,
     CanFuzzer,
     MavFuzzer,
@@ -37,7 +36,7 @@ def test_every_message_of_the_dialect_is_generated_with_a_valid_crc_and_the_same
     assert len(msgs) == len(frames) and not [m for m in msgs if m.get_type() == "BAD_DATA"]
     assert {m.get_msgId() for m in msgs} == set(dialect().mavlink_map)  # all 216, ours among them
     assert frames == MavFuzzer(3, ["LOS_LOOKAHEAD", "CTL_LAW"]).frames(4000)
-    floats = [v for m in msgs if m.get_type() == "PARAM_SET" for v in (m.param_value,)]
+    floats = [m.param_value for m in msgs if m.get_type() == "PARAM_SET"]
     assert any(math.isnan(v) for v in floats) and any(math.isinf(v) for v in floats)
     assert f.counts["to_vehicle"] > 300 and f.counts["to_other"] > 300 and f.counts["broadcast"] > 300
     # one edge case per 50 (a case may be a group of messages, e.g. duplicated items): 80 cases here
@@ -64,7 +63,6 @@ def test_what_is_addressed_to_the_vehicle_cannot_be_a_valid_state_change():
         elif t == "MISSION_CLEAR_ALL":
             assert m.mission_type not in (0, 1, 2, 255)
     assert {"SET_MODE", "COMMAND_LONG", "COMMAND_INT", "PARAM_SET", "MISSION_COUNT"} <= seen
-    assert UNKNOWN_COMMAND not in (176, 300, 224, 400, 511, 510, 512, 520, 410, 20)
 
 
 def test_every_can_frame_is_refused_by_the_fin_codec_or_stale():
