@@ -12,6 +12,7 @@ from configs.control import DEFAULT_CONTROL, LAWS, load_control
 from configs.docking import DEFAULT_DOCKING, load_docking
 from configs.homing import DEFAULT_HOMING, load_homing
 from configs.los import DEFAULT_LOS, load_los
+from configs.modes import MODES
 from configs.scenario import load_chart_obstacles
 from configs.schema import ConfigError, read_toml
 from configs.vehicle import load_vehicle
@@ -103,6 +104,50 @@ def session_store(args: argparse.Namespace, ap) -> tuple:
     return store, events
 
 
+def log_dir(args: argparse.Namespace) -> Path | None:
+    """The log folder (flight logs, parameter metadata; served over MAVLink FTP and the log protocol): --log-dir,
+    else beside the parameter store (a run folder's, or the state directory's); none with --no-state."""
+    if args.log_dir is not None:
+        return args.log_dir
+    if args.no_state:
+        return None
+    return (args.params.parent if args.params is not None else default_state_dir()) / "logs"
+
+
+def write_param_metadata(folder: Path, params) -> list[Path]:
+    """The parameter metadata files (configs.param_metadata) into the log folder, atomically."""
+    from configs.param_metadata import build, to_apm_pdef_xml, to_json
+    from drivers.atomic_file import write_atomic
+
+    files = {s: read_toml(p) for s, p in params.paths.items()}  # the files' values are the defaults
+    meta = build(params.specs, params.paths, LOADERS, files)
+    folder.mkdir(parents=True, exist_ok=True)
+    out = [folder / "param_metadata.json", folder / "param_metadata.xml"]
+    write_atomic(out[0], to_json(meta).encode())
+    write_atomic(out[1], to_apm_pdef_xml(meta).encode())
+    return out
+
+
+def save_flight_logs(flight_log, args: argparse.Namespace, folder: Path | None, ap, start_unix_s: float) -> None:
+    """At exit: the flight log to --flight-log, and into the log folder as .npz and .tlog (autopilot.flight_tlog)."""
+    if args.flight_log is not None:
+        flight_log.save(args.flight_log)
+    if folder is None or not flight_log.samples:  # a daemon that never flew leaves no log in the folder
+        return
+    import time
+
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from autopilot.flight_tlog import write_tlog
+
+    g = ap.cfg.gcs
+    stem = folder / time.strftime("flight-%Y%m%d-%H%M%S", time.gmtime(start_unix_s))
+    flight_log.save(stem.with_suffix(".npz"))
+    write_tlog(flight_log, stem.with_suffix(".tlog"), mavlink.MAVLink(None, srcSystem=g.system_id, srcComponent=1),
+               start_unix_s=start_unix_s, origin=(g.origin_lat_deg, g.origin_lon_deg),
+               fin_max_rad=ap.vehicle.fin_max_rad, rpm_max=ap.vehicle.prop_max_rpm)
+
+
 def apply_params(ap, params, source: str) -> list[str]:
     """Make an accepted parameter write take effect at the next tick."""
     obj = params.objects
@@ -117,7 +162,6 @@ def _navigation_params():
     from autopilot.nav.dock_estimator import DockParams
     from autopilot.nav.ekf import EkfParams
     from autopilot.nav.motion_filter import MotionFilterParams
-
     from configs.navigation import load_navigation
 
     nav = load_navigation()
@@ -130,6 +174,12 @@ def make_gcs(args: argparse.Namespace, cfg, ap, rate_hz: float, log):
     urls = [u for u in urls if u and u != "none"]
     if not urls:
         return None
+    from autopilot.gcs.fence import (
+        FENCE,
+        items_from_chart,
+        validate_fence,
+        validate_fence_item,
+    )
     from autopilot.gcs.missions import MissionServer
     from autopilot.gcs.server import GcsServer
     from autopilot.gcs.telemetry import Origin
@@ -152,14 +202,22 @@ def make_gcs(args: argparse.Namespace, cfg, ap, rate_hz: float, log):
     missions = MissionServer(store, g.origin_lat_deg, g.origin_lon_deg, cfg.failsafe.max_depth_m,
                              g.mission_max_range_m, capacity=g.mission_capacity, system_id=g.system_id,
                              component_id=1)
+    # the fence: the stored one (an earlier upload) or, before any, the chart file
+    fence_store = args.fence_store if args.fence_store is not None else (
+        None if store is None else Path(store).with_name("fence.json"))
+    fence = MissionServer(fence_store, g.origin_lat_deg, g.origin_lon_deg, cfg.failsafe.max_depth_m,
+                          g.mission_max_range_m, capacity=g.mission_capacity, system_id=g.system_id, component_id=1,
+                          mission_type=FENCE, validate=validate_fence_item, validate_all=validate_fence,
+                          default_items=tuple(items_from_chart(ap.mission.obstacles, missions.limits)))
     links = [GcsLink(u, system_id=g.system_id, tlog=tlog, signing_key=key, may_be_unsigned=GcsServer.may_be_unsigned,
                      signing_required=signing_required) for u in urls]
     server = GcsServer(ap, links, ap.params, system_id=g.system_id, origin=Origin(g.origin_lat_deg, g.origin_lon_deg),
                        stream_hz=g.stream_hz,
                        apply_param=lambda source: apply_params(ap, ap.params, source), missions=missions,
+                       fence=fence, log_dir=log_dir(args),
                        fin_max_rad=ap.vehicle.fin_max_rad, rpm_max=ap.vehicle.prop_max_rpm, rate_hz=rate_hz, log=log)
     server.tlog = tlog
-    missions.broadcast = server.broadcast
+    missions.broadcast = fence.broadcast = server.broadcast
     for m in ap.params.load_messages:
         server.text(4, m)
     return server
@@ -173,7 +231,7 @@ def main(argv: list[str] | None = None) -> int:
     ap_.add_argument("--can-port", type=int, default=None)
     ap_.add_argument("--law", choices=LAWS, default=None, help="control law (default from configs/control.toml)")
     ap_.add_argument("--arm", action="store_true", help="arm at start (a ground station can arm instead)")
-    ap_.add_argument("--mode", choices=["MANUAL", "HOLD", "AUTO", "HOMING", "DOCKING", "SURFACE"], default=None)
+    ap_.add_argument("--mode", choices=[m.name for m in MODES], default=None)
     mode = ap_.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", action="store_true", default=None)
     mode.add_argument("--realtime", action="store_true")
@@ -184,6 +242,11 @@ def main(argv: list[str] | None = None) -> int:
     ap_.add_argument("--tlog", type=Path, default=None, help="write the ground-station links (both ways) here")
     ap_.add_argument("--params", type=Path, default=None, help="parameter store (default: STATE_DIR/params.json)")
     ap_.add_argument("--mission-store", type=Path, default=None, help="mission store (default: STATE_DIR/mission.json)")
+    ap_.add_argument("--log-dir", type=Path, default=None,
+                     help="log folder: flight logs, parameter metadata; MAVLink FTP and log download serve it "
+                          "(default: logs/ beside the parameter store)")
+    ap_.add_argument("--fence-store", type=Path, default=None,
+                     help="geofence store (default: fence.json beside the mission store)")
     ap_.add_argument("--session-store", type=Path, default=None,
                      help="session record: armed, mode, clean stop (default: session.json beside the parameter "
                           "store)")
@@ -212,14 +275,24 @@ def main(argv: list[str] | None = None) -> int:
         print(f"auv-autopilot: {exc}", file=sys.stderr)
         return 2
     lockstep = cfg.lockstep if not args.realtime else False
+    import time
+
     from autopilot.daemon import run
     from drivers.can_bus import open_bus
 
+    logs = log_dir(args)
+    if logs is not None:
+        try:
+            write_param_metadata(logs, ap.params)
+        except OSError as exc:
+            log(f"auv-autopilot: log folder {logs}: {exc}; no logs or metadata")
+            logs = None
     flight_log = None
-    if args.flight_log is not None:
+    if args.flight_log is not None or logs is not None:
         from autopilot.flight_log import FlightLog
 
         flight_log = FlightLog()
+    start_unix_s = time.time()
     bus = open_bus(profile)
     try:
         run(ap, sim_url=args.sim_url or cfg.sim_url, can_bus=bus, lockstep=lockstep, rate_hz=rate, out_dir=args.out,
@@ -231,7 +304,7 @@ def main(argv: list[str] | None = None) -> int:
         if gcs is not None and getattr(gcs, "tlog", None) is not None:
             gcs.tlog.close()
         if flight_log is not None:
-            flight_log.save(args.flight_log)
+            save_flight_logs(flight_log, args, logs, ap, start_unix_s)
     return 0
 
 

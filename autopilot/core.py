@@ -16,21 +16,25 @@ from autopilot.mission import Mission, MissionSettings, Phase
 from autopilot.nav.dock_estimator import DockEstimator, DockParams, usbl_relative
 from autopilot.nav.ekf import EkfParams, LblEkf, body_to_ned, water_speed_from_rpm
 from autopilot.nav.motion_filter import MotionFilter, MotionFilterParams
+from autopilot.pilot import PilotInput, PilotMap, pilot_command
 from autopilot.sequencer import Sequencer
 from autopilot.steering import Steering
 from autopilot.supervision import STEERLESS, Failsafes, FinSupervisor, SensorSupervisor
 from configs.autopilot import AutopilotConfig
 from configs.control import ControlConfig
 from configs.vehicle import VehicleConfig
+from guidance.fence import Fence, breach
+from guidance.goto import GotoSettings, goto, rpm_for_speed, speed_profile
 
 
 _USBL_MAX_AGE_S = 2.5  # a terminal-homing fix older than this is not used for terminal guidance
 
 
 class Mode(str, Enum):
-    MANUAL = "MANUAL"  # fins neutral, propeller stopped (or manual commands)
+    MANUAL = "MANUAL"  # the pilot's MANUAL_CONTROL (autopilot.pilot); without it fins neutral, propeller stopped
     HOLD = "HOLD"  # heading and depth hold
     AUTO = "AUTO"  # runs the mission: HOMING then DOCKING
+    GUIDED = "GUIDED"  # go to a point at a depth and hold there (guidance.goto)
     HOMING = "HOMING"
     DOCKING = "DOCKING"
     SURFACE = "SURFACE"  # abort: rise with the stern plane, slow propeller
@@ -60,6 +64,8 @@ class Autopilot:
         self.vehicle = vehicle
         self.steering = Steering(vehicle, control, law)
         self.mission = Mission(mission, obstacles)
+        self.fence = Fence(self.mission.obstacles)  # the chart until a fence is uploaded (set_fence)
+        self._fence_checked_s = -math.inf
         self.sequencer = Sequencer(mission.los, mission.los.acceptance_radius_m)
         self.ekf = LblEkf(ekf_params)
         self.dock = DockEstimator(dock_params)
@@ -79,6 +85,13 @@ class Autopilot:
         self.last_command = (0.0, 0.0, 0.0, 0.0, 0.0)
         self.hold_psi: float | None = None
         self.hold_depth: float | None = None
+        # MANUAL: the pilot's latest sticks, None when there are none or they are older than FS_PILOT_TIMEOUT (the
+        # ground-station server keeps this on the wall clock, where the pilot lives)
+        self.pilot: PilotInput | None = None
+        self.pilot_map = PilotMap.from_vehicle(vehicle)
+        # GUIDED: the point to go to and hold (north m, east m, depth m); None: hold where GUIDED was entered
+        self.guided_target: tuple[float, float, float] | None = None
+        self._guided_arrived = False
         self.last_dvl_body: np.ndarray | None = None
         self.u_water: float | None = None  # speed through the water, m/s
         self.usbl_rel: tuple[float, np.ndarray] | None = None  # (time, vehicle minus dock origin, NE)
@@ -112,7 +125,37 @@ class Autopilot:
         self.mode = Mode(mode)
         self.hold_psi = self.hold_depth = None
         self.surfaced = False
+        if self.mode is not Mode.GUIDED:
+            self.guided_target = None
         return f"mode {self.mode.value}"
+
+    def set_fence(self, fence: Fence) -> str:
+        """A new geofence (an upload): its exclusion zones are the chart the homing planner plans around from
+        its next plan on; the breach check uses the whole fence."""
+        self.fence = fence
+        self.mission.obstacles = tuple(fence.exclusions)
+        return f"fence: {len(fence.exclusions)} exclusion zones, {len(fence.inclusions)} inclusion zones"
+
+    def _check_fence(self, t: float, pos: np.ndarray | None, events: list[str]) -> None:
+        """The fence failsafe, once a second of the tick's time: a breach trips it (FS_FENCE_ACTION), being back
+        inside clears it."""
+        if pos is None or t - self._fence_checked_s < 1.0 or not (self.fence.exclusions or self.fence.inclusions):
+            return
+        self._fence_checked_s = t
+        why = breach(pos, self.fence)
+        if why is not None and "fence" not in self.failsafes.active:
+            reason = f"fence breached: {why}"
+            self.failsafes.active["fence"] = reason
+            events.extend(self.failsafe_action("fence", self.cfg.failsafe.action_fence, reason))
+        elif why is None and "fence" in self.failsafes.active:
+            del self.failsafes.active["fence"]
+            events.append("fence: back inside")
+
+    def set_guided_target(self, north_m: float, east_m: float, depth_m: float) -> str:
+        """GUIDED's point (DO_REPOSITION, SET_POSITION_TARGET_*): the vehicle goes there and holds."""
+        self.guided_target = (float(north_m), float(east_m), float(depth_m))
+        self._guided_arrived = False
+        return f"guided: to N {north_m:.1f} E {east_m:.1f} at {depth_m:.1f} m"
 
     def _depth_estimate(self, t: float, depth_m: float, snap: Snapshot, att: Attitude) -> float:
         """The depth the tick uses: the pressure sensor's, or, once it is known to be stuck (the depth_sensor
@@ -272,8 +315,13 @@ class Autopilot:
                 nav_initialised=nav_ok, since_range_s=since_range_s, nav_sigma_m=nav_sigma_m, depth_m=depth,
                 fin_fault=fin_fault, depth_fault=self.sensors.depth_fault, prop_fault=self.sensors.prop_fault):
             events.extend(self.failsafe_action(name, action, reason))
-        if not self.armed or self.mode is Mode.MANUAL:
+        if self.armed:
+            self._check_fence(t, self.ekf.position if nav_ok else None, events)
+        if not self.armed:
             return self._out(self._neutral(), events)
+        if self.mode is Mode.MANUAL:  # the pilot's sticks; none (or stale): neutral
+            return self._out(self._neutral() if self.pilot is None else pilot_command(self.pilot, self.pilot_map),
+                             events)
 
         # guidance
         pos = self.ekf.position if nav_ok else None
@@ -292,8 +340,16 @@ class Autopilot:
                 psi_d = self.mission.clear_course(pos, psi_d)
         elif self.mode is Mode.HOLD or pos is None:
             psi_d, depth_d = self._hold(att.yaw_rad, depth if self.mode is Mode.HOLD else self.cfg.mission.cruise_depth_m)
+        elif self.mode is Mode.GUIDED:
+            guided = self._guided(pos, att.yaw_rad, depth, u_w, dt, events)
+            if not isinstance(guided, tuple):  # holding: braking (fins neutral), then a drift
+                return self._out(self._neutral() if guided is None else (0.0, 0.0, 0.0, 0.0, guided), events)
+            psi_d, depth_d, rpm = guided
         elif self.mode is Mode.AUTO and (wpc := self.sequencer.step(t, pos, self.mission.phase)) is not None:
-            psi_d, depth_d = wpc.psi_d_rad, wpc.depth_d_m  # an uploaded mission's waypoint
+            psi_d, depth_d = wpc.psi_d_rad, wpc.depth_d_m  # an uploaded mission's waypoint (or loiter)
+            if wpc.speed_m_s is not None:  # after a DO_CHANGE_SPEED: the straight-run map u = k n
+                per = 60.0 / (2.0 * math.pi * self.vehicle.prop_advance_k_m)
+                rpm = min(self.vehicle.prop_max_rpm, wpc.speed_m_s * per)
         elif self.mode is Mode.AUTO and self.sequencer.finished:  # the uploaded mission ended without docking
             events.append("mission complete")
             events.append(self.set_mode(Mode.HOLD))
@@ -361,6 +417,51 @@ class Autopilot:
         o.psi_d_rad, o.depth_d_m = psi_d, depth_d
         o.nav_ne = tuple(pos) if pos is not None else o.nav_ne
         return o
+
+    def _guided(self, pos: np.ndarray, psi: float, depth: float, u_w: float, dt: float,
+                events: list[str]) -> tuple[float, float, float] | float | None:
+        """GUIDED: heading, depth and propeller speed towards the target (guidance.goto), or a propeller speed
+        alone with the fins neutral: holding there (within GUID_ACCEPT_R, until GUID_HOLD_R), or with the point
+        just astern (within GUID_BACK_DEG of dead astern and GUID_EXTEND_M), the vehicle moves along its hull
+        only, ahead or astern, at the braking-limited speed for the point's distance along the hull (at most
+        GUID_HOLD_SPEED), so it brakes to a stop abeam of the point (quadratic drag alone would carry a 0.3 m/s
+        hull some 180 m, and a 0.02 m/s drift never dies) and backs onto a point it overshot; None once it is
+        stopped there (below GUID_STOP_SPEED over ground, by the filter: a drift). Entered without a target, the
+        vehicle holds the point and depth where it was."""
+        if self.guided_target is None:
+            self.set_guided_target(float(pos[0]), float(pos[1]), float(depth))
+        g = self.cfg.guided
+        settings = GotoSettings(g.gain_1_s, g.decel_m_s2, g.max_speed_m_s, g.min_speed_m_s, g.extend_m,
+                                g.extend_rad)
+        n, e, depth_d = self.guided_target
+        dist = math.hypot(n - pos[0], e - pos[1])
+        if not self._guided_arrived and dist <= g.accept_radius_m:
+            self._guided_arrived = True
+            events.append(f"guided: arrived ({dist:.1f} m), holding")
+        elif self._guided_arrived and dist > g.hold_radius_m:
+            self._guided_arrived = False
+            events.append(f"guided: {dist:.1f} m off the point, going back")
+        surge = (self._m11, self._surge_drag, self.vehicle.prop_advance_k_m)
+        # speed over ground along the hull, from the filter (the DVL's samples carry 0.01 m/s of noise each)
+        vg = self.ekf.ground_velocity if self.ekf.initialised else np.array([u_w * math.cos(psi),
+                                                                             u_w * math.sin(psi)])
+        u_ground = float(vg[0] * math.cos(psi) + vg[1] * math.sin(psi))
+        ahead = (n - pos[0]) * math.cos(psi) + (e - pos[1]) * math.sin(psi)  # the point's distance along the hull
+        if self._guided_arrived or (dist < g.extend_m and ahead < -dist * math.cos(g.back_rad)):
+            # holding, or the point just astern: along the hull only, fins neutral (below steerage way the fins
+            # have nothing to act with; a turn back would take ~200 s)
+            u_d = math.copysign(min(g.hold_speed_m_s, speed_profile(abs(ahead), settings)), ahead)
+            if abs(u_d) < g.stop_speed_m_s and abs(u_ground) <= g.stop_speed_m_s:
+                return None
+            return rpm_for_speed(u_d, u_ground, surge, g.speed_tc_s, -g.astern_rpm, g.astern_rpm)
+        current = self.ekf.current if self.ekf.initialised else None
+        psi_prev = self.last_psi_d_rad if math.isfinite(self.last_psi_d_rad) else psi
+        cmd = goto(pos, np.array([n, e]), psi, current, psi_prev, settings)
+        rpm = rpm_for_speed(cmd.speed_m_s, u_w, surge, g.speed_tc_s, -g.astern_rpm, self.cfg.mission.cruise_rpm)
+        # no faster than the propeller can follow, so that the surge model (fed the command) stays with it
+        step = self.vehicle.prop_rate_rpm_s * dt
+        rpm = min(self.last_command[4] + step, max(self.last_command[4] - step, rpm))
+        return cmd.psi_d_rad, depth_d, rpm
 
     def _current_body_ne(self, yaw: float) -> tuple[float, float]:
         """The estimated current's horizontal body components (surge, sway; zero until the filter is

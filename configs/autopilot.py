@@ -77,6 +77,25 @@ class FailsafeConfig:
     action_prop: str
     gcs_timeout_s: float
     action_gcs: str
+    pilot_timeout_s: float = 1.0
+    action_fence: str = "surface"
+
+
+@dataclass(frozen=True)
+class GuidedConfig:
+    gain_1_s: float
+    decel_m_s2: float
+    max_speed_m_s: float
+    min_speed_m_s: float
+    speed_tc_s: float
+    astern_rpm: float
+    extend_m: float
+    extend_rad: float
+    back_rad: float
+    accept_radius_m: float
+    hold_radius_m: float
+    stop_speed_m_s: float
+    hold_speed_m_s: float
 
 
 STREAMS = ("extended_status", "position", "extra1", "extra2", "rc_channels", "raw_controller")
@@ -109,6 +128,7 @@ class AutopilotConfig:
     mission: MissionConfig
     failsafe: FailsafeConfig
     gcs: GcsConfig
+    guided: GuidedConfig
 
 
 def _boolean(t: Table, name: str) -> bool:
@@ -214,7 +234,27 @@ def load_autopilot(path: Path | str = DEFAULT_AUTOPILOT, data: dict | None = Non
         action_prop=fs.string("action_prop", ACTIONS),
         gcs_timeout_s=fs.number("gcs_timeout_s", 1.0, 3600.0),
         action_gcs=fs.string("action_gcs", ACTIONS),
+        pilot_timeout_s=fs.number("pilot_timeout_s", 0.1, 60.0),
+        action_fence=fs.string("action_fence", ACTIONS),
     )
+    gd = root.table("guided")
+    guided = GuidedConfig(gain_1_s=gd.number("gain_1_s", 0.001, 1.0),
+                          decel_m_s2=gd.number("decel_m_s2", 0.001, 1.0),
+                          max_speed_m_s=gd.number("max_speed_m_s", 0.1, 3.0),
+                          min_speed_m_s=gd.number("min_speed_m_s", 0.0, 1.0),
+                          speed_tc_s=gd.number("speed_tc_s", 0.5, 600.0),
+                          astern_rpm=gd.number("astern_rpm", 0.0, 1500.0),
+                          extend_m=gd.number("extend_m", 0.0, 500.0),
+                          extend_rad=math.radians(gd.number("extend_deg", 10.0, 180.0)),
+                          back_rad=math.radians(gd.number("back_deg", 0.0, 90.0)),
+                          accept_radius_m=gd.number("accept_radius_m", 0.5, 100.0),
+                          hold_radius_m=gd.number("hold_radius_m", 0.5, 500.0),
+                          stop_speed_m_s=gd.number("stop_speed_m_s", 0.0, 1.0),
+                          hold_speed_m_s=gd.number("hold_speed_m_s", 0.01, 3.0))
+    if guided.hold_radius_m < guided.accept_radius_m:
+        raise ConfigError(path, "guided.hold_radius_m", "must be >= accept_radius_m")
+    if guided.min_speed_m_s >= guided.max_speed_m_s:
+        raise ConfigError(path, "guided.min_speed_m_s", "must be below max_speed_m_s")
     gcs = _gcs(root.table("gcs"))
     cfg = AutopilotConfig(
         path=str(path),
@@ -229,8 +269,9 @@ def load_autopilot(path: Path | str = DEFAULT_AUTOPILOT, data: dict | None = Non
         mission=mission,
         failsafe=failsafe,
         gcs=gcs,
+        guided=guided,
     )
-    for t in (lp, ln, sn, ms, fs, root):
+    for t in (lp, ln, sn, ms, fs, gd, root):
         t.finish()
     if mission.docking_rpm > mission.cruise_rpm:
         raise ConfigError(path, "mission.docking_rpm", "the docking speed must not exceed the cruise speed")

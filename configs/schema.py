@@ -1,6 +1,7 @@
 """Small validation helpers shared by every config loader: each error names the file and the key."""
 from __future__ import annotations
 
+import contextlib
 import math
 import tomllib
 from pathlib import Path
@@ -69,6 +70,21 @@ def read_toml_extending(path: Path | str, _seen: tuple[Path, ...] = ()) -> dict[
     return _merge(base, doc)
 
 
+_RECORDERS: list[list[tuple[str, str, float, float]]] = []
+
+
+@contextlib.contextmanager
+def recording():
+    """Within it, every number and integer a Table checks is recorded as (file, dotted key, lo, hi): the bounds
+    the loaders enforce, read back for the parameter metadata (configs.param_metadata)."""
+    rec: list[tuple[str, str, float, float]] = []
+    _RECORDERS.append(rec)
+    try:
+        yield rec
+    finally:
+        _RECORDERS.remove(rec)
+
+
 class Table:
     """A view of one TOML table that tracks which keys were read, so leftovers (misspelt keys) are errors."""
 
@@ -103,6 +119,8 @@ class Table:
 
     def number(self, name: str, lo: float = -math.inf, hi: float = math.inf, default: Any = ...) -> float:
         """A finite number in [lo, hi]."""
+        for rec in _RECORDERS:
+            rec.append((str(self.path), self.key(name), lo, hi))
         v = self._get(name, default)
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise ConfigError(self.path, self.key(name), f"expected a number, got {v!r}")
@@ -112,6 +130,8 @@ class Table:
         return v
 
     def integer(self, name: str, lo: int, hi: int, default: Any = ...) -> int:
+        for rec in _RECORDERS:
+            rec.append((str(self.path), self.key(name), lo, hi))
         v = self._get(name, default)
         if isinstance(v, bool) or not isinstance(v, int):
             raise ConfigError(self.path, self.key(name), f"expected an integer, got {v!r}")
@@ -128,6 +148,8 @@ class Table:
         return v
 
     def vector(self, name: str, n: int, lo: float = -math.inf, hi: float = math.inf) -> list[float]:
+        for rec in _RECORDERS:
+            rec.append((str(self.path), self.key(name), lo, hi))
         v = self._get(name)
         if not isinstance(v, list) or len(v) != n:
             raise ConfigError(self.path, self.key(name), f"expected a list of {n} numbers, got {v!r}")

@@ -36,12 +36,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from configs.modes import MODE_NAMES_BY_NUMBER
-from configs.scenario import (
-    DEFAULT_SCENARIO,
-    Scenario,
-    load_chart_obstacles,
-    load_scenario,
-)
+from configs.scenario import DEFAULT_SCENARIO, Scenario, load_scenario
 from configs.schema import ConfigError
 from harness.pair import ROOT, autopilot_command, sitl_command
 
@@ -100,25 +95,14 @@ def effective_scenario(opts: LaunchOptions) -> Scenario:
     return replace(sc, run=run, judge=replace(sc.judge, time_limit_s=run.time_limit_s))
 
 
-def autopilot_config_for(scenario: Scenario, run_dir: Path) -> Path | None:
-    """None when the autopilot's chart (configs/autopilot.toml `chart`) has the scenario's obstacles; else a copy
-    of configs/autopilot.toml in the run folder whose chart is the scenario file (the one source of truth for
-    the obstacles stays the scenario)."""
-    from configs.autopilot import DEFAULT_AUTOPILOT, load_autopilot
+def fence_for(scenario: Scenario) -> list:
+    """The scenario's obstacles as fence rows (configs.geofence, LOCAL_NED: exact), which the launcher uploads
+    before every run: the vehicle's chart is then the scenario's, whatever an earlier run left in the run
+    folder's fence store (the one source of truth for the obstacles stays the scenario; the autopilot's chart
+    file is only its fence before any upload)."""
+    from configs.geofence import chart_rows
 
-    chart = load_chart_obstacles(load_autopilot(DEFAULT_AUTOPILOT).chart_file)
-    if tuple(chart) == tuple(scenario.obstacles):
-        return None
-    if tuple(load_chart_obstacles(scenario.path)) != tuple(scenario.obstacles):
-        raise ConfigError(Path(scenario.path), "obstacles", "the variation changed the obstacles; the autopilot's "
-                          "chart would not match them")
-    text = DEFAULT_AUTOPILOT.read_text()
-    new, n = re.subn(r'(?m)^chart\s*=\s*"[^"]*"', f'chart = "{Path(scenario.path).resolve()}"', text)
-    if n != 1:
-        raise ConfigError(DEFAULT_AUTOPILOT, "chart", "cannot point the chart at the scenario")
-    path = run_dir / "autopilot.toml"
-    path.write_text(new)
-    return path
+    return chart_rows(scenario.obstacles)
 
 
 class Child:
@@ -252,7 +236,7 @@ def run_once(opts: LaunchOptions, stop_flag: threading.Event | None = None,
     from configs.scenario_json import write_scenario_json
 
     scenario_file = write_scenario_json(scenario, out / "scenario.json")
-    ap_config = autopilot_config_for(scenario, out)
+    fence_items = fence_for(scenario)
     mavproxy = mavproxy_executable() if opts.mavproxy else None
     sim_port, can_port = free_udp_port(), free_can_port()
     profile = load_can_profile(opts.can_profile, port=can_port)
@@ -290,14 +274,12 @@ def run_once(opts: LaunchOptions, stop_flag: threading.Event | None = None,
         ap_cmd = autopilot_command(sim_port, can_port, out, "--idle-timeout", "5")
         if opts.can_profile:
             ap_cmd += ["--can-profile", opts.can_profile]
-        if ap_config is not None:
-            ap_cmd += ["--config", str(ap_config)]
         if opts.law:
             ap_cmd += ["--law", opts.law]
         if realtime:
             ap_cmd += ["--realtime"]
         for flag, name in (("--tlog", "gcs.tlog"), ("--params", "params.json"), ("--mission-store", "mission.json"),
-                           ("--flight-log", "flight.npz")):
+                           ("--flight-log", "flight.npz"), ("--log-dir", "logs")):
             ap_cmd += [flag, str(out / name)]
         mavproxy_port = None
         # the launcher's own ground-station link: progress, arming and AUTO
@@ -310,6 +292,8 @@ def run_once(opts: LaunchOptions, stop_flag: threading.Event | None = None,
             ap_cmd += ["--gcs", f"udpout:127.0.0.1:{mavproxy_port}"]
         launch["autopilot_cmd"] = ap_cmd
         children.append(Child("autopilot", ap_cmd, out / "autopilot.log", on_ap))
+        # the scenario's chart as the vehicle's fence, before anything runs
+        launch["fence_items"] = _upload_fence(gcs, drain, fence_items, prog, children[0], stop_flag)
         if gcs is not None:  # arm and start AUTO before the simulator owns time, so nothing runs unarmed
             _arm_and_auto(gcs, drain, prog, children[0], stop_flag, timeout_s=20.0)
         sitl_cmd = sitl_command(sim_port, can_port, out, "--scenario", str(scenario_file), "--connect-timeout", "60")
@@ -322,6 +306,7 @@ def run_once(opts: LaunchOptions, stop_flag: threading.Event | None = None,
         children.append(sitl)
         if mavproxy_port is not None:
             mp = [mavproxy, f"--master=udpin:127.0.0.1:{mavproxy_port}", "--cmd=set param_ftp 0",
+                  "--load-module=harness.mavproxy_auv",  # the vehicle's mode names (AVAILABLE_MODES)
                   f"--state-basedir={out}", f"--logfile={out / 'mavproxy.tlog'}"]  # its logs in the run folder
             children.append(Child("mavproxy", mp, out / "mavproxy.log", foreground=True, cwd=out))
         show = _progress_printer(opts.progress if not opts.mavproxy else "none", echo)
@@ -378,6 +363,22 @@ def run_once(opts: LaunchOptions, stop_flag: threading.Event | None = None,
     if report.get("docked") and status == EXIT_NOT_DOCKED:
         status = EXIT_DOCKED
     return status, report
+
+
+def _upload_fence(gcs, drain, items: list, prog: Progress, ap: Child, stop_flag: threading.Event) -> int:
+    """Wait for the autopilot's HEARTBEAT, then upload the fence (harness.fence_upload); its item count."""
+    from harness.fence_upload import upload_items
+
+    deadline = time.monotonic() + 20.0
+    while prog.target is None:
+        if stop_flag.is_set():
+            raise Interrupted()
+        if not ap.alive() or time.monotonic() > deadline:
+            raise OSError("the autopilot did not come up for the fence upload: " + " | ".join(ap.tail[-3:]))
+        for m in drain(gcs):
+            _take(m, prog)
+        time.sleep(0.02)
+    return upload_items(gcs, drain, prog.target, items, on_message=lambda m: _take(m, prog))
 
 
 def _arm_and_auto(gcs, drain, prog: Progress, ap: Child, stop_flag: threading.Event, timeout_s: float) -> None:

@@ -34,6 +34,23 @@ MISSION = """QGC WPL 110
 """
 
 
+def _an_earlier_flight(path: Path) -> None:
+    """A flight log in the log folder, as the daemon leaves one at exit (autopilot.flight_tlog)."""
+    from pymavlink.dialects.v20 import common
+
+    from autopilot.flight_log import SAMPLE_COLUMNS, FlightLog
+    from autopilot.flight_tlog import write_tlog
+
+    log = FlightLog()
+    log.modes = ["AUTO"]
+    for k in range(200):  # 20 s of samples: a few thousand packets, several LOG_DATA bursts
+        row = [0.0] * len(SAMPLE_COLUMNS)
+        row[0], row[2], row[3], row[9] = 0.1 * k, 0.15 * k, 0.1 * k, 8.0
+        log.samples.append(tuple(row))
+    write_tlog(log, path, common.MAVLink(None, srcSystem=1, srcComponent=1), start_unix_s=1.8e9,
+               origin=(36.8, -121.9), fin_max_rad=0.35, rpm_max=1500.0)
+
+
 def _kill(procs) -> None:
     for p in procs:
         if p.poll() is None:
@@ -83,6 +100,7 @@ class Observer(threading.Thread):
 def session(tmp_path_factory):
     out = tmp_path_factory.mktemp("gcs")
     (out / "m1.txt").write_text(MISSION)
+    _an_earlier_flight(out / "logs" / "flight-20261201-120000.tlog")
     sim_port, can_port, mp_port, obs_port = free_udp_port(), free_can_port(), free_udp_port(), free_udp_port()
     obs = Observer(obs_port)
     obs.start()
@@ -112,6 +130,23 @@ def session(tmp_path_factory):
         say("wp load m1.txt", 3)
         say("wp list", 3)
         say("wp save m1_out.txt", 1)
+        say("fence list", 3)
+        say("fence save fence_out.txt", 3)
+        saved = (out / "fence_out.txt").read_text().splitlines() if (out / "fence_out.txt").is_file() else []
+        if len(saved) == 8:  # the header and the chart's 7 items: upload it without its polygon (the last 4)
+            (out / "fence_in.txt").write_text("\n".join(saved[:4]) + "\n")
+        say("fence load fence_in.txt", 3)
+        say("log list", 2)
+        say("log download 1 got.tlog", 5)
+        say("ftp list", 2)
+        say("ftp get param_metadata.json meta.json", 4)
+        say("param set_xml_filepath logs/param_metadata.xml", 1)
+        say("param help MIS_CRUISE_RPM", 2)
+        say("mode 6", 2)  # HOMING by number: no ArduSub name
+        say("module load harness.mavproxy_auv", 4)  # the vehicle's own names, from AVAILABLE_MODES
+        say("auvmodes", 1)
+        say("mode HOLD", 2.5)
+        say("mode HOMING", 2.5)
         say("disarm", 2)
     finally:
         _kill([mp])
@@ -145,12 +180,64 @@ def test_modes_by_name_and_arming(session):
     assert hold and all(m.custom_mode == 2 for m in hold)  # HOLD = ArduSub's ALT_HOLD
     armed = obs.of("HEARTBEAT", marks["arm throttle"] + 0.8, marks["disarm"])
     assert armed and all(m.base_mode & 128 for m in armed)
-    auto = obs.of("HEARTBEAT", marks["mode AUTO"] + 0.8, marks["disarm"])
+    auto = obs.of("HEARTBEAT", marks["mode AUTO"] + 0.8, marks["mode 6"])
     assert auto and all(m.custom_mode in (3, 6) for m in auto)  # AUTO, then its HOMING phase
     after = obs.of("HEARTBEAT", marks["disarm"] + 1.2)
     assert after and not any(m.base_mode & 128 for m in after)
     texts = [m.text for m in obs.of("STATUSTEXT")]
     assert "mode HOLD" in texts and "armed" in texts and "disarmed" in texts
+
+
+def test_modes_by_the_vehicles_names_with_the_auv_module(session):
+    obs, marks, text = session["obs"], session["marks"], session["text"]
+    # without the module, MAVProxy knows only ArduSub's names: HOMING is a number to it
+    assert "Mode Mode(6)" in text
+    # with it, every mode has its name: listed, set and announced by name
+    assert "auv: modes HOLD, AUTO, GUIDED, HOMING, SURFACE, MANUAL, DOCKING" in text, text[-3000:]
+    hold = obs.of("HEARTBEAT", marks["mode HOLD"] + 1.0, marks["mode HOMING"])
+    assert hold and all(m.custom_mode == 2 for m in hold)
+    homing = obs.of("HEARTBEAT", marks["mode HOMING"] + 1.0, marks["disarm"])
+    assert homing and all(m.custom_mode == 6 for m in homing)
+    assert "Mode HOMING" in text
+    # the standard-modes messages the module read, and CURRENT_MODE with each change
+    cur = [m for t, m in obs.log if m.get_type() in ("CURRENT_MODE", "UNKNOWN_436") and t > marks["mode HOMING"] + 1]
+    assert cur
+
+
+def test_the_chart_is_the_fence_downloaded_and_uploaded_with_mavproxy(session):
+    out, text = session["out"], session["text"]
+    saved = (out / "fence_out.txt").read_text().splitlines()
+    assert len(saved) == 8, saved  # a header and the chart: three exclusion circles, one 4-vertex polygon
+    rows = [line.split("\t") for line in saved[1:]]
+    assert [int(r[3]) for r in rows] == [5004] * 3 + [5002] * 4
+    assert [float(r[4]) for r in rows[:3]] == [30.0, 20.0, 15.0]
+    assert "Loaded 3 geo-fence items from fence_in.txt" in text or "Loaded 3 fence items" in text, text[-3000:]
+    events = [e for _t, e in json.loads((out / "autopilot.json").read_text())["events"]]
+    assert "fence: 3 exclusion zones, 0 inclusion zones" in events  # the upload replaced the chart
+    stored = json.loads((out / "fence.json").read_text())
+    assert stored["format"] == "auv-autopilot fence" and len(stored["items"]) == 3
+
+
+def test_logs_ftp_and_parameter_metadata_with_mavproxy(session):
+    out, text = session["out"], session["text"]
+    flight = out / "logs" / "flight-20261201-120000.tlog"
+    # log list / download: the earlier flight, byte for byte, and it is a tlog the tools read
+    assert "Log 1" in text and f"Size {flight.stat().st_size}" in text.replace("size ", "Size "), text[-4000:]
+    assert (out / "got.tlog").read_bytes() == flight.read_bytes()
+    dump = subprocess.run([sys.executable, "-m", "pymavlink.tools.mavlogdump", "--types", "LOCAL_POSITION_NED",
+                           str(out / "got.tlog")], capture_output=True, text=True, timeout=60)
+    assert dump.returncode == 0 and dump.stdout.count("LOCAL_POSITION_NED") == 200
+    # ftp list shows the folder; ftp get fetches the metadata file whole
+    assert "param_metadata.json" in text and "param_metadata.xml" in text
+    assert (out / "meta.json").read_bytes() == (out / "logs" / "param_metadata.json").read_bytes()
+    meta = {p["name"]: p for p in json.loads((out / "meta.json").read_text())["parameters"]}
+    assert meta["MIS_CRUISE_RPM"]["units"] == "rpm" and (meta["MIS_CRUISE_RPM"]["min"],
+                                                         meta["MIS_CRUISE_RPM"]["max"]) == (100.0, 1500.0)
+    assert meta["MIS_CRUISE_RPM"]["default"] == 1194.0
+    assert [v["description"] for v in meta["CTL_LAW"]["values"]][-1] == "sdre_hosmc"
+    # MAVProxy's param help from the generated apm.pdef.xml
+    assert "MIS_CRUISE_RPM: 1.5 m/s straight-run speed" in text, text[-3000:]
+    assert "Range : 100 1500" in text and "Units : rpm" in text
 
 
 def test_param_set_changes_behaviour_and_out_of_range_is_refused(session):

@@ -301,3 +301,66 @@ def test_a_signing_key_open_to_others_is_refused_naming_the_file(tmp_path):
                         "--sim-url", "udpout:127.0.0.1:9", "--idle-timeout", "1"], capture_output=True, text=True,
                        timeout=60, check=False)
     assert r.returncode != 0 and "chmod 600" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_identity_time_standard_modes_and_the_chart_as_fence(tmp_path):
+    """What a station asks a vehicle it has just met: AUTOPILOT_VERSION (version, uid), SYSTEM_TIME, TIMESYNC,
+    the modes by the standard-modes protocol, a mode by its standard meaning, and the fence (the chart)."""
+    from drivers.mavlink_dialect import load_dialect
+
+    auv = load_dialect()  # AVAILABLE_MODES / CURRENT_MODE are in development.xml, which the project dialect has
+    port = free_udp_port()
+    p = start(tmp_path, port)
+    try:
+        c = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190,
+                                       dialect="auv")
+        assert c.wait_heartbeat(timeout=20) is not None and auv is not None
+
+        def ask(msg_id: int, param2: float = 0.0, kind: str = "", n: int = 1) -> list:
+            c.mav.command_long_send(1, 1, 512, 0, msg_id, param2, 0, 0, 0, 0, 0)
+            got, end = [], time.time() + 3
+            while time.time() < end and len(got) < n:
+                m = c.recv_match(type=kind, blocking=True, timeout=0.2)
+                if m is not None:
+                    got.append(m)
+            return got
+
+        (ver,) = ask(148, kind="AUTOPILOT_VERSION")
+        assert ver.flight_sw_version >> 8 == 0x000100 and ver.flight_sw_version & 0xFF == 255  # 0.1.0 official
+        assert ver.uid != 0 and any(ver.uid2) and ver.capabilities & 256 and ver.capabilities & 128
+        (st,) = ask(2, kind="SYSTEM_TIME")
+        assert abs(st.time_unix_usec / 1e6 - time.time()) < 5.0 and st.time_boot_ms > 0
+        c.mav.timesync_send(0, 123456789)
+        ts = c.recv_match(type="TIMESYNC", blocking=True, timeout=3)
+        assert ts is not None and ts.ts1 == 123456789 and ts.tc1 > 0
+        modes = ask(435, 0, "AVAILABLE_MODES", n=7)
+        names = {m.mode_name: (m.custom_mode, m.standard_mode) for m in modes}
+        assert names == {"MANUAL": (19, 0), "HOLD": (2, 4), "AUTO": (3, 6), "GUIDED": (4, 0), "HOMING": (6, 5),
+                         "DOCKING": (23, 7), "SURFACE": (9, 0)}
+        assert {m.number_modes for m in modes} == {7} and sorted(m.mode_index for m in modes) == list(range(1, 8))
+        c.mav.command_long_send(1, 1, 262, 0, 5, 0, 0, 0, 0, 0, 0)  # DO_SET_STANDARD_MODE SAFE_RECOVERY
+        assert wait_ack(c, 262).result == 0
+        end, cur = time.time() + 3, None
+        while time.time() < end:
+            m = c.recv_match(type="CURRENT_MODE", blocking=True, timeout=0.3)
+            if m is not None and m.custom_mode == 6:
+                cur = m
+                break
+        assert cur is not None and cur.standard_mode == 5 and cur.intended_custom_mode == 6  # HOMING, asked for
+        c.mav.command_long_send(1, 1, 262, 0, 8, 0, 0, 0, 0, 0, 0)  # TAKEOFF: not a mode of this vehicle
+        assert wait_ack(c, 262).result == 2
+        # the fence before any upload: the chart's three circles and one four-vertex polygon
+        c.mav.mission_request_list_send(1, 1, 1)
+        count = c.recv_match(type="MISSION_COUNT", blocking=True, timeout=3)
+        assert count is not None and count.count == 7 and count.mission_type == 1
+        cmds = []
+        for seq in range(count.count):
+            c.mav.mission_request_int_send(1, 1, seq, 1)
+            it = c.recv_match(type="MISSION_ITEM_INT", blocking=True, timeout=3)
+            cmds.append((it.command, it.param1, it.frame))
+        assert cmds == [(5004, 30.0, 5), (5004, 20.0, 5), (5004, 15.0, 5)] + [(5002, 4.0, 5)] * 4
+        c.close()
+    finally:
+        stop(p)
+    g = gcs_counters(p, tmp_path)
+    assert g["handler_errors"] == 0 and g["command_refused"] == 1, g

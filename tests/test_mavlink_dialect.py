@@ -143,8 +143,8 @@ def test_generation_into_temporary_cache(tmp_path, monkeypatch):
     assert folder == md.cache_dir()
     assert (folder / "auv.py").is_file() and (folder / "manifest.json").is_file()
     assert list((folder / "__pycache__").glob("auv.*.pyc"))  # pre-compiled: works under PYTHONDONTWRITEBYTECODE
-    assert sorted(p.name for p in (folder / "xml").iterdir()) == ["auv.xml", "common.xml", "minimal.xml",
-                                                                   "standard.xml"]
+    assert sorted(p.name for p in (folder / "xml").iterdir()) == ["auv.xml", "common.xml", "development.xml",
+                                                                   "minimal.xml", "standard.xml"]
     mtime = (folder / "auv.py").stat().st_mtime_ns
     assert md.generate() == folder and (folder / "auv.py").stat().st_mtime_ns == mtime  # cached, not redone
     assert [p.name for p in folder.parent.iterdir()] == [folder.name]  # no temp dir left behind

@@ -181,7 +181,12 @@ def test_mavproxy_signing_against_require_signing(tmp_path):
     assert json.loads((tmp_path / "params.json").read_text())["parameters"] == {"GCS_SIGNING": 1.0,  # optional
                                                                                 "LOS_LOOKAHEAD": 33.0}, text
     g = json.loads((tmp_path / "autopilot.json").read_text())["gcs"]
-    assert "Received 12" in text and text.count("Failed to set LOS_LOOKAHEAD") == 2, text
+    from configs.parameters import build_specs
+    from configs.schema import CONFIG_DIR, read_toml
+
+    n = len(build_specs({s: read_toml(CONFIG_DIR / f"{s}.toml") for s in ("autopilot", "control", "los", "docking",
+                                                                           "homing")}))
+    assert f"Received {n} parameters" in text and text.count("Failed to set LOS_LOOKAHEAD") == 2, text
     assert g["signing_refused"]["unsigned"] >= 2 and g["unsigned_accepted"] == 0, g
     assert g["signing_refused"]["bad_signature"] == 0 and g["handler_errors"] == 0, g
 

@@ -7,6 +7,8 @@ Accepted items (mission_type MAV_MISSION_TYPE_MISSION only):
 | NAV_WAYPOINT 16 | GLOBAL 0, GLOBAL_RELATIVE_ALT 3, GLOBAL_INT 5, GLOBAL_RELATIVE_ALT_INT 6, LOCAL_NED 1 | `Waypoint` |
 | NAV_RETURN_TO_LAUNCH 20 | MISSION 2, 0, 3, 5, 6 (position ignored) | `Homing` |
 | NAV_LAND 21 | MISSION 2, 0, 3, 5, 6 (position ignored: the dock is where its estimate says) | `Docking` |
+| NAV_LOITER_TIME 19 | as NAV_WAYPOINT | `Loiter`: go to the point, then circle it for param1 s at radius param3 (0: the default) |
+| DO_CHANGE_SPEED 178 | MISSION 2, 0, 3, 5, 6 | `ChangeSpeed`: param2 the speed through the water for the legs after it (-1: the cruise speed) |
 
 Encoding (MISSION_ITEM_INT, as on the wire): global frames carry x = latitude, y = longitude in degE7 (also the
 non-INT global frames 0 and 3: MAVProxy and QGC send them so); the altitude z is negative below the surface and
@@ -49,6 +51,10 @@ FRAME_GLOBAL_RELATIVE_ALT_INT = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT  # 6
 CMD_WAYPOINT = mavlink.MAV_CMD_NAV_WAYPOINT  # 16
 CMD_RETURN_TO_LAUNCH = mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH  # 20
 CMD_LAND = mavlink.MAV_CMD_NAV_LAND  # 21
+CMD_LOITER_TIME = mavlink.MAV_CMD_NAV_LOITER_TIME  # 19
+CMD_CHANGE_SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED  # 178
+MAX_SPEED_M_S = 3.0  # DO_CHANGE_SPEED: the fastest speed asked for (the NPS AUV's propeller gives ~1.9 m/s)
+MAX_LOITER_S = 86400.0
 
 GLOBAL_FRAMES = frozenset({FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT})
 HOME_FRAMES = frozenset({FRAME_GLOBAL, FRAME_GLOBAL_INT})
@@ -61,6 +67,8 @@ ALLOWED_FRAMES: dict[int, frozenset[int]] = {
     CMD_WAYPOINT: GLOBAL_FRAMES | {FRAME_LOCAL_NED},
     CMD_RETURN_TO_LAUNCH: GLOBAL_FRAMES | {FRAME_MISSION},
     CMD_LAND: GLOBAL_FRAMES | {FRAME_MISSION},
+    CMD_LOITER_TIME: GLOBAL_FRAMES | {FRAME_LOCAL_NED},
+    CMD_CHANGE_SPEED: GLOBAL_FRAMES | {FRAME_MISSION},
 }
 
 ACCEPTED = mavlink.MAV_MISSION_ACCEPTED
@@ -145,6 +153,24 @@ class Waypoint:
 
 
 @dataclass(frozen=True)
+class Loiter:
+    """Go to (north, east) at depth, then circle it for time_s at radius_m (0: the autopilot's default)."""
+
+    north_m: float
+    east_m: float
+    depth_m: float
+    time_s: float
+    radius_m: float
+
+
+@dataclass(frozen=True)
+class ChangeSpeed:
+    """The speed through the water for the legs that follow (None: the cruise speed)."""
+
+    speed_m_s: float | None
+
+
+@dataclass(frozen=True)
 class Homing:
     """Home via the potential-field planner to the dock's approach point."""
 
@@ -154,7 +180,7 @@ class Docking:
     """Dock on the platform (vector-field docking, terminal homing)."""
 
 
-Action = Union[Waypoint, Homing, Docking]
+Action = Union[Waypoint, Loiter, ChangeSpeed, Homing, Docking]
 
 
 class PlanStep(NamedTuple):
@@ -283,9 +309,19 @@ def validate_item(item: MissionItem, limits: MissionLimits) -> tuple[int, str]:
         return mavlink.MAV_MISSION_UNSUPPORTED, f"command {item.command}"
     if item.frame not in allowed:
         return mavlink.MAV_MISSION_UNSUPPORTED_FRAME, f"frame {item.frame} for command {item.command}"
-    if item.command != CMD_WAYPOINT:
+    if item.command == CMD_CHANGE_SPEED:
+        sp = item.param2
+        if not math.isfinite(sp) or not (sp == -1.0 or 0.1 <= sp <= MAX_SPEED_M_S):
+            return mavlink.MAV_MISSION_INVALID_PARAM2, f"speed {sp:g} m/s (0.1-{MAX_SPEED_M_S:g}, or -1)"
+        return ACCEPTED, ""
+    if item.command == CMD_LOITER_TIME:
+        if not (math.isfinite(item.param1) and 0.0 <= item.param1 <= MAX_LOITER_S):
+            return mavlink.MAV_MISSION_INVALID_PARAM1, f"loiter time {item.param1:g} s"
+        if not (math.isfinite(item.param3) and 0.0 <= abs(item.param3) <= limits.max_range_m):
+            return mavlink.MAV_MISSION_INVALID_PARAM3, f"loiter radius {item.param3:g} m"
+    elif item.command != CMD_WAYPOINT:
         return ACCEPTED, ""  # Homing / Docking: no parameters used
-    if not (math.isfinite(item.z) and math.isfinite(item.param2)):
+    if not (math.isfinite(item.z) and (item.command != CMD_WAYPOINT or math.isfinite(item.param2))):
         return mavlink.MAV_MISSION_INVALID, "NaN or infinite z or param2"
     if item.frame in GLOBAL_FRAMES:
         if not -900_000_000 <= item.x <= 900_000_000:
@@ -294,7 +330,7 @@ def validate_item(item: MissionItem, limits: MissionLimits) -> tuple[int, str]:
             return mavlink.MAV_MISSION_INVALID_PARAM6_Y, "longitude out of range"
     if is_home_item(item):
         return ACCEPTED, ""
-    if item.param2 < 0.0:
+    if item.command == CMD_WAYPOINT and item.param2 < 0.0:
         return mavlink.MAV_MISSION_INVALID_PARAM2, "negative acceptance radius"
     north, east, depth = item_position(item, limits)
     if not 0.0 <= depth <= limits.max_depth_m:
@@ -310,6 +346,11 @@ def item_action(item: MissionItem, limits: MissionLimits) -> Action | None:
         return Homing()
     if item.command == CMD_LAND:
         return Docking()
+    if item.command == CMD_CHANGE_SPEED:
+        return ChangeSpeed(None if item.param2 == -1.0 else float(item.param2))
+    if item.command == CMD_LOITER_TIME:
+        north, east, depth = item_position(item, limits)
+        return Loiter(north, east, depth, float(item.param1), abs(float(item.param3)))
     if item.command == CMD_WAYPOINT and not is_home_item(item):
         north, east, depth = item_position(item, limits)
         return Waypoint(north, east, depth, item.param2)

@@ -14,7 +14,9 @@ store file. Protocol choices:
 - Download: MISSION_REQUEST_LIST -> MISSION_COUNT; each MISSION_REQUEST_INT or legacy MISSION_REQUEST is
   answered with MISSION_ITEM_INT (the spec: legacy requests get the INT item), a seq past the end with
   MISSION_ACK INVALID_SEQUENCE; the GCS's MISSION_ACK ends it. `current` is 1 on the current item.
-- FENCE and RALLY: download count 0, clear accepted, upload of a non-empty one MAV_MISSION_UNSUPPORTED.
+- One server per list: the mission, and the fence (mission_type FENCE, autopilot.gcs.fence) with its own
+  validation and store. A type without a server (RALLY; FENCE when none is given): download count 0, clear
+  accepted, upload of a non-empty one MAV_MISSION_UNSUPPORTED.
 - MISSION_SET_CURRENT: a flyable seq becomes current and MISSION_CURRENT is sent; anything else is an error in
   `status` (the spec's STATUSTEXT) and changes nothing.
 - Start: the store and its copy are read; the valid one with the higher generation is used; a corrupt or
@@ -80,11 +82,17 @@ class MissionServer:
     def __init__(self, store_path: str | Path | None, origin_lat_deg: float, origin_lon_deg: float,
                  max_depth_m: float, max_range_m: float, capacity: int = 500, *, mav: Any = None,
                  broadcast: Send | None = None, system_id: int | None = None, component_id: int | None = None,
-                 on_changed: Callable[[str], None] | None = None) -> None:
+                 on_changed: Callable[[str], None] | None = None, mission_type: int = 0,
+                 validate: Callable[[MissionItem, MissionLimits], tuple[int, str]] = validate_item,
+                 validate_all: Callable[[list[MissionItem], MissionLimits], tuple[int, str]] | None = None,
+                 default_items: tuple[MissionItem, ...] = ()) -> None:
         """store_path: the mission file (None: not persisted). mav: the pymavlink MAVLink object whose
         *_encode methods build the messages (default: a common-dialect encoder). broadcast: where
         set_reached sends when given no send. system_id / component_id: if given, messages targeted at another
-        system / component are ignored. on_changed("mission" | "current"): called after a change."""
+        system / component are ignored. on_changed(kind | "current"): called after a change, kind "mission"
+        or "fence". mission_type: the list this server keeps (MISSION, or FENCE with the fence's validate and
+        validate_all, which checks the whole list before it is stored); default_items: the list before any
+        upload or store (a fence: the chart), not written to the store."""
         self.limits = MissionLimits(float(origin_lat_deg), float(origin_lon_deg), float(max_depth_m),
                                     float(max_range_m))
         if not isinstance(capacity, int) or capacity < 1:
@@ -97,10 +105,13 @@ class MissionServer:
                              "mission_type: set MAVLINK20=1 before pymavlink.mavutil is imported)")
         self.broadcast = broadcast
         self.system_id, self.component_id = system_id, component_id
+        self.mtype = int(mission_type)
+        self.kind = "mission" if self.mtype == MISSION else "fence"
+        self.validate, self.validate_all = validate, validate_all
         self.on_changed = on_changed
         self.counters: dict[str, int] = {k: 0 for k in _COUNTER_KEYS}
         self.status: list[tuple[int, str]] = []
-        self.items: tuple[MissionItem, ...] = ()
+        self.items: tuple[MissionItem, ...] = tuple(default_items)
         self.current_seq = 0
         self.finished = False
         self.generation = 0
@@ -163,10 +174,10 @@ class MissionServer:
                 up = self._upload
                 if up is not None and (up.sysid, up.compid) == src:
                     self._upload = None
-                    self._ack(send, src, mavlink.MAV_MISSION_ERROR, MISSION)
+                    self._ack(send, src, mavlink.MAV_MISSION_ERROR, self.mtype)
                 elif kind in ("MISSION_COUNT", "MISSION_CLEAR_ALL", "MISSION_REQUEST_INT", "MISSION_REQUEST",
                               "MISSION_REQUEST_LIST"):
-                    self._ack(send, src, mavlink.MAV_MISSION_ERROR, MISSION)
+                    self._ack(send, src, mavlink.MAV_MISSION_ERROR, self.mtype)
             except Exception:
                 pass
 
@@ -185,7 +196,7 @@ class MissionServer:
             self.counters["timeouts"] += 1
             self._say(mavlink.MAV_SEVERITY_WARNING,
                       f"mission: upload timed out at item {len(up.items)}, old mission kept")
-            self._ack(send, (up.sysid, up.compid), mavlink.MAV_MISSION_OPERATION_CANCELLED, MISSION)
+            self._ack(send, (up.sysid, up.compid), mavlink.MAV_MISSION_OPERATION_CANCELLED, self.mtype)
         except Exception as exc:
             self.counters["bad_messages"] += 1
             self._say(mavlink.MAV_SEVERITY_ERROR, f"mission: poll failed: {type(exc).__name__}")
@@ -242,7 +253,7 @@ class MissionServer:
     def _on_count(self, msg: Any, now_s: float, send: Send) -> None:
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         mtype, count = getattr(msg, "mission_type", MISSION), int(msg.count)
-        if mtype != MISSION:
+        if mtype != self.mtype:
             ok = mtype in (FENCE, RALLY) and count == 0
             self._reject_or_ack(send, src, mavlink.MAV_MISSION_ACCEPTED if ok else mavlink.MAV_MISSION_UNSUPPORTED,
                                 mtype, f"mission: type {mtype} upload not supported")
@@ -269,12 +280,12 @@ class MissionServer:
         if up is None or (up.sysid, up.compid) != src:
             last = self._last_upload
             if last is not None and last[:2] == src and msg.seq == last[2]:
-                self._ack(send, src, last[3], MISSION)  # our final ACK was lost: the GCS re-sent its last item
+                self._ack(send, src, last[3], self.mtype)  # our final ACK was lost: the GCS re-sent its last item
                 return
             self.counters["unexpected_items"] += 1
             self._say(mavlink.MAV_SEVERITY_WARNING, f"mission: item {msg.seq} ignored, no upload in progress")
             return
-        if getattr(msg, "mission_type", MISSION) != MISSION:
+        if getattr(msg, "mission_type", MISSION) != self.mtype:
             self.counters["unexpected_items"] += 1
             return
         expected = len(up.items)
@@ -284,14 +295,14 @@ class MissionServer:
             return
         try:
             item = item_from_message(msg)
-            result, reason = validate_item(item, self.limits)
+            result, reason = self.validate(item, self.limits)
         except ItemError as err:
             result, reason = err.result, err.reason
         if result != mavlink.MAV_MISSION_ACCEPTED:
             self._upload = None
             self._last_upload = (src[0], src[1], expected, result)
-            self._reject_or_ack(send, src, result, MISSION,
-                                f"mission: item {expected} {result_name(result)[12:]}: {reason}; old kept")
+            self._reject_or_ack(send, src, result, self.mtype,
+                                f"{self.kind}: item {expected} {result_name(result)[12:]}: {reason}; old kept")
             return
         up.items.append(item)
         up.retries = 0
@@ -304,8 +315,8 @@ class MissionServer:
     def _on_request_list(self, msg: Any, now_s: float, send: Send) -> None:
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         mtype = getattr(msg, "mission_type", MISSION)
-        if mtype == MISSION:
-            send(self.mav.mission_count_encode(src[0], src[1], len(self.items), MISSION))
+        if mtype == self.mtype:
+            send(self.mav.mission_count_encode(src[0], src[1], len(self.items), self.mtype))
         elif mtype in (FENCE, RALLY):
             send(self.mav.mission_count_encode(src[0], src[1], 0, mtype))
         else:
@@ -317,12 +328,13 @@ class MissionServer:
         if mtype not in (MISSION, FENCE, RALLY):
             self._reject_or_ack(send, src, mavlink.MAV_MISSION_UNSUPPORTED, mtype, f"mission: type {mtype}")
             return
-        if mtype != MISSION or not 0 <= seq < len(self.items):
+        if mtype != self.mtype or not 0 <= seq < len(self.items):
+            n = len(self.items) if mtype == self.mtype else 0
             self._reject_or_ack(send, src, mavlink.MAV_MISSION_INVALID_SEQUENCE, mtype,
-                                f"mission: request for item {seq} of {len(self.items) if mtype == MISSION else 0}")
+                                f"{self.kind}: request for item {seq} of {n}")
             return
         it = self.items[seq]
-        current = 1 if (seq == self.current_seq and not is_home_item(it)) else 0
+        current = 1 if (self.mtype == MISSION and seq == self.current_seq and not is_home_item(it)) else 0
         send(self.mav.mission_item_int_encode(src[0], src[1], it.seq, it.frame, it.command, current,
                                               it.autocontinue, it.param1, it.param2, it.param3, it.param4,
                                               it.x, it.y, it.z, it.mission_type))
@@ -330,10 +342,10 @@ class MissionServer:
     def _on_clear(self, msg: Any, now_s: float, send: Send) -> None:
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         mtype = getattr(msg, "mission_type", MISSION)
-        if mtype in (FENCE, RALLY):
+        if mtype != self.mtype and mtype in (FENCE, RALLY):
             self._ack(send, src, mavlink.MAV_MISSION_ACCEPTED, mtype)  # nothing stored
             return
-        if mtype not in (MISSION, ALL):
+        if mtype not in (self.mtype, ALL):
             self._reject_or_ack(send, src, mavlink.MAV_MISSION_UNSUPPORTED, mtype, f"mission: type {mtype}")
             return
         up = self._upload
@@ -349,7 +361,7 @@ class MissionServer:
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         up = self._upload
         if up is not None and (up.sysid, up.compid) == src and msg.type != mavlink.MAV_MISSION_ACCEPTED \
-                and getattr(msg, "mission_type", MISSION) == MISSION:
+                and getattr(msg, "mission_type", MISSION) == self.mtype:
             self._upload = None  # the GCS cancelled its upload: back to idle, old mission kept
             self.counters["uploads_cancelled_by_gcs"] += 1
             return
@@ -368,7 +380,7 @@ class MissionServer:
 
     def _request(self, send: Send, up: _Upload, seq: int, now_s: float) -> None:
         up.deadline_s = now_s + ITEM_TIMEOUT_S
-        send(self.mav.mission_request_int_encode(up.sysid, up.compid, seq, MISSION))
+        send(self.mav.mission_request_int_encode(up.sysid, up.compid, seq, self.mtype))
 
     def _ack(self, send: Send, src: tuple[int, int], result: int, mtype: int) -> None:
         send(self.mav.mission_ack_encode(src[0], src[1], result, mtype))
@@ -399,10 +411,10 @@ class MissionServer:
         return steps[0].seq if steps else 0
 
     def _finish(self, send: Send, src: tuple[int, int], items: list[MissionItem]) -> None:
-        if self._commit(items, send, src, MISSION):
+        if self._commit(items, send, src, self.mtype):
             self.counters["uploads_accepted"] += 1
             self._last_upload = (src[0], src[1], len(items) - 1, mavlink.MAV_MISSION_ACCEPTED)
-            if items and is_home_item(items[0]):
+            if self.mtype == MISSION and items and is_home_item(items[0]):
                 self._say(mavlink.MAV_SEVERITY_INFO, "mission: item 0 taken as home (not flown)")
         else:
             self._last_upload = (src[0], src[1], len(items) - 1, mavlink.MAV_MISSION_ERROR)
@@ -410,19 +422,24 @@ class MissionServer:
     def _commit(self, items: list[MissionItem], send: Send, src: tuple[int, int], mtype: int) -> bool:
         """Store the new mission, then make it the mission, then ACK; on a store failure ACK an error and keep
         the old one."""
-        first = self._first_flyable(items)
+        if self.validate_all is not None and items:
+            result, reason = self.validate_all(items, self.limits)
+            if result != mavlink.MAV_MISSION_ACCEPTED:
+                self._reject_or_ack(send, src, result, mtype, f"{self.kind}: {reason}; old kept")
+                return False
+        first = self._first_flyable(items) if self.mtype == MISSION else -1
         new = tuple(replace(it, current=int(it.seq == first and not is_home_item(it))) for it in items)
         try:
             self._write_store(new, self.generation + 1)
         except Exception as exc:
             self.counters["store_errors"] += 1
-            self._say(mavlink.MAV_SEVERITY_ERROR, f"mission: store write failed ({type(exc).__name__}), old kept")
+            self._say(mavlink.MAV_SEVERITY_ERROR, f"{self.kind}: store write failed ({type(exc).__name__}), old kept")
             self._ack(send, src, mavlink.MAV_MISSION_ERROR, mtype)
             return False
         self.items, self.generation = new, self.generation + 1
-        self.current_seq, self.finished = first, False
+        self.current_seq, self.finished = max(first, 0), False
         self._ack(send, src, mavlink.MAV_MISSION_ACCEPTED, mtype)
-        self._changed("mission")
+        self._changed(self.kind)
         return True
 
     # ------------------------------------------------------------ the store
@@ -439,7 +456,7 @@ class MissionServer:
         if self.store_path is None:
             return
         body = [it.to_dict() for it in items]
-        data = json.dumps({"format": STORE_FORMAT, "version": STORE_VERSION, "generation": generation,
+        data = json.dumps({"format": self._format(), "version": STORE_VERSION, "generation": generation,
                            "items": body, "crc32": self._crc(body)}, indent=1).encode()
         write_atomic(self.store_path, data)  # the mission is safe from here on
         try:
@@ -453,8 +470,8 @@ class MissionServer:
             doc = json.loads(path.read_bytes())
         except (OSError, ValueError) as exc:
             raise StoreError(f"unreadable ({type(exc).__name__})") from None
-        if not isinstance(doc, dict) or doc.get("format") != STORE_FORMAT or doc.get("version") != STORE_VERSION:
-            raise StoreError("not a mission store of this version")
+        if not isinstance(doc, dict) or doc.get("format") != self._format() or doc.get("version") != STORE_VERSION:
+            raise StoreError(f"not a {self.kind} store of this version")
         body, gen = doc.get("items"), doc.get("generation")
         if not isinstance(body, list) or isinstance(gen, bool) or not isinstance(gen, int):
             raise StoreError("no items or generation")
@@ -470,11 +487,18 @@ class MissionServer:
                 raise StoreError(f"item {i}: {exc}") from None
             if it.seq != i:
                 raise StoreError(f"item {i} has seq {it.seq}")
-            result, reason = validate_item(it, self.limits)
+            result, reason = self.validate(it, self.limits)
             if result != mavlink.MAV_MISSION_ACCEPTED:
                 raise StoreError(f"item {i} {result_name(result)}: {reason}")
             items.append(it)
+        if self.validate_all is not None and items:
+            result, reason = self.validate_all(items, self.limits)
+            if result != mavlink.MAV_MISSION_ACCEPTED:
+                raise StoreError(reason)
         return gen, tuple(items)
+
+    def _format(self) -> str:
+        return STORE_FORMAT if self.mtype == MISSION else f"auv-autopilot {self.kind}"
 
     def _load_store(self) -> None:
         if self.store_path is None:
@@ -491,12 +515,12 @@ class MissionServer:
             except Exception as exc:  # StoreError, or anything a damaged file can provoke
                 bad_primary |= rank == 0
                 self.counters["store_errors"] += 1
-                self._say(mavlink.MAV_SEVERITY_ERROR, f"mission store {path.name}: {exc}; ignored")
+                self._say(mavlink.MAV_SEVERITY_ERROR, f"{self.kind} store {path.name}: {exc}; ignored")
         if not found:
             return
         gen, _, items = max(found, key=lambda f: (f[0], f[1]))
         if bad_primary:
             self.counters["store_recovered"] += 1
-            self._say(mavlink.MAV_SEVERITY_WARNING, f"mission: recovered {len(items)} items from the backup")
+            self._say(mavlink.MAV_SEVERITY_WARNING, f"{self.kind}: recovered {len(items)} items from the backup")
         self.items, self.generation = items, gen
         self.current_seq, self.finished = self._first_flyable(), False

@@ -7,12 +7,37 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Callable
 
 from autopilot.core import Autopilot, Mode
-from autopilot.gcs.modes import MODES_BY_NUMBER, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_mode
+from autopilot.gcs import standard_modes
+from autopilot.gcs.fence import FENCE, fence_from_items
+from autopilot.gcs.ftp import FtpServer
+from autopilot.gcs.guided import (
+    REPOSITION_CHANGE_MODE,
+    TargetError,
+    position_target,
+    reposition_target,
+)
+from autopilot.gcs.identity import Identity
+from autopilot.gcs.logs import LogFolder
+from autopilot.gcs.mission_items import MissionLimits
+from autopilot.gcs.modes import (
+    MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    MODES_BY_NUMBER,
+    custom_mode,
+)
 from autopilot.gcs.params import ParamStore
-from autopilot.gcs.telemetry import MSG_IDS, MSG_NAMES, Builders, LinkStreams, Origin
+from autopilot.gcs.telemetry import (
+    MSG_IDS,
+    MSG_NAMES,
+    NOT_STREAMABLE,
+    Builders,
+    LinkStreams,
+    Origin,
+)
+from autopilot.pilot import PilotInput
 from drivers.gcs_link import GcsLink
 from drivers.mavlink_signing import REASONS
 
@@ -23,8 +48,11 @@ SERVICE_PERIOD_S = 0.005
 ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
 SEV_CRITICAL, SEV_ERROR, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 3, 4, 5, 6
 FTP_NAK, FTP_ERR_UNKNOWN_COMMAND = 129, 7
-FLIGHT_SW_VERSION = (0 << 24) | (1 << 16) | (0 << 8) | 255  # 0.1.0, official release
-CAPABILITIES = 4 | 8 | 8192  # MISSION_INT, COMMAND_INT, MAVLINK2 (all parameters are REAL32: no encoding bit)
+ALL_LISTS = 255  # MAV_MISSION_TYPE_ALL
+LOG_PACKETS_PER_SERVICE = 16  # LOG_DATA per service period (5 ms): 288 kB/s, a few hundred us of the loop
+# MISSION_INT, COMMAND_INT, SET_POSITION_TARGET_GLOBAL_INT, SET_POSITION_TARGET_LOCAL_NED, MAVLINK2 (all
+# parameters are REAL32: no encoding bit)
+CAPABILITIES = 4 | 8 | 256 | 128 | 8192
 
 # the messages a ground station may send unsigned when the vehicle has a signing key: the read-only ones, so that
 # a station without the key can still watch. Everything else (modes, parameters, missions, commands, stream
@@ -36,6 +64,7 @@ READ_ONLY = frozenset({
     40, 43, 51,  # MISSION_REQUEST, MISSION_REQUEST_LIST, MISSION_REQUEST_INT
     109,  # RADIO_STATUS
     111,  # TIMESYNC
+    117, 119, 122,  # LOG_REQUEST_LIST, LOG_REQUEST_DATA, LOG_REQUEST_END (reading the logs; LOG_ERASE is signed)
 })
 
 
@@ -62,6 +91,9 @@ class Counters:
     param_refused: int = 0
     command_refused: int = 0
     command_unsupported: int = 0
+    guided_refused: int = 0  # position targets refused (not in GUIDED, a bad frame, out of range)
+    pilot_inputs: int = 0  # MANUAL_CONTROL messages taken
+    pilot_timeouts: int = 0
     handler_errors: int = 0
     gcs_failsafes: int = 0
 
@@ -69,7 +101,8 @@ class Counters:
 class GcsServer:
     def __init__(self, ap: Autopilot, links: list[GcsLink], params: ParamStore, *, system_id: int,
                  origin: Origin, stream_hz: dict[str, float],
-                 apply_param: Callable[[str], list[str]], missions: Any = None, fin_max_rad: float,
+                 apply_param: Callable[[str], list[str]], missions: Any = None, fence: Any = None,
+                 log_dir: Path | None = None, fin_max_rad: float,
                  rpm_max: float, rate_hz: float, log: Callable[[str], None] = print,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.ap = ap
@@ -93,15 +126,31 @@ class GcsServer:
         self._next_service = 0.0
         self._text_id = 0
         self.load_permille = 0
+        self.identity = Identity.of(system_id, clock())
+        self._intended_mode = ap.mode  # the mode the operator last asked for (CURRENT_MODE)
+        self._pilot_at: float | None = None  # wall time of the latest MANUAL_CONTROL
         self._handlers: dict[str, Callable[[Peer, Any], None]] = {
             "HEARTBEAT": self._on_heartbeat, "PARAM_REQUEST_LIST": self._on_param_list,
             "PARAM_REQUEST_READ": self._on_param_read, "PARAM_SET": self._on_param_set,
             "COMMAND_LONG": self._on_command, "COMMAND_INT": self._on_command, "SET_MODE": self._on_set_mode,
             "REQUEST_DATA_STREAM": self._on_request_data_stream, "FILE_TRANSFER_PROTOCOL": self._on_ftp,
+            "MANUAL_CONTROL": self._on_manual_control, "SET_POSITION_TARGET_LOCAL_NED": self._on_position_target,
+            "SET_POSITION_TARGET_GLOBAL_INT": self._on_position_target, "TIMESYNC": self._on_timesync,
+            "LOG_REQUEST_LIST": self._on_log, "LOG_REQUEST_DATA": self._on_log, "LOG_ERASE": self._on_log,
+            "LOG_REQUEST_END": self._on_log,
         }
+        self.fence = fence  # the fence's MissionServer (mission_type FENCE), or None
+        # the log folder, over MAVLink FTP (read-only) and the log protocol; None: FTP NAKed, no logs
+        self.ftp = FtpServer(log_dir) if log_dir is not None else None
+        self.logs = LogFolder(log_dir) if log_dir is not None else None
+        self._log_peer: Peer | None = None
         if missions is not None:
             missions.on_changed = self.on_mission_changed
             self.on_mission_changed("mission")
+        if fence is not None:
+            fence.on_changed = self.on_fence_changed
+            if fence.generation > 0:  # a fence uploaded before this start, from the store: it replaces the chart
+                self.on_fence_changed("fence")
         for m in ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST", "MISSION_REQUEST_INT",
                   "MISSION_REQUEST", "MISSION_CLEAR_ALL", "MISSION_SET_CURRENT", "MISSION_ACK"):
             self._handlers[m] = self._on_mission
@@ -109,6 +158,11 @@ class GcsServer:
     def on_mission_changed(self, _what: str) -> None:
         """A new mission, a cleared one or a new current item: AUTO flies from the current item on."""
         self.ap.sequencer.load(self.missions.plan(from_current=True))
+
+    def on_fence_changed(self, _what: str) -> None:
+        """A new fence: its zones become the vehicle's chart and fence (autopilot.gcs.fence)."""
+        zones = fence_from_items(self.fence.items, self.fence.limits)
+        self._event(self.ap.set_fence(zones), SEV_INFO)
 
     def broadcast(self, msg: Any) -> None:
         for peer in self.peers:
@@ -129,10 +183,13 @@ class GcsServer:
         for peer in self.peers:
             for msg in peer.link.receive():
                 self._dispatch(peer, msg)
-        if self.missions is not None and self._mission_peer is not None:
+        if self._mission_peer is not None:
             send = self._mission_peer.link.send  # a transfer belongs to the link it started on
-            self._guard(lambda: self.missions.poll(now, send))
+            for server in (self.missions, self.fence):
+                if server is not None:
+                    self._guard(lambda s=server: s.poll(now, send))
         self._gcs_failsafe(now)
+        self._pilot_timeout(now)
 
     def _dispatch(self, peer: Peer, msg: Any) -> None:
         kind = msg.get_type()
@@ -143,7 +200,7 @@ class GcsServer:
             else:
                 self.counters.unhandled += 1
             return
-        ts = getattr(msg, "target_system", None)
+        ts = getattr(msg, "target_system", getattr(msg, "target", None))  # MANUAL_CONTROL names it "target"
         tc = getattr(msg, "target_component", None)
         if (ts is not None and ts not in (0, self.sysid)) or (tc is not None and tc not in (0, 1)):
             self.counters.wrong_target += 1
@@ -233,6 +290,7 @@ class GcsServer:
         if mode is None:
             self.text(SEV_WARNING, f"mode {number} is not a mode of this vehicle")
             return DENIED
+        self._intended_mode = mode
         if mode is not self.ap.mode:
             self._event(self.ap.set_mode(mode))
         return ACCEPTED
@@ -256,8 +314,10 @@ class GcsServer:
             self._ack(peer, msg, cmd, ACCEPTED)
         elif cmd == 20:  # NAV_RETURN_TO_LAUNCH: home is the dock, so return = homing (then docking)
             self._ack(peer, msg, cmd, self._set_mode_number(custom_mode(Mode.HOMING)))
-        elif cmd in (176, 300, 224, 511, 510, 512, 520, 410):
+        elif cmd in (176, 300, 224, 511, 510, 512, 520, 410, 262):
             self._command_with_numbers(peer, msg, cmd, p)
+        elif cmd == 192:  # DO_REPOSITION
+            self._ack(peer, msg, cmd, self._reposition(msg, p))
         else:
             self._ack(peer, msg, cmd, UNSUPPORTED)
 
@@ -282,12 +342,15 @@ class GcsServer:
                     self._ack(peer, msg, cmd, DENIED)
                     return
             self._ack(peer, msg, cmd, self._set_mode_number(custom_mode(Mode.AUTO)))
+        elif cmd == 262:  # DO_SET_STANDARD_MODE
+            m = standard_modes.mode_for_standard(n0)
+            self._ack(peer, msg, cmd, DENIED if m is None else self._set_mode_number(m.number))
         elif cmd == 224:  # DO_SET_MISSION_CURRENT (MAVProxy's `wp set`)
             ok = self.missions is not None and 0 <= n0 <= 65535 and self.missions.set_current(n0, self.broadcast)
             self._ack(peer, msg, cmd, ACCEPTED if ok else DENIED)
         elif cmd == 511:  # SET_MESSAGE_INTERVAL
             name = MSG_NAMES.get(n0)
-            if name is None or name in ("AUTOPILOT_VERSION", "HOME_POSITION", "HEARTBEAT") or not math.isfinite(p[1]):
+            if name is None or name in NOT_STREAMABLE or not math.isfinite(p[1]):
                 self._ack(peer, msg, cmd, DENIED)
                 return
             default = self._default_interval(name)
@@ -303,8 +366,77 @@ class GcsServer:
             self._ack(peer, msg, cmd, ACCEPTED)
         else:  # REQUEST_MESSAGE, REQUEST_AUTOPILOT_CAPABILITIES, GET_HOME_POSITION
             want = n0 if cmd == 512 else (148 if cmd == 520 else 242)
+            if want == 435:  # AVAILABLE_MODES: param2 0 = all, else the 1-based index
+                n1 = _whole(p[1])
+                modes = standard_modes.available_modes(n1) if n1 is not None else []
+                for args in modes:
+                    peer.link.send(peer.link.mav.available_modes_encode(*args))
+                self._ack(peer, msg, cmd, ACCEPTED if modes else DENIED)
+                return
             ok = self._send_one(peer, MSG_NAMES.get(want, ""))
             self._ack(peer, msg, cmd, ACCEPTED if ok else DENIED)
+
+    def _limits(self) -> MissionLimits:
+        g = self.ap.cfg.gcs
+        return MissionLimits(self.origin.lat_deg, self.origin.lon_deg, self.ap.cfg.failsafe.max_depth_m,
+                             g.mission_max_range_m)
+
+    def _reposition(self, msg: Any, p: list[float]) -> int:
+        """DO_REPOSITION: GUIDED to the point (autopilot.gcs.guided); param2's CHANGE_MODE flag switches to
+        GUIDED, without it the vehicle must already be in GUIDED (ArduPilot's rule)."""
+        flags = _whole(p[1]) or 0
+        if self.ap.mode is not Mode.GUIDED and not flags & REPOSITION_CHANGE_MODE:
+            self.counters.guided_refused += 1
+            self.text(SEV_WARNING, "reposition refused: not in GUIDED (set the change-mode flag)")
+            return DENIED
+        depth_now = self.ap.guided_target[2] if self.ap.guided_target else (self.ap.last_depth_m or 0.0)
+        try:
+            n, e, depth = reposition_target(msg, self._limits(), depth_now)
+        except TargetError as exc:
+            self.counters.guided_refused += 1
+            self.text(SEV_WARNING, f"reposition refused: {exc}")
+            return DENIED
+        if self.ap.mode is not Mode.GUIDED:
+            self._set_mode_number(custom_mode(Mode.GUIDED))
+        self._event(self.ap.set_guided_target(n, e, depth), SEV_INFO)
+        return ACCEPTED
+
+    def _on_position_target(self, peer: Peer, msg: Any) -> None:
+        """SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT: a new GUIDED point, in GUIDED only (no reply: the
+        protocol has none; a refusal is counted and said once per cause in STATUSTEXT)."""
+        if self.ap.mode is not Mode.GUIDED:
+            self.counters.guided_refused += 1
+            return
+        try:
+            n, e, depth = position_target(msg, self._limits())
+        except TargetError as exc:
+            self.counters.guided_refused += 1
+            self.text(SEV_WARNING, f"position target refused: {exc}")
+            return
+        if self.ap.guided_target != (n, e, depth):
+            self._event(self.ap.set_guided_target(n, e, depth), SEV_INFO)
+
+    def _on_manual_control(self, peer: Peer, msg: Any) -> None:
+        """MANUAL_CONTROL: the pilot's sticks, flown in MANUAL (autopilot.pilot) until FS_PILOT_TIMEOUT passes
+        without another."""
+        self.counters.pilot_inputs += 1
+        self.ap.pilot = PilotInput(int(msg.x), int(msg.y), int(msg.z), int(msg.r))
+        self._pilot_at = self.clock()
+
+    def _pilot_timeout(self, now: float) -> None:
+        if self._pilot_at is None or now - self._pilot_at <= self.ap.cfg.failsafe.pilot_timeout_s:
+            return
+        self._pilot_at = None
+        self.ap.pilot = None
+        self.counters.pilot_timeouts += 1
+        if self.ap.mode is Mode.MANUAL and self.ap.armed:
+            self._event("pilot input lost: fins neutral, propeller stopped", SEV_WARNING)
+
+    def _on_timesync(self, peer: Peer, msg: Any) -> None:
+        """TIMESYNC request (tc1 = 0): answered with our clock in ns (tc1) and the request's ts1."""
+        if int(msg.tc1) != 0:
+            return
+        peer.link.send(peer.link.mav.timesync_encode(int(self.clock() * 1e9), int(msg.ts1)))
 
     def _default_interval(self, name: str) -> float:
         return LinkStreams(self.default_hz).interval_s(name)
@@ -322,8 +454,15 @@ class GcsServer:
         peer.streams.request_stream(int(msg.req_stream_id), float(msg.req_message_rate), bool(msg.start_stop))
 
     def _on_ftp(self, peer: Peer, msg: Any) -> None:
-        """MAVLink FTP is not offered: every request gets a NAK (UnknownCommand), so a ground station falls back to
-        the parameter and mission protocols at once."""
+        """MAVLink FTP: the log folder, read-only (autopilot.gcs.ftp); without one every request gets a NAK
+        (UnknownCommand), so a ground station falls back to the parameter and mission protocols at once."""
+        if msg.target_network != 0:
+            return
+        if self.ftp is not None:
+            for reply in self.ftp.handle(bytes(msg.payload)):
+                peer.link.send(peer.link.mav.file_transfer_protocol_encode(0, msg.get_srcSystem(),
+                                                                           msg.get_srcComponent(), reply))
+            return
         pl = list(msg.payload)
         if len(pl) < 12:
             return
@@ -338,11 +477,45 @@ class GcsServer:
         peer.link.send(peer.link.mav.file_transfer_protocol_encode(0, msg.get_srcSystem(), msg.get_srcComponent(),
                                                                    reply))
 
-    def _on_mission(self, peer: Peer, msg: Any) -> None:
-        if self.missions is None:
+    def _on_log(self, peer: Peer, msg: Any) -> None:
+        """The log protocol over the log folder (autopilot.gcs.logs); a download goes out a few packets per
+        service period (publish)."""
+        if self.logs is None:
+            if msg.get_type() == "LOG_REQUEST_LIST":  # the protocol's "no logs"
+                peer.link.send(peer.link.mav.log_entry_encode(0, 0, 0, 0, 0))
             return
+        kind = msg.get_type()
+        if kind == "LOG_REQUEST_LIST":
+            for args in self.logs.entries(int(msg.start), int(msg.end)):
+                peer.link.send(peer.link.mav.log_entry_encode(*args))
+        elif kind == "LOG_REQUEST_DATA":
+            if self.logs.request(int(msg.id), int(msg.ofs), int(msg.count)):
+                self._log_peer = peer
+        elif kind == "LOG_ERASE":
+            self._event(f"logs erased: {self.logs.erase()}", SEV_INFO)
+        else:
+            self.logs.end()
+
+    def _send_log_data(self) -> None:
+        if self.logs is None or self.logs.transfer is None or self._log_peer is None:
+            return
+        link = self._log_peer.link
+        for args in self.logs.pending(LOG_PACKETS_PER_SERVICE):
+            link.send(link.mav.log_data_encode(*args))
+
+    def _on_mission(self, peer: Peer, msg: Any) -> None:
+        """Mission-protocol messages to the server of their list: the fence's (mission_type FENCE) or the
+        mission's (everything else, which answers for the lists it does not keep). MISSION_CLEAR_ALL of every
+        list clears the fence too (the mission's server sends the one ACK)."""
         self._mission_peer = peer
-        self.missions.handle(msg, self.clock(), peer.link.send)
+        mtype = int(getattr(msg, "mission_type", 0))
+        if self.fence is not None and mtype == FENCE:
+            self.fence.handle(msg, self.clock(), peer.link.send)
+            return
+        if self.fence is not None and mtype == ALL_LISTS and msg.get_type() == "MISSION_CLEAR_ALL":
+            self.fence.handle(msg, self.clock(), lambda _m: None)
+        if self.missions is not None:
+            self.missions.handle(msg, self.clock(), peer.link.send)
 
     # -- send ---------------------------------------------------------------------------------------------------
     def text(self, severity: int, text: str) -> None:
@@ -361,8 +534,20 @@ class GcsServer:
     def _send_one(self, peer: Peer, name: str) -> bool:
         b = self.build
         if name == "AUTOPILOT_VERSION":
+            i = self.identity
             peer.link.send(peer.link.mav.autopilot_version_encode(
-                CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, self.sysid))
+                CAPABILITIES, i.flight_sw_version, 0, 0, 0, list(i.custom_version), [0] * 8, [0] * 8, 0, 0, i.uid,
+                list(i.uid2)))
+            return True
+        if name == "CURRENT_MODE":
+            args = standard_modes.current_mode(custom_mode(self.ap.mode), custom_mode(self._intended_mode))
+            peer.link.send(peer.link.mav.current_mode_encode(*args))
+            return True
+        if name == "AVAILABLE_MODES_MONITOR":
+            peer.link.send(peer.link.mav.available_modes_monitor_encode(standard_modes.MODES_SEQ))
+            return True
+        if name == "SYSTEM_TIME":
+            peer.link.send(peer.link.mav.system_time_encode(*self.identity.system_time(self.clock())))
             return True
         if name == "HOME_POSITION":
             peer.link.send(peer.link.mav.home_position_encode(*b.home_position()))
@@ -414,6 +599,8 @@ class GcsServer:
             if not any(e.startswith("mode ") for e in events):
                 self.text(SEV_NOTICE, f"mode {self.ap.mode.value}")
             self._last_mode = self.ap.mode
+            for peer in self.peers:  # CURRENT_MODE on every change (and with each heartbeat)
+                self._send_one(peer, "CURRENT_MODE")
         now = self.clock()
         if now < self._next_service:
             return
@@ -422,10 +609,12 @@ class GcsServer:
             hb = self.build.heartbeat()
             for peer in self.peers:
                 peer.link.send(peer.link.mav.heartbeat_encode(*hb))
+                self._send_one(peer, "CURRENT_MODE")
             self._next_hb = now + 1.0
         for peer in self.peers:
             for name in peer.streams.due(now):
                 self._send_one(peer, name)
+        self._send_log_data()
 
     def stats(self) -> dict:
         c = self.counters
@@ -438,6 +627,10 @@ class GcsServer:
                          "bad_packets": p.link.bad_packets} for p in self.peers]
         if self.missions is not None and hasattr(self.missions, "counters"):
             out["missions"] = dict(self.missions.counters)
+        if self.fence is not None:
+            out["fence"] = {k: v for k, v in self.fence.counters.items() if v}
+        if self.ftp is not None and self.logs is not None:
+            out["ftp"], out["logs"] = dict(self.ftp.counters), dict(self.logs.counters)
         return out
 
     def close(self) -> None:

@@ -15,7 +15,7 @@ from guidance.los import leg_geometry
 
 # stream groups of REQUEST_DATA_STREAM (MAV_DATA_STREAM ids) and the messages in each (ArduPilot's grouping)
 GROUPS: dict[str, tuple[int, tuple[str, ...]]] = {
-    "extended_status": (2, ("SYS_STATUS", "MISSION_CURRENT", "NAV_CONTROLLER_OUTPUT")),
+    "extended_status": (2, ("SYS_STATUS", "MISSION_CURRENT", "NAV_CONTROLLER_OUTPUT", "SYSTEM_TIME")),
     "position": (6, ("LOCAL_POSITION_NED", "GLOBAL_POSITION_INT")),
     "extra1": (10, ("ATTITUDE",)),
     "extra2": (11, ("VFR_HUD",)),
@@ -27,7 +27,11 @@ MSG_GROUP = {m: name for name, (_sid, msgs) in GROUPS.items() for m in msgs}
 # message ids a ground station may ask for by SET_MESSAGE_INTERVAL / REQUEST_MESSAGE
 MSG_IDS = {"HEARTBEAT": 0, "SYS_STATUS": 1, "ATTITUDE": 30, "LOCAL_POSITION_NED": 32, "GLOBAL_POSITION_INT": 33,
            "SERVO_OUTPUT_RAW": 36, "MISSION_CURRENT": 42, "NAV_CONTROLLER_OUTPUT": 62, "VFR_HUD": 74,
-           "NAMED_VALUE_FLOAT": 251, "AUTOPILOT_VERSION": 148, "HOME_POSITION": 242}
+           "NAMED_VALUE_FLOAT": 251, "AUTOPILOT_VERSION": 148, "HOME_POSITION": 242, "SYSTEM_TIME": 2,
+           "CURRENT_MODE": 436, "AVAILABLE_MODES_MONITOR": 437}
+# sent on request and on their own schedule only (SET_MESSAGE_INTERVAL refuses them)
+NOT_STREAMABLE = frozenset({"AUTOPILOT_VERSION", "HOME_POSITION", "HEARTBEAT", "CURRENT_MODE",
+                            "AVAILABLE_MODES_MONITOR"})
 MSG_NAMES = {v: k for k, v in MSG_IDS.items()}
 STREAMED = tuple(MSG_GROUP)
 

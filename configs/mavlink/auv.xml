@@ -17,7 +17,7 @@
          (true position, true error, an "outlier" mark) in any field: fields named reserved are sent as 0
          and ignored on reception.
   -->
-  <include>common.xml</include>
+  <include>development.xml</include>
   <version>3</version>
   <dialect>0</dialect>
   <enums>

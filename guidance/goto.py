@@ -1,0 +1,83 @@
+"""Go to a point and hold there, for an underactuated vehicle (GUIDED): a propeller and a rudder, no thruster
+that pushes sideways, so it cannot hover, and it turns on a circle of some 20 m whatever its speed (the fin
+force and the hull's inertia both scale with u^2). Pure: positions and velocities in, a heading and a speed out.
+
+The transit asks for a velocity over ground towards the point with a braking-limited speed,
+v(s) = min(v_max, sqrt(2 a s), k s) for s metres to go (the 5.4 t hull sheds speed at only ~0.02 m/s^2, and
+astern thrust takes most of the rudder's authority: Healey's fin terms carry the propeller factor), and turns
+it into what the vehicle can be told, a heading and a speed through the water, by removing the estimated
+current: v_w = v_g - v_c, psi_d = atan2(v_w,e, v_w,n), u_d = |v_w|. A point inside the turning circle
+cannot be reached by turning towards it (pure pursuit orbits it for ever): while the point is more than
+`extend_deg` off the bow and closer than `extend_m`, the vehicle holds its heading and opens the distance,
+then turns back.
+
+Arrived (within the acceptance radius), the hold is a drift: propeller stopped and fins neutral (below
+steerage way the laws have nothing to act with), until the vehicle is `hold_radius_m` away, when the transit
+starts again. This holds a point in still water. It cannot hold one in a current: the estimated current at low
+speed is off by ~0.1 m/s (the surge model through the water misses the fin and cross-flow drag of a slow,
+turning hull, and there is no water-track sensor), too much for a weathervane hold heading into it; the vehicle
+drifts out and comes back round."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class GotoSettings:
+    gain_1_s: float  # k: speed over ground asked for per metre to go, near the point
+    decel_m_s2: float  # a: the braking the speed profile allows
+    max_speed_m_s: float  # v_max: the cap (the cruise speed)
+    min_speed_m_s: float  # steerage way: a smaller demand through the water is held at zero
+    extend_m: float  # a point closer than this ...
+    extend_rad: float  # ... and farther off the bow than this: hold the heading, open the distance
+
+
+@dataclass(frozen=True)
+class GotoCommand:
+    psi_d_rad: float
+    speed_m_s: float  # through the water; 0: propeller stopped
+    distance_m: float
+
+
+def speed_profile(to_go_m: float, s: GotoSettings) -> float:
+    """Speed over ground for `to_go_m` metres to go (braking-limited, module docstring)."""
+    x = max(0.0, to_go_m)
+    return min(s.max_speed_m_s, math.sqrt(2.0 * s.decel_m_s2 * x), s.gain_1_s * x)
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def goto(pos_ne: np.ndarray, target_ne: np.ndarray, psi_rad: float, current_ne: np.ndarray | None,
+         psi_prev_rad: float, s: GotoSettings) -> GotoCommand:
+    """The heading and speed through the water that take the vehicle at `pos_ne`, heading `psi_rad`, to
+    `target_ne` (module docstring). `psi_prev_rad`: the heading to keep when the demand is too small to steer
+    by."""
+    d = np.asarray(target_ne, dtype=float) - np.asarray(pos_ne, dtype=float)
+    dist = float(math.hypot(d[0], d[1]))
+    bearing = math.atan2(d[1], d[0])
+    if dist < s.extend_m and abs(_wrap(bearing - psi_rad)) > s.extend_rad:
+        return GotoCommand(psi_prev_rad, speed_profile(s.extend_m, s), dist)
+    v_g = d * (speed_profile(dist, s) / dist) if dist > 1e-9 else np.zeros(2)
+    v_w = v_g - (np.zeros(2) if current_ne is None else np.asarray(current_ne, dtype=float))
+    speed = float(math.hypot(v_w[0], v_w[1]))
+    if speed < s.min_speed_m_s:
+        return GotoCommand(psi_prev_rad, 0.0, dist)
+    return GotoCommand(math.atan2(v_w[1], v_w[0]), min(speed, s.max_speed_m_s), dist)
+
+
+def rpm_for_speed(speed_d_m_s: float, speed_m_s: float, surge: tuple[float, float, float], tau_s: float,
+                  rpm_min: float, rpm_max: float) -> float:
+    """Propeller speed that brings the speed through the water to `speed_d_m_s` with time constant `tau_s`, from
+    the design model's surge equation (m - X_udot) u_dot = r2 cd0 (|k n| k n - |u| u) solved for n with
+    u_dot = (u_d - u) / tau. `surge` = (m - X_udot, r2 cd0, k). Thrust goes with n |n|, so a linear rpm law
+    brakes hardly at all (-240 rpm is 4 % of the cruise thrust): this one asks for full astern when the vehicle
+    is fast (the 5.4 t hull coasts from 1.4 to 0.6 m/s in ~55 s on drag alone). Held in [rpm_min, rpm_max]."""
+    m11, r2cd0, k = surge
+    kn2 = abs(speed_m_s) * speed_m_s + m11 * (speed_d_m_s - speed_m_s) / (tau_s * r2cd0)
+    rpm = math.copysign(math.sqrt(abs(kn2)), kn2) / k * 60.0 / (2.0 * math.pi)
+    return float(min(rpm_max, max(rpm_min, rpm)))

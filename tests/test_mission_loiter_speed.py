@@ -1,0 +1,80 @@
+"""NAV_LOITER_TIME and DO_CHANGE_SPEED in uploaded missions: validation, the plan, and the sequencer flying them
+(a kinematic vehicle that turns as asked, 1 m/s or the speed the mission sets)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot.gcs.mission_items import (
+    ChangeSpeed,
+    Loiter,
+    MissionItem,
+    MissionLimits,
+    Waypoint,
+    to_plan,
+    validate_item,
+)
+from autopilot.mission import Phase
+from autopilot.sequencer import Sequencer
+from guidance.los import LosParams, orbit_heading
+
+LIMITS = MissionLimits(36.8, -121.9, 50.0, 20000.0)
+
+
+def local(seq, command, n=0.0, e=0.0, z=0.0, p1=0.0, p2=0.0, p3=0.0, frame=mavlink.MAV_FRAME_LOCAL_NED):
+    return MissionItem(seq=seq, frame=frame, command=command, current=0, autocontinue=1, param1=p1, param2=p2,
+                       param3=p3, param4=0.0, x=round(n * 1e4), y=round(e * 1e4), z=z)
+
+
+@pytest.mark.parametrize("item, result", [
+    (local(1, 178, p2=1.0, frame=2), mavlink.MAV_MISSION_ACCEPTED),
+    (local(1, 178, p2=-1.0, frame=2), mavlink.MAV_MISSION_ACCEPTED),
+    (local(1, 178, p2=5.0, frame=2), mavlink.MAV_MISSION_INVALID_PARAM2),
+    (local(1, 178, p2=float("nan"), frame=2), mavlink.MAV_MISSION_INVALID_PARAM2),
+    (local(1, 178, p2=1.0), mavlink.MAV_MISSION_UNSUPPORTED_FRAME),  # a speed has no place
+    (local(1, 19, 100.0, 0.0, 5.0, p1=60.0, p3=20.0), mavlink.MAV_MISSION_ACCEPTED),
+    (local(1, 19, 100.0, 0.0, 5.0, p1=-1.0), mavlink.MAV_MISSION_INVALID_PARAM1),
+    (local(1, 19, 100.0, 0.0, 80.0, p1=10.0), mavlink.MAV_MISSION_INVALID_PARAM7),  # beyond FS_MAX_DEPTH
+    (local(1, 19, 100.0, 0.0, 5.0, p1=10.0, p3=float("inf")), mavlink.MAV_MISSION_INVALID_PARAM3),
+])
+def test_loiter_and_speed_items_are_validated(item, result):
+    assert validate_item(item, LIMITS)[0] == result
+
+
+def test_orbit_heading_is_the_tangent_corrected_towards_the_circle():
+    c = np.zeros(2)
+    assert orbit_heading(np.array([0.0, -20.0]), c, 20.0, 10.0) == pytest.approx(0.0)  # west of it: north
+    assert orbit_heading(np.array([20.0, 0.0]), c, 20.0, 10.0) == pytest.approx(math.pi / 2)  # north: east
+    outside = orbit_heading(np.array([40.0, 0.0]), c, 20.0, 10.0)
+    assert math.pi / 2 < outside < math.pi  # outside: turned in (towards south)
+
+
+def test_the_sequencer_flies_a_speed_change_then_loiters_for_its_time_then_goes_on():
+    items = [local(0, 178, p2=1.2, frame=2), local(1, 19, 200.0, 0.0, 6.0, p1=120.0, p3=20.0),
+             local(2, 16, 200.0, 300.0, 8.0)]
+    plan = to_plan(items, LIMITS)
+    assert [type(s.action) for s in plan] == [ChangeSpeed, Loiter, Waypoint]
+    assert plan[1].action == Loiter(200.0, 0.0, 6.0, 120.0, 20.0)
+    seq = Sequencer(LosParams(lookahead_m=10.0, acceptance_radius_m=5.0), 5.0)
+    seq.load(plan)
+    pos, t, dt = np.zeros(2), 0.0, 0.5
+    log = []
+    while t < 900.0 and not seq.finished:
+        cmd = seq.step(t, pos, Phase.HOMING)
+        if cmd is None:
+            break
+        log.append((t, cmd.seq, cmd.speed_m_s, cmd.depth_d_m, float(np.hypot(*(pos - [200.0, 0.0])))))
+        pos = pos + cmd.speed_m_s * dt * np.array([math.cos(cmd.psi_d_rad), math.sin(cmd.psi_d_rad)])
+        t += dt
+    assert seq.finished and seq.reached == [0, 1, 2]
+    assert {s for _t, _q, s, _d, _r in log} == {1.2}  # the changed speed on every leg after it
+    loiter = [(tt, r) for tt, q, _s, d, r in log if q == 1 and r < 30.0]
+    start = min(tt for tt, r in loiter if r <= 5.0)  # arrived at the point
+    circling = [r for tt, r in loiter if tt > start + 60.0]  # once on the circle
+    assert circling and all(17.0 < r < 23.0 for r in circling), (min(circling), max(circling))
+    leave = max(tt for tt, q, *_ in log if q == 1)
+    assert leave - start == pytest.approx(120.0, abs=1.0)  # circled for its time, then on to the waypoint
+    assert next(d for _t, q, _s, d, _r in log if q == 2) == 8.0
