@@ -1,5 +1,5 @@
 """The auv-autopilot process: links, the fixed-rate loop (lockstep: one tick per HIL_SENSOR on the
-simulator's time stamps; real time: a monotonic deadline scheduler, with the homing plans in a worker thread),
+simulator's time stamps; real time: a monotonic deadline scheduler, with the homing plans in a worker process),
 CAN output, clean exit.
 
 Lockstep costs (benchmarks/lockstep.py): the sensors are decoded from the datagram into the collector's fields
@@ -13,11 +13,11 @@ import json
 import os
 import select
 import signal
-import sys
 import time
 import traceback
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,9 +29,14 @@ from drivers.fin_codec import FIN_CMD_ID, FIN_STATUS_ID, FinCodec, FinCommand, F
 from drivers.mavlink_link import FieldReader, drain_fields, open_link
 
 LOCKSTEP_SPIN_S = 0.0003  # lockstep: poll this long for the next sensors before sleeping (see wait_input)
-PLANNER_SWITCH_S = 0.001  # real time: the interpreter's thread switch interval while the planner thread runs
+SLOW_TICK_NS = 10_000_000  # a tick (with its ground-station service) longer than 10 ms is recorded, stage by stage
 SENSOR_SILENT_S = 0.5  # real time: wall seconds without sensor data that the daemon reports (the sim stalled)
 _yield = getattr(os, "sched_yield", lambda: None)
+
+
+def _warm_planner() -> None:
+    """Run once in the planner process at start: the imports a plan needs."""
+    import guidance.homing  # noqa: F401
 
 MAV_TYPE_SUBMARINE = 12
 MAV_AUTOPILOT_GENERIC = 0
@@ -48,6 +53,8 @@ class LoopStats:
     tick_errors: int = 0  # ticks that raised (Autopilot.tick_failed answered them)
     failing: bool = False  # the last tick raised
     late_ms: list[float] = field(default_factory=list)  # real time: how late each tick started
+    overrun_at: list[tuple[float, float]] = field(default_factory=list)  # (unix time s, late ms), the first 50
+    slow_ticks: list[dict] = field(default_factory=list)  # ticks longer than SLOW_TICK_NS: where the time went
     stage_us: dict[str, list[float]] = field(default_factory=lambda: {k: [] for k in ("nav", "guidance", "control",
                                                                                        "io", "tick")})
 
@@ -89,11 +96,12 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     planner = None
-    if not lockstep:  # real time: homing plans (30-60 ms) in a worker thread, not in the tick
-        planner = ThreadPoolExecutor(max_workers=1, thread_name_prefix="homing-planner")
+    if not lockstep:  # real time: homing plans (30-60 ms of CPU) in a worker process, not in the tick and not in
+        # a thread of this one: numpy and scipy hold the interpreter lock for whole calls, and a planner thread
+        # made the loop late by up to 155 ms (1-8 overruns per plan in tests/test_gcs_mavproxy.py)
+        planner = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+        planner.submit(_warm_planner)  # the worker starts and imports now, while nothing is waiting for it
         ap.set_planner(planner)
-        switch = sys.getswitchinterval()
-        sys.setswitchinterval(PLANNER_SWITCH_S)  # the loop gets the interpreter back within ~1 ms of waking
     counter = 0  # FIN_CMD's rolling counter: the next command carries next_counter(counter)
     commanded = False  # until the first command, the counter follows the fin node's echo (a restart resumes it)
     next_hb = 0.0
@@ -186,10 +194,16 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
         c3 = time.perf_counter_ns()
         if gcs is not None:
             gcs.publish(t, out.events, (c3 - c0) * 1e-9)
+        c4 = time.perf_counter_ns()
         if flight_log is not None:
             flight_log.record(t, ap, out)
         if session is not None:
             session.record(ap.armed, ap.mode.value)
+        c5 = time.perf_counter_ns()
+        if c5 - c0 > SLOW_TICK_NS and len(stats.slow_ticks) < 50:  # where a late loop's time went
+            stats.slow_ticks.append({"unix_s": round(time.time(), 3), "gcs_in_ms": round((c1 - c0) / 1e6, 1),
+                                     "tick_ms": round((c2 - c1) / 1e6, 1), "gcs_out_ms": round((c4 - c3) / 1e6, 1),
+                                     "logs_ms": round((c5 - c4) / 1e6, 1)})
         stats.ticks += 1
         su = stats.stage_us
         nav_ns, gd_ns, ctl_ns = ap.stage_ns
@@ -250,6 +264,8 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
                 late = time.monotonic() - deadline
                 if late > period:
                     stats.overruns += 1
+                    if len(stats.overrun_at) < 50:  # when and by how much: what else was going on is the cause
+                        stats.overrun_at.append((round(time.time(), 3), round(late * 1e3, 1)))
                 stats.late_s_max = max(stats.late_s_max, late)
                 stats.late_ms.append(late * 1e3)
                 inputs.tick_ready = False
@@ -273,7 +289,6 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
         if planner is not None:
             ap.set_planner(None)
             planner.shutdown(wait=False, cancel_futures=True)
-            sys.setswitchinterval(switch)
         try:  # fins neutral, propeller stopped, before anything else
             send_command((0.0, 0.0, 0.0, 0.0, 0.0))
         except Exception as exc:  # noqa: BLE001 - the bus may already be gone
@@ -285,7 +300,9 @@ def run(ap: Autopilot, *, sim_url: str, can_bus, lockstep: bool, rate_hz: float,
         out_dir.mkdir(parents=True, exist_ok=True)
         timing = {f"{k}_us": {"median": float(np.median(v)), "p99": float(np.percentile(v, 99))}
                   for k, v in stats.stage_us.items() if v}
-        summary = {"ticks": stats.ticks, "overruns": stats.overruns, "late_max_ms": stats.late_s_max * 1e3,
+        summary = {"ticks": stats.ticks, "overruns": stats.overruns, "overrun_at": stats.overrun_at,
+                   "slow_ticks": stats.slow_ticks,
+                   "late_max_ms": stats.late_s_max * 1e3,
                    "jitter_p99_ms": float(np.percentile(stats.late_ms, 99)) if stats.late_ms else None,
                    "timing": timing, "modes": stats.modes,
                    "events": stats.events, "bad_fin_frames": stats.bad_frames, "tick_errors": stats.tick_errors,

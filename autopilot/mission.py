@@ -75,7 +75,7 @@ class Mission:
     """One mission run; `step` is called every tick with the navigation solution.
 
     planner: None (the default, lockstep and tests) plans homing inside `step`, deterministic. An executor
-    (`submit(fn, *args) -> Future`, e.g. a one-thread ThreadPoolExecutor: the real-time daemon's) plans it in
+    (`submit(fn, *args) -> Future`, e.g. the real-time daemon's one-process ProcessPoolExecutor) plans it in
     the background instead, so that the 30-60 ms of a plan do not hold up the control loop: the request is
     made at the tick that needs it, the plan adopted at the first tick after it is done (the vehicle holds its
     course, or keeps the plan in progress, meanwhile); a result that arrives after homing ended is dropped."""

@@ -33,7 +33,7 @@ class WaypointCommand:
 class Sequencer:
     los: LosParams
     default_accept_m: float
-    default_loiter_radius_m: float = 25.0
+    default_loiter_radius_m: float = 40.0  # a hard turn needs ~20 m (sitl/vehicle/turning.py): twice that
     steps: list[PlanStep] = field(default_factory=list)
     speed_m_s: float | None = None  # the last DO_CHANGE_SPEED's (None: cruise)
     reached: list[int] = field(default_factory=list)  # seqs reached since the caller last emptied it
@@ -93,8 +93,11 @@ class Sequencer:
                 self._advance()
                 return self.step(t, pos_ne, phase)
             radius = wp.radius_m if isinstance(wp, Loiter) and wp.radius_m > 0 else self.default_loiter_radius_m
-            return WaypointCommand(orbit_heading(pos_ne, target, radius, self.los.lookahead_m), wp.depth_m, cur.seq,
-                                   self.speed_m_s)
+            # a lookahead of a quarter of the radius: the heading loop lags the circle's steadily turning
+            # reference, and LoS holds the radial error that makes up the lag at lookahead x tan(lag) (+9.5 m
+            # on a 40 m circle at 1 m/s with the legs' 20 m; +4 m with 10 m)
+            look = min(self.los.lookahead_m, 0.25 * radius)
+            return WaypointCommand(orbit_heading(pos_ne, target, radius, look), wp.depth_m, cur.seq, self.speed_m_s)
         if self._leg is None or self._leg_seq != cur.seq:
             self._leg = np.vstack([np.asarray(pos_ne, dtype=float), target])
             self._los, self._leg_seq = LosState(), cur.seq

@@ -142,12 +142,15 @@ def session(tmp_path_factory):
         say("ftp get param_metadata.json meta.json", 4)
         say("param set_xml_filepath logs/param_metadata.xml", 1)
         say("param help MIS_CRUISE_RPM", 2)
+        say("disarm", 2)
+        # modes by name once disarmed: a disarmed vehicle plans nothing, so the deadline figures above stay those
+        # of one homing plan (a plan costs the real-time loop: see test_daemon_kept_its_deadlines...)
         say("mode 6", 2)  # HOMING by number: no ArduSub name
         say("module load harness.mavproxy_auv", 4)  # the vehicle's own names, from AVAILABLE_MODES
         say("auvmodes", 1)
         say("mode HOLD", 2.5)
         say("mode HOMING", 2.5)
-        say("disarm", 2)
+        time.sleep(0.5)
     finally:
         _kill([mp])
         _kill([ap, sitl])
@@ -196,7 +199,7 @@ def test_modes_by_the_vehicles_names_with_the_auv_module(session):
     assert "auv: modes HOLD, AUTO, GUIDED, HOMING, SURFACE, MANUAL, DOCKING" in text, text[-3000:]
     hold = obs.of("HEARTBEAT", marks["mode HOLD"] + 1.0, marks["mode HOMING"])
     assert hold and all(m.custom_mode == 2 for m in hold)
-    homing = obs.of("HEARTBEAT", marks["mode HOMING"] + 1.0, marks["disarm"])
+    homing = obs.of("HEARTBEAT", marks["mode HOMING"] + 1.0)
     assert homing and all(m.custom_mode == 6 for m in homing)
     assert "Mode HOMING" in text
     # the standard-modes messages the module read, and CURRENT_MODE with each change
@@ -271,12 +274,15 @@ def test_daemon_kept_its_deadlines_and_the_tlog_reads(session):
     assert session["ap_rc"] == 0, session["ap_err"]
     summary = json.loads((session["out"] / "autopilot.json").read_text())
     # deadlines: ticks start on time (p99 within 5 ms of the 20 ms period) while MAVProxy fetches, sets, uploads
-    # and downloads, and while homing is planned (30-60 ms, in the real-time daemon's planner thread, not in a
-    # tick: when it ran in the tick it cost one or two overruns, ticks more than a period late). At most one
-    # overrun, for a hiccup of the shared host
+    # and downloads, and while homing is planned (30-60 ms, in the real-time daemon's planner process, not in a
+    # tick and not in a thread: in a thread it cost 1-8 overruns per plan, up to 155 ms late). At most one
+    # overrun, for a hiccup of the shared host; overrun_at and slow_ticks say when and where
     assert summary["ticks"] > 1000 and summary["jitter_p99_ms"] < 5.0, summary["jitter_p99_ms"]
     plans = sum(1 for _, e in summary["events"] if e.startswith("homing: ") and "waypoints" in e)
-    assert plans >= 1 and summary["overruns"] <= 1, (summary["overruns"], plans, summary["late_max_ms"])
+    marks = sorted(session["marks"].items(), key=lambda kv: kv[1])
+    when = [(round(t, 2), [k for k, tk in marks if tk <= t][-1:]) for t, _ms in summary["overrun_at"]]
+    assert plans >= 1 and summary["overruns"] <= 1, (summary["overruns"], plans, summary["late_max_ms"],
+                                                     summary["overrun_at"], when)
     assert summary["gcs"]["handler_errors"] == 0
     dump = subprocess.run([sys.executable, "-m", "pymavlink.tools.mavlogdump", "--types", "HEARTBEAT,PARAM_SET",
                            str(session["out"] / "gcs.tlog")], capture_output=True, text=True, timeout=60)

@@ -168,7 +168,7 @@ def _bad(g: Gcs, kind: str):
     lat, lon = ned_to_geodetic(100.0, 100.0, LAT0, LON0)
     far_lat, far_lon = ned_to_geodetic(4000.0, 3500.0, LAT0, LON0)
     return {
-        "unknown command": cmd(g, 1, mavlink.MAV_CMD_DO_JUMP),
+        "unknown command": cmd(g, 1, mavlink.MAV_CMD_NAV_TAKEOFF),
         "waypoint in MISSION frame": wp(g, 1, lat, lon, 5.0, frame=mavlink.MAV_FRAME_MISSION),
         "homing in LOCAL_NED": cmd(g, 1, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, frame=mavlink.MAV_FRAME_LOCAL_NED),
         "terrain frame": wp(g, 1, lat, lon, 5.0, frame=mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT),

@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 os.environ["MAVLINK20"] = "1"
@@ -364,3 +365,81 @@ def test_identity_time_standard_modes_and_the_chart_as_fence(tmp_path):
         stop(p)
     g = gcs_counters(p, tmp_path)
     assert g["handler_errors"] == 0 and g["command_refused"] == 1, g
+
+
+@pytest.mark.slow
+def test_a_mission_with_speed_jump_and_loiter_is_flown_paused_and_resumed(tmp_path):
+    """DO_CHANGE_SPEED, two waypoints repeated once by DO_JUMP, NAV_LOITER_TIME, flown in lockstep and reported
+    item by item (the repeat too); a HOLD in the middle pauses the mission on its current item and AUTO resumes
+    it there."""
+    sim_port, can_port, gcs_port = free_udp_port(), free_can_port(), free_udp_port()
+    ap = subprocess.Popen([sys.executable, "-m", "autopilot", "--sim-url", f"udpout:127.0.0.1:{sim_port}",
+                           "--can-port", str(can_port), "--gcs", f"udpout:127.0.0.1:{gcs_port}", "--out",
+                           str(tmp_path), "--params", str(tmp_path / "params.json"), "--mission-store",
+                           str(tmp_path / "mission.json"), "--quiet", "--idle-timeout", "2"],
+                          cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    c = client(gcs_port)
+    sitl = None
+    items = [(2, 178, 0, 0, 0.0, 0.0, 1.0, 0.0), (1, 16, 400_000, -100_000, 8.0, 0.0, 0.0, 0.0),
+             (1, 16, 1_000_000, -100_000, 8.0, 0.0, 0.0, 0.0), (2, 177, 0, 0, 0.0, 1.0, 1.0, 0.0),
+             (1, 19, 600_000, -600_000, 8.0, 240.0, 0.0, 40.0)]
+    reached, current, texts, modes = [], [], [], []
+    try:
+        c.mav.mission_count_send(1, 1, len(items), 0)
+        end, ack = time.time() + 10, None
+        while time.time() < end and ack is None:
+            m = c.recv_match(type=["MISSION_REQUEST_INT", "MISSION_ACK"], blocking=True, timeout=0.5)
+            if m is not None and m.get_type() == "MISSION_ACK":
+                ack = m.type
+            elif m is not None:
+                frame, cmd, x, y, z, p1, p2, p3 = items[m.seq]
+                c.mav.mission_item_int_send(1, 1, m.seq, frame, cmd, 0, 1, p1, p2, p3, 0, x, y, z, 0)
+        assert ack == 0
+        assert arm_accepted(c)
+        c.mav.command_long_send(1, 1, 176, 0, 1, 3, 0, 0, 0, 0, 0)  # AUTO
+        assert wait_ack(c, 176).result == 0
+        sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--sim-url", f"udpin:127.0.0.1:{sim_port}",
+                                 "--can-port", str(can_port), "--out", str(tmp_path), "--quiet", "--time-limit", "900"],
+                                cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        paused = resumed = None
+        end = time.time() + 120
+        while time.time() < end:
+            if "mission complete" in texts and end > time.time() + 1.0:
+                end = time.time() + 1.0  # the last MISSION_ITEM_REACHED follows the text
+            m = c.recv_match(type=["MISSION_ITEM_REACHED", "MISSION_CURRENT", "STATUSTEXT", "HEARTBEAT"],
+                             blocking=True, timeout=0.5)
+            if m is None:
+                continue
+            kind = m.get_type()
+            if kind == "MISSION_ITEM_REACHED":
+                reached.append(m.seq)
+            elif kind == "MISSION_CURRENT":
+                current.append(m.seq)
+                if paused is None and reached == [0, 1] and m.seq == 2:  # on the second leg: pause
+                    c.mav.command_long_send(1, 1, 176, 0, 1, 2, 0, 0, 0, 0, 0)  # HOLD
+                    paused = time.time()
+            elif kind == "STATUSTEXT":
+                texts.append(m.text)
+            elif kind == "HEARTBEAT" and m.get_srcSystem() == 1:
+                modes.append(m.custom_mode)
+                if paused is not None and resumed is None and m.custom_mode == 2 and time.time() > paused + 0.5:
+                    resumed = (list(reached), current[-1])
+                    c.mav.command_long_send(1, 1, 176, 0, 1, 3, 0, 0, 0, 0, 0)  # AUTO again
+    finally:
+        c.close()
+        for p in [x for x in (sitl, ap) if x is not None]:
+            stop(p)
+    assert reached == [0, 1, 2, 1, 2, 4], (reached, texts[-5:])  # the jump's repeat, then the loiter
+    assert resumed is not None and resumed == ([0, 1], 2)  # paused on item 2, nothing reached meanwhile
+    assert 2 in modes and "mission complete" in texts
+    z = np.load(tmp_path / "truth.npz")
+    cols = list(z["truth_columns"])
+    tr = z["truth"]
+    rpm, n, e = tr[:, cols.index("x16")], tr[:, cols.index("x6")], tr[:, cols.index("x7")]
+    t = tr[:, 0]
+    auto = (t > 30.0) & (t < 100.0)
+    assert np.median(rpm[auto]) == pytest.approx(1.0 / (0.012 * 2 * np.pi / 60.0), abs=15.0)  # 1 m/s: 796 rpm
+    d = np.hypot(n - 60.0, e + 60.0)
+    t_arrive = t[np.argmax(d <= 5.5)]  # the loiter point reached (LOS_ACCEPT_R): its 60 s start
+    ring = d[(t > t_arrive + 150.0) & (t < t_arrive + 240.0)]  # settled on the circle, before the loiter ends
+    assert len(ring) > 100 and 32.0 < ring.min() and ring.max() < 48.0, (ring.min(), ring.max())  # 40 m

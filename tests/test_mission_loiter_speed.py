@@ -78,3 +78,37 @@ def test_the_sequencer_flies_a_speed_change_then_loiters_for_its_time_then_goes_
     leave = max(tt for tt, q, *_ in log if q == 1)
     assert leave - start == pytest.approx(120.0, abs=1.0)  # circled for its time, then on to the waypoint
     assert next(d for _t, q, _s, d, _r in log if q == 2) == 8.0
+
+
+def test_do_jump_unrolls_as_ardupilot_runs_it_and_the_server_follows_the_repeats(tmp_path):
+    from autopilot.gcs.mission_items import CMD_JUMP, validate_mission
+    from autopilot.gcs.missions import MissionServer
+
+    items = [local(0, 16, 100.0, 0.0, 5.0), local(1, 16, 100.0, 100.0, 5.0),
+             local(2, CMD_JUMP, p1=0.0, p2=2.0, frame=2), local(3, 21, frame=2)]
+    assert [validate_item(it, LIMITS)[0] for it in items] == [mavlink.MAV_MISSION_ACCEPTED] * 4
+    assert [s.seq for s in to_plan(items, LIMITS)] == [0, 1, 0, 1, 0, 1, 3]  # the loop flown 1 + 2 times
+    bad = [(local(2, CMD_JUMP, p1=2.0, frame=2), mavlink.MAV_MISSION_INVALID_PARAM1),  # to itself
+           (local(2, CMD_JUMP, p1=3.0, frame=2), mavlink.MAV_MISSION_INVALID_PARAM1),  # forward
+           (local(2, CMD_JUMP, p1=0.0, p2=-1.0, frame=2), mavlink.MAV_MISSION_INVALID_PARAM2),  # for ever
+           (local(2, CMD_JUMP, p1=0.5, frame=2), mavlink.MAV_MISSION_INVALID_PARAM1)]
+    for it, result in bad:
+        assert validate_item(it, LIMITS)[0] == result
+    # a jump's count is not reset when an outer jump passes it again (ArduPilot's rule): two nested jumps of 100
+    # fly 1 + 100 + 100 times; a long loop repeated 100 times is what exceeds the bound
+    nested = [local(0, 16, 100.0, 0.0, 5.0), local(1, CMD_JUMP, p1=0.0, p2=100.0, frame=2),
+              local(2, CMD_JUMP, p1=0.0, p2=100.0, frame=2)]
+    assert len(to_plan(nested, LIMITS)) == 201 and validate_mission(nested, LIMITS)[0] == 0
+    long_loop = [local(i, 16, 100.0 + i, 0.0, 5.0) for i in range(100)] + [local(100, CMD_JUMP, p2=100.0, frame=2)]
+    assert validate_mission(long_loop, LIMITS)[0] == mavlink.MAV_MISSION_INVALID_PARAM2  # 10100 steps
+
+    srv = MissionServer(tmp_path / "m.json", 36.8, -121.9, 50.0, 20000.0)
+    srv._commit(items, lambda _m: None, (255, 190), 0)
+    seen = []
+    while not srv.finished:
+        remaining = [s.seq for s in srv.plan(from_current=True)]
+        seen.append((srv.current_seq, remaining))
+        assert srv.set_reached(remaining[0])
+    assert [c for c, _r in seen] == [0, 1, 0, 1, 0, 1, 3]
+    assert seen[3][1] == [1, 0, 1, 3]  # what the sequencer is given after the first repeat has begun
+    assert srv.set_current(1) and srv.plan(from_current=True)[0].seq == 1 and len(srv.plan(True)) == 6

@@ -9,6 +9,7 @@ Accepted items (mission_type MAV_MISSION_TYPE_MISSION only):
 | NAV_LAND 21 | MISSION 2, 0, 3, 5, 6 (position ignored: the dock is where its estimate says) | `Docking` |
 | NAV_LOITER_TIME 19 | as NAV_WAYPOINT | `Loiter`: go to the point, then circle it for param1 s at radius param3 (0: the default) |
 | DO_CHANGE_SPEED 178 | MISSION 2, 0, 3, 5, 6 | `ChangeSpeed`: param2 the speed through the water for the legs after it (-1: the cruise speed) |
+| DO_JUMP 177 | MISSION 2 | no step of its own: the plan repeats the items from param1 up to it param2 more times (unrolled) |
 
 Encoding (MISSION_ITEM_INT, as on the wire): global frames carry x = latitude, y = longitude in degE7 (also the
 non-INT global frames 0 and 3: MAVProxy and QGC send them so); the altitude z is negative below the surface and
@@ -53,6 +54,9 @@ CMD_RETURN_TO_LAUNCH = mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH  # 20
 CMD_LAND = mavlink.MAV_CMD_NAV_LAND  # 21
 CMD_LOITER_TIME = mavlink.MAV_CMD_NAV_LOITER_TIME  # 19
 CMD_CHANGE_SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED  # 178
+CMD_JUMP = mavlink.MAV_CMD_DO_JUMP  # 177
+MAX_JUMP_REPEAT = 100
+MAX_PLAN_STEPS = 10_000  # an unrolled plan longer than this is refused
 MAX_SPEED_M_S = 3.0  # DO_CHANGE_SPEED: the fastest speed asked for (the NPS AUV's propeller gives ~1.9 m/s)
 MAX_LOITER_S = 86400.0
 
@@ -69,6 +73,7 @@ ALLOWED_FRAMES: dict[int, frozenset[int]] = {
     CMD_LAND: GLOBAL_FRAMES | {FRAME_MISSION},
     CMD_LOITER_TIME: GLOBAL_FRAMES | {FRAME_LOCAL_NED},
     CMD_CHANGE_SPEED: GLOBAL_FRAMES | {FRAME_MISSION},
+    CMD_JUMP: frozenset({FRAME_MISSION}),
 }
 
 ACCEPTED = mavlink.MAV_MISSION_ACCEPTED
@@ -309,6 +314,14 @@ def validate_item(item: MissionItem, limits: MissionLimits) -> tuple[int, str]:
         return mavlink.MAV_MISSION_UNSUPPORTED, f"command {item.command}"
     if item.frame not in allowed:
         return mavlink.MAV_MISSION_UNSUPPORTED_FRAME, f"frame {item.frame} for command {item.command}"
+    if item.command == CMD_JUMP:
+        if not (math.isfinite(item.param1) and item.param1 == int(item.param1) and 0 <= item.param1 < item.seq):
+            return mavlink.MAV_MISSION_INVALID_PARAM1, f"jump target {item.param1:g} (an earlier item's seq)"
+        rep = item.param2
+        if not (math.isfinite(rep) and rep == int(rep) and 0 <= rep <= MAX_JUMP_REPEAT):
+            return mavlink.MAV_MISSION_INVALID_PARAM2, (f"jump repeat {rep:g} (0-{MAX_JUMP_REPEAT}; -1, for ever, is "
+                                                        f"not flown: a mission that never ends never docks)")
+        return ACCEPTED, ""
     if item.command == CMD_CHANGE_SPEED:
         sp = item.param2
         if not math.isfinite(sp) or not (sp == -1.0 or 0.1 <= sp <= MAX_SPEED_M_S):
@@ -358,10 +371,36 @@ def item_action(item: MissionItem, limits: MissionLimits) -> Action | None:
 
 
 def to_plan(items: tuple[MissionItem, ...] | list[MissionItem], limits: MissionLimits) -> list[PlanStep]:
-    """The flyable steps of a validated mission, in order, with their seqs (the home item left out)."""
-    plan = []
-    for item in items:
+    """The flyable steps of a validated mission in the order they are flown, with their seqs (the home item left
+    out). DO_JUMP is unrolled as ArduPilot runs it: reaching a jump with repeats left goes back to its target
+    and counts one down, so a section repeated n times appears n + 1 times, its steps with their own seqs.
+    ValueError past MAX_PLAN_STEPS (`validate_mission` refuses such a mission)."""
+    plan: list[PlanStep] = []
+    left = {it.seq: int(it.param2) for it in items if it.command == CMD_JUMP}
+    i = 0
+    while i < len(items):
+        item = items[i]
+        if item.command == CMD_JUMP:
+            if left[item.seq] > 0:
+                left[item.seq] -= 1
+                i = int(item.param1)
+                continue
+            i += 1
+            continue
         action = item_action(item, limits)
         if action is not None:
             plan.append(PlanStep(item.seq, action))
+            if len(plan) > MAX_PLAN_STEPS:
+                raise ValueError(f"the mission unrolls to more than {MAX_PLAN_STEPS} steps")
+        i += 1
     return plan
+
+
+def validate_mission(items: list[MissionItem], limits: MissionLimits) -> tuple[int, str]:
+    """The whole mission's check, before it replaces the stored one: it must unroll to a plan of bounded
+    length (nested jumps multiply)."""
+    try:
+        to_plan(items, limits)
+    except ValueError as err:
+        return mavlink.MAV_MISSION_INVALID_PARAM2, str(err)
+    return ACCEPTED, ""

@@ -37,7 +37,7 @@ from typing import Any, Callable
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.gcs.mission_items import (ItemError, MissionItem, MissionLimits, PlanStep, is_home_item,
-                                         item_from_message, result_name, to_plan, validate_item)
+                                         item_from_message, result_name, to_plan, validate_item, validate_mission)
 from drivers.atomic_file import remove_stale_temporaries, write_atomic
 
 Send = Callable[[Any], None]
@@ -107,12 +107,15 @@ class MissionServer:
         self.system_id, self.component_id = system_id, component_id
         self.mtype = int(mission_type)
         self.kind = "mission" if self.mtype == MISSION else "fence"
-        self.validate, self.validate_all = validate, validate_all
+        # the mission's whole-list check: it must unroll (DO_JUMP) to a bounded plan
+        self.validate = validate
+        self.validate_all = validate_all if validate_all is not None or self.mtype != MISSION else validate_mission
         self.on_changed = on_changed
         self.counters: dict[str, int] = {k: 0 for k in _COUNTER_KEYS}
         self.status: list[tuple[int, str]] = []
         self.items: tuple[MissionItem, ...] = tuple(default_items)
         self.current_seq = 0
+        self.current_index = 0  # the current step's place in the plan (a DO_JUMP repeats seqs)
         self.finished = False
         self.generation = 0
         self._upload: _Upload | None = None
@@ -134,7 +137,7 @@ class MissionServer:
         """The flyable steps (Waypoint / Homing / Docking with their seqs); from the current one if asked."""
         steps = to_plan(self.items, self.limits)
         if from_current:
-            steps = [] if self.finished else [s for s in steps if s.seq >= self.current_seq]
+            steps = [] if self.finished else steps[self.current_index:]
         return steps
 
     def pop_status(self) -> list[tuple[int, str]]:
@@ -206,13 +209,14 @@ class MissionServer:
         (after the last one the mission is finished), MISSION_CURRENT. False for a seq that is not flyable."""
         try:
             seqs = [s.seq for s in self.plan()]
-            if seq not in seqs:
+            k = next((i for i in range(self.current_index, len(seqs)) if seqs[i] == seq), None)
+            if k is None:
                 self.counters["reached_rejected"] += 1
                 self._say(mavlink.MAV_SEVERITY_WARNING, f"mission: reached {seq} is not a mission step")
                 return False
-            later = [s for s in seqs if s > seq]
-            if later:
-                self.current_seq, self.finished = later[0], False
+            self.current_index = k + 1
+            if k + 1 < len(seqs):
+                self.current_seq, self.finished = seqs[k + 1], False
             else:
                 self.current_seq, self.finished = seq, True
             out = send if send is not None else self.broadcast
@@ -232,12 +236,14 @@ class MissionServer:
         and no change, for any other seq."""
         try:
             seq = int(seq)
-            if seq not in [s.seq for s in self.plan()]:
+            seqs = [s.seq for s in self.plan()]
+            if seq not in seqs:
                 self.counters["set_current_rejected"] += 1
                 what = "home, not flown" if 0 <= seq < len(self.items) else f"not in the {len(self.items)} items"
                 self._say(mavlink.MAV_SEVERITY_WARNING, f"mission: set current {seq} refused ({what})")
                 return False
             self.current_seq, self.finished = seq, False
+            self.current_index = seqs.index(seq)  # its first place in the plan
             out = send if send is not None else self.broadcast
             if out is not None:
                 out(self.mission_current_msg())
@@ -438,6 +444,7 @@ class MissionServer:
             return False
         self.items, self.generation = new, self.generation + 1
         self.current_seq, self.finished = max(first, 0), False
+        self.current_index = 0
         self._ack(send, src, mavlink.MAV_MISSION_ACCEPTED, mtype)
         self._changed(self.kind)
         return True
@@ -524,3 +531,4 @@ class MissionServer:
             self._say(mavlink.MAV_SEVERITY_WARNING, f"{self.kind}: recovered {len(items)} items from the backup")
         self.items, self.generation = items, gen
         self.current_seq, self.finished = self._first_flyable(), False
+        self.current_index = 0
