@@ -227,16 +227,26 @@ def _upload(c, items) -> int:
     raise AssertionError("no MISSION_ACK")
 
 
+def _lockstep_daemon(out: Path, sim_port: int, can_port: int, gcs_port: int) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "autopilot", "--sim-url", f"udpout:127.0.0.1:{sim_port}",
+                             "--can-port", str(can_port), "--gcs", f"udpout:127.0.0.1:{gcs_port}", "--out", str(out),
+                             "--params", str(out / "params.json"), "--mission-store", str(out / "mission.json"),
+                             "--quiet", "--idle-timeout", "2"], cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
+
+
+def _sitl(out: Path, sim_port: int, can_port: int, time_limit_s: float) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "sitl", "--sim-url", f"udpin:127.0.0.1:{sim_port}", "--can-port",
+                             str(can_port), "--out", str(out), "--quiet", "--time-limit", f"{time_limit_s:g}"],
+                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
 def test_uploaded_waypoints_are_flown_and_reported_then_homing(tmp_path):
     """A mission of two waypoints with depth (LOCAL_NED), homing and docking, uploaded before the simulator
     starts; in AUTO the vehicle reports each waypoint reached (MISSION_ITEM_REACHED, MISSION_CURRENT) and
     hands over to homing."""
     sim_port, can_port, gcs_port = free_udp_port(), free_can_port(), free_udp_port()
-    ap = subprocess.Popen([sys.executable, "-m", "autopilot", "--sim-url", f"udpout:127.0.0.1:{sim_port}",
-                           "--can-port", str(can_port), "--gcs", f"udpout:127.0.0.1:{gcs_port}", "--out",
-                           str(tmp_path), "--params", str(tmp_path / "params.json"), "--mission-store",
-                           str(tmp_path / "mission.json"), "--quiet", "--idle-timeout", "2"],
-                          cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    ap = _lockstep_daemon(tmp_path, sim_port, can_port, gcs_port)
     c = client(gcs_port)
     sitl = None
     try:
@@ -247,9 +257,7 @@ def test_uploaded_waypoints_are_flown_and_reported_then_homing(tmp_path):
         assert arm_accepted(c)
         c.mav.command_long_send(1, 1, 176, 0, 1, 3, 0, 0, 0, 0, 0)  # AUTO
         assert wait_ack(c, 176).result == 0
-        sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--sim-url", f"udpin:127.0.0.1:{sim_port}",
-                                 "--can-port", str(can_port), "--out", str(tmp_path), "--quiet", "--time-limit", "200"],
-                                cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        sitl = _sitl(tmp_path, sim_port, can_port, 200.0)
         reached, current, texts = [], [], []
         end = time.time() + 60
         while time.time() < end and (len(reached) < 2 or "mode HOMING" not in texts):
@@ -373,11 +381,7 @@ def test_a_mission_with_speed_jump_and_loiter_is_flown_paused_and_resumed(tmp_pa
     item by item (the repeat too); a HOLD in the middle pauses the mission on its current item and AUTO resumes
     it there."""
     sim_port, can_port, gcs_port = free_udp_port(), free_can_port(), free_udp_port()
-    ap = subprocess.Popen([sys.executable, "-m", "autopilot", "--sim-url", f"udpout:127.0.0.1:{sim_port}",
-                           "--can-port", str(can_port), "--gcs", f"udpout:127.0.0.1:{gcs_port}", "--out",
-                           str(tmp_path), "--params", str(tmp_path / "params.json"), "--mission-store",
-                           str(tmp_path / "mission.json"), "--quiet", "--idle-timeout", "2"],
-                          cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    ap = _lockstep_daemon(tmp_path, sim_port, can_port, gcs_port)
     c = client(gcs_port)
     sitl = None
     items = [(2, 178, 0, 0, 0.0, 0.0, 1.0, 0.0), (1, 16, 400_000, -100_000, 8.0, 0.0, 0.0, 0.0),
@@ -398,9 +402,7 @@ def test_a_mission_with_speed_jump_and_loiter_is_flown_paused_and_resumed(tmp_pa
         assert arm_accepted(c)
         c.mav.command_long_send(1, 1, 176, 0, 1, 3, 0, 0, 0, 0, 0)  # AUTO
         assert wait_ack(c, 176).result == 0
-        sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--sim-url", f"udpin:127.0.0.1:{sim_port}",
-                                 "--can-port", str(can_port), "--out", str(tmp_path), "--quiet", "--time-limit", "900"],
-                                cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        sitl = _sitl(tmp_path, sim_port, can_port, 900.0)
         paused = resumed = None
         end = time.time() + 120
         while time.time() < end:
@@ -437,9 +439,9 @@ def test_a_mission_with_speed_jump_and_loiter_is_flown_paused_and_resumed(tmp_pa
     tr = z["truth"]
     rpm, n, e = tr[:, cols.index("x16")], tr[:, cols.index("x6")], tr[:, cols.index("x7")]
     t = tr[:, 0]
-    auto = (t > 30.0) & (t < 100.0)
-    assert np.median(rpm[auto]) == pytest.approx(1.0 / (0.012 * 2 * np.pi / 60.0), abs=15.0)  # 1 m/s: 796 rpm
     d = np.hypot(n - 60.0, e + 60.0)
-    t_arrive = t[np.argmax(d <= 5.5)]  # the loiter point reached (LOS_ACCEPT_R): its 60 s start
+    t_arrive = t[np.argmax(d <= 5.5)]  # the loiter point reached (LOS_ACCEPT_R): its 240 s start
+    loitering = (t > t_arrive + 10.0) & (t < t_arrive + 230.0)  # AUTO for certain (the pause came before)
+    assert np.median(rpm[loitering]) == pytest.approx(1.0 / (0.012 * 2 * np.pi / 60.0), abs=15.0)  # 1 m/s
     ring = d[(t > t_arrive + 150.0) & (t < t_arrive + 240.0)]  # settled on the circle, before the loiter ends
     assert len(ring) > 100 and 32.0 < ring.min() and ring.max() < 48.0, (ring.min(), ring.max())  # 40 m

@@ -65,6 +65,7 @@ READ_ONLY = frozenset({
     109,  # RADIO_STATUS
     111,  # TIMESYNC
     117, 119, 122,  # LOG_REQUEST_LIST, LOG_REQUEST_DATA, LOG_REQUEST_END (reading the logs; LOG_ERASE is signed)
+    110,  # FILE_TRANSFER_PROTOCOL: the server is read-only (autopilot.gcs.ftp refuses every write)
 })
 
 
