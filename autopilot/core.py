@@ -14,7 +14,7 @@ from autopilot.inputs import Attitude, Snapshot
 from autopilot.mission import DockEstimate as MissionDock
 from autopilot.mission import Mission, MissionSettings, Phase
 from autopilot.nav.dock_estimator import DockEstimator, DockParams, usbl_relative
-from autopilot.nav.ekf import EkfParams, LblEkf, body_to_ned, water_speed_from_rpm
+from autopilot.nav.ekf import EkfParams, LblEkf, body_to_ned, rpm_for_water_speed, water_speed_from_rpm
 from autopilot.nav.motion_filter import MotionFilter, MotionFilterParams
 from autopilot.pilot import PilotInput, PilotMap, pilot_command
 from autopilot.sequencer import Sequencer
@@ -348,8 +348,8 @@ class Autopilot:
         elif self.mode is Mode.AUTO and (wpc := self.sequencer.step(t, pos, self.mission.phase)) is not None:
             psi_d, depth_d = wpc.psi_d_rad, wpc.depth_d_m  # an uploaded mission's waypoint (or loiter)
             if wpc.speed_m_s is not None:  # after a DO_CHANGE_SPEED: the straight-run map u = k n
-                per = 60.0 / (2.0 * math.pi * self.vehicle.prop_advance_k_m)
-                rpm = min(self.vehicle.prop_max_rpm, wpc.speed_m_s * per)
+                rpm = min(self.vehicle.prop_max_rpm,
+                          rpm_for_water_speed(wpc.speed_m_s, self.vehicle.prop_advance_k_m))
         elif self.mode is Mode.AUTO and self.sequencer.finished:  # the uploaded mission ended without docking
             events.append("mission complete")
             events.append(self.set_mode(Mode.HOLD))

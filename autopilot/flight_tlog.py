@@ -15,10 +15,12 @@ from typing import Any
 
 from autopilot.flight_log import SAMPLE_COLUMNS, FlightLog
 from autopilot.gcs.mission_items import ned_to_geodetic
+from autopilot.gcs.telemetry import (
+    FIN_PWM_US,  # SERVO_OUTPUT_RAW scaled as the live telemetry scales it
+)
 from configs.modes import MODE_NUMBERS_BY_NAME
 
 _STAMP = struct.Struct(">Q")
-FIN_PWM_US = 500.0  # as autopilot.gcs.telemetry's SERVO_OUTPUT_RAW
 
 
 def _pwm(x: float, limit: float) -> int:

@@ -31,7 +31,7 @@ from autopilot.gcs.mission_items import (
     GLOBAL_FRAMES,
     MissionItem,
     MissionLimits,
-    geodetic_to_ned,
+    item_position,
     ned_to_geodetic,
 )
 from configs.geofence import chart_rows, local_xy
@@ -49,9 +49,9 @@ MAX_VERTICES = 100
 
 
 def _ne(item: MissionItem, limits: MissionLimits) -> tuple[float, float]:
-    if item.frame == FRAME_LOCAL_NED:
-        return item.x * 1e-4, item.y * 1e-4
-    return geodetic_to_ned(item.x * 1e-7, item.y * 1e-7, limits.origin_lat_deg, limits.origin_lon_deg)
+    """(north, east) of a fence item, read as a mission item's position is."""
+    n, e, _depth = item_position(item, limits)
+    return n, e
 
 
 def validate_fence_item(item: MissionItem, limits: MissionLimits) -> tuple[int, str]:

@@ -125,6 +125,11 @@ def water_speed_from_rpm(rpm: float, advance_k_m: float) -> float:
     return float(advance_k_m) * float(rpm) * _TWO_PI / 60.0
 
 
+def rpm_for_water_speed(speed_m_s: float, advance_k_m: float) -> float:
+    """Inverse of water_speed_from_rpm: the propeller speed (rpm) of a straight-run speed."""
+    return float(speed_m_s) / float(advance_k_m) * 60.0 / _TWO_PI
+
+
 def body_to_ned(v_body: Sequence[float], roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
     """Rotate a body-frame vector (x forward, y starboard, z down) into NED with the ZYX Euler angles: use it
     to turn the DVL's body velocity over ground into the NED ground velocity that `update_dvl` takes."""
