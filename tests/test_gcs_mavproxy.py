@@ -122,7 +122,7 @@ def session(tmp_path_factory):
     try:
         time.sleep(6)
         say("param fetch", 5)
-        say("mode ALT_HOLD", 1.5)
+        say("mode ALT_HOLD", 2.5)  # 1 Hz heartbeats: the 2 s window after the switch holds at least one
         say("arm throttle", 1.5)
         say("mode AUTO", 3)
         say("param set MIS_CRUISE_DEPTH 12", 4)
