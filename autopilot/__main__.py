@@ -13,12 +13,13 @@ from configs.docking import DEFAULT_DOCKING, load_docking
 from configs.homing import DEFAULT_HOMING, load_homing
 from configs.los import DEFAULT_LOS, load_los
 from configs.modes import MODES
+from configs.param_metadata import Loader
 from configs.scenario import load_chart_obstacles
 from configs.schema import ConfigError, read_toml
 from configs.vehicle import load_vehicle
 
-LOADERS = {"autopilot": load_autopilot, "control": load_control, "los": load_los, "docking": load_docking,
-           "homing": load_homing}
+LOADERS: dict[str, Loader] = {"autopilot": load_autopilot, "control": load_control, "los": load_los,
+                              "docking": load_docking, "homing": load_homing}
 
 
 def default_state_dir() -> Path:
@@ -32,7 +33,7 @@ def default_state_dir() -> Path:
 
 def mission_settings(objects: dict):
     """The mission's settings from the parsed autopilot, homing, docking and LoS configs."""
-    from autopilot.mission import MissionSettings
+    from autopilot.homing_docking import MissionSettings
     from guidance.homing import PotentialParams
     from guidance.los import LosParams
     from guidance.vector_field import WeightSchedule
@@ -180,7 +181,7 @@ def make_gcs(args: argparse.Namespace, cfg, ap, rate_hz: float, log):
         validate_fence,
         validate_fence_item,
     )
-    from autopilot.gcs.missions import MissionServer
+    from autopilot.gcs.mission_protocol import MissionServer
     from autopilot.gcs.server import GcsServer
     from autopilot.gcs.telemetry import Origin
     from drivers.gcs_link import GcsLink, load_signing_key

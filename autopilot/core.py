@@ -7,25 +7,25 @@ import math
 import time
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import NamedTuple
 
 import numpy as np
 
+from autopilot.homing_docking import DockEstimate as MissionDock
+from autopilot.homing_docking import Mission, MissionSettings, Phase
 from autopilot.inputs import Attitude, Snapshot
-from autopilot.mission import DockEstimate as MissionDock
-from autopilot.mission import Mission, MissionSettings, Phase
 from autopilot.nav.dock_estimator import DockEstimator, DockParams, usbl_relative
 from autopilot.nav.ekf import EkfParams, LblEkf, body_to_ned, rpm_for_water_speed, water_speed_from_rpm
 from autopilot.nav.motion_filter import MotionFilter, MotionFilterParams
 from autopilot.pilot import PilotInput, PilotMap, pilot_command
-from autopilot.sequencer import Sequencer
-from autopilot.steering import Steering
+from autopilot.steering import Steering, SteeringOutput
 from autopilot.supervision import STEERLESS, Failsafes, FinSupervisor, SensorSupervisor
+from autopilot.uploaded_mission import Sequencer
 from configs.autopilot import AutopilotConfig
 from configs.control import ControlConfig
 from configs.vehicle import VehicleConfig
 from guidance.fence import Fence, breach
 from guidance.goto import GotoSettings, goto, rpm_for_speed, speed_profile
-
 
 _USBL_MAX_AGE_S = 2.5  # a terminal-homing fix older than this is not used for terminal guidance
 
@@ -54,6 +54,25 @@ def _actions(f) -> dict[str, str]:
     """Failsafe name -> configured action (configs.autopilot.FailsafeConfig)."""
     return {"nav": f.action_nav, "fin": f.action_fin, "depth": f.action_depth, "depth_sensor": f.action_depth,
             "propulsion": f.action_prop}
+
+
+Command = tuple[float, float, float, float, float]  # rudder, stern plane, bow planes (rad), propeller (rpm)
+
+
+class _Nav(NamedTuple):
+    """A tick's navigation: the speed through the water, the step, and the filter's failsafe inputs."""
+
+    u_w: float
+    dt: float
+    ok: bool
+    since_range_s: float
+    sigma_m: float
+
+
+class _Setpoints(NamedTuple):
+    psi_d: float
+    depth_d: float
+    rpm: float
 
 
 class Autopilot:
@@ -101,9 +120,9 @@ class Autopilot:
         self.t_prev: float | None = None
         # the latest inputs and outputs, for the ground station's telemetry (read-only outside the tick)
         self.last_t: float | None = None
-        self.last_att = None
+        self.last_att: Attitude | None = None
         self.last_depth_m: float | None = None
-        self.last_steering = None  # SteeringOutput of the last controlled tick
+        self.last_steering: SteeringOutput | None = None  # of the last controlled tick
         self.last_psi_d_rad = math.nan
         self.last_depth_d_m = math.nan
         # surge model for the speed through the water: (m - X_udot) u_dot = r2 cd0 (|k n| k n - |u| u)
@@ -162,7 +181,7 @@ class Autopilot:
         failsafe), dead reckoning from the DVL's vertical velocity over ground (the current has no vertical
         part) since its reading last changed. The vertical velocity of the latest valid DVL sample is held
         between samples."""
-        if snap.pressure_new and self.sensors.on_pressure(snap.pressure_hpa):
+        if snap.pressure_new and snap.pressure_hpa is not None and self.sensors.on_pressure(snap.pressure_hpa):
             self._dz_since_change = 0.0  # a reading that moved: the sensor is alive
         if self.t_prev is not None and self.last_dvl_body is not None:  # t_prev: this call's previous tick
             w_down = float(body_to_ned(self.last_dvl_body, att.roll_rad, att.pitch_rad, att.yaw_rad)[2])
@@ -248,16 +267,45 @@ class Autopilot:
 
     # -- one tick ------------------------------------------------------------------------------------------------
     def tick(self, t: float, snap: Snapshot) -> TickOutput:
+        """One tick in the house plan's order: navigation, failsafes and mode, guidance, control."""
         clock = time.perf_counter_ns
         c0 = clock()
         self.stage_ns = [0, 0, 0]
         events: list[str] = []
         if self.started_s is None:
             self.started_s = t
+        sensed = self._sense(t, snap)
+        if sensed is None:  # no AHRS or depth yet: nothing can be steered
+            return self._out(self._neutral(), events)
+        att, depth = sensed
+        nav = self._navigate(t, snap, att, depth)
+        if nav is None:  # no speed through the water yet
+            return self._out(self._neutral() if not self.armed else self.last_command, events)
+        c1 = clock()
+        self.stage_ns[0] = c1 - c0
+        early = self._supervise(t, nav, depth, events)
+        if early is not None:
+            return self._out(early, events)
+        guided = self._guidance(t, snap, att, depth, nav, events)
+        if not isinstance(guided, _Setpoints):  # a command without the control laws (neutral, stop, drift)
+            return self._out(guided, events)
+        c2 = clock()
+        self.stage_ns[1] = c2 - c1
+        cmd = self._control(t, snap, att, depth, nav.u_w, guided)
+        self.stage_ns[2] = clock() - c2
+        o = self._out(cmd, events)
+        o.psi_d_rad, o.depth_d_m = guided.psi_d, guided.depth_d
+        pos = self.ekf.position if nav.ok else None
+        o.nav_ne = tuple(pos) if pos is not None else o.nav_ne
+        return o
+
+    def _sense(self, t: float, snap: Snapshot) -> tuple[Attitude, float] | None:
+        """The tick's attitude and depth (None until both are known), the position fixes queued for the filter."""
         if snap.position_fixes:
             self.pending_fixes.extend(snap.position_fixes)
         att = snap.attitude
-        depth = None if snap.pressure_hpa is None else (snap.pressure_hpa - self.cfg.surface_pressure_hpa) / self._hpa_per_m
+        depth = (None if snap.pressure_hpa is None
+                 else (snap.pressure_hpa - self.cfg.surface_pressure_hpa) / self._hpa_per_m)
         self.last_t = t
         if att is not None:
             self.last_att = att
@@ -265,11 +313,14 @@ class Autopilot:
             depth = self._depth_estimate(t, depth, snap, att)
         if depth is not None:
             self.last_depth_m = depth
-        if att is None or depth is None:  # no AHRS or depth yet: nothing can be steered
-            return self._out(self._neutral(), events)
+        if att is None or depth is None:
+            return None
+        return att, depth
 
-        # navigation: the speed through the water from the propeller map through the surge dynamics (the DVL
-        # measures over ground and goes to the filter as its own measurement, which separates the current)
+    def _navigate(self, t: float, snap: Snapshot, att: Attitude, depth: float) -> _Nav | None:
+        """Navigation: the speed through the water from the propeller map through the surge dynamics (the DVL
+        measures over ground and goes to the filter as its own measurement, which separates the current), the
+        filter's prediction and updates, the dock estimate. None while there is no speed yet."""
         dt = 0.0 if self.t_prev is None else max(0.0, t - self.t_prev)
         self.t_prev = t
         u_map = water_speed_from_rpm(self.last_command[4], self.vehicle.prop_advance_k_m)
@@ -277,7 +328,7 @@ class Autopilot:
             self.last_dvl_body = np.array(snap.dvl_body)
         if self.u_water is None:  # start from the first speed log sample (the vehicle may already be moving)
             if self.last_dvl_body is None:
-                return self._out(self._neutral() if not self.armed else self.last_command, events)
+                return None
             self.u_water = float(self.last_dvl_body[0])
         else:  # (m - X_udot) u_dot = r2 cd0 (|k n| k n - |u| u)
             u = self.u_water
@@ -289,61 +340,70 @@ class Autopilot:
         for ft, fn, fe, fs in self.pending_fixes:  # a prior: initialises the filter (or is gated against it)
             self.ekf.update_position((fn, fe), ((fs * fs, 0.0), (0.0, fs * fs)), time_s=ft)
         self.pending_fixes.clear()
-        for r in snap.ranges:
-            self.ekf.update_range(r.range_m, r.sigma_m, r.beacon_ned, depth, r.ping_time_s, r.rx_time_s,
-                                  beacon_id=r.beacon_id)
+        for rg in snap.ranges:
+            self.ekf.update_range(rg.range_m, rg.sigma_m, rg.beacon_ned, depth, rg.ping_time_s, rg.rx_time_s,
+                                  beacon_id=rg.beacon_id)
+        self._update_dock(snap)
+        nav_ok, since_range_s, nav_sigma_m = self.ekf.failsafe_inputs(t)
+        return _Nav(u_w, dt, nav_ok, since_range_s, nav_sigma_m)
+
+    def _update_dock(self, snap: Snapshot) -> None:
+        """The dock estimate from the dock's reports and the terminal-homing (USBL) fixes; a fix also updates
+        the vehicle's own position once the filter runs."""
         for rep in snap.dock_reports:
             self.dock.update_report(rep.time_s, rep.position_ned, rep.heading_rad,
                                     position_sigma_m=rep.position_sigma_m, heading_sigma_rad=rep.heading_sigma_rad,
                                     nodes=dict(rep.nodes), docking_node_id=rep.docking_node_id)
-        for u in snap.usbl:
-            if u.sigma_dock_heading_rad > 0.0:  # the dock's compass with the fix
-                self.dock.update_heading(u.time_s, u.dock_heading_rad, u.sigma_dock_heading_rad)
-            fix = self.dock.vehicle_from_usbl(u.time_s, u.range_m, u.bearing_rad, u.elevation_rad, u.sigma_range_m,
-                                              u.sigma_bearing_rad, u.sigma_elevation_rad)
+        for us in snap.usbl:
+            if us.sigma_dock_heading_rad > 0.0:  # the dock's compass with the fix
+                self.dock.update_heading(us.time_s, us.dock_heading_rad, us.sigma_dock_heading_rad)
+            fix = self.dock.vehicle_from_usbl(us.time_s, us.range_m, us.bearing_rad, us.elevation_rad,
+                                              us.sigma_range_m, us.sigma_bearing_rad, us.sigma_elevation_rad)
             if fix is not None:
                 self.usbl_rel = (fix.time_s, fix.relative_ned[:2].copy())
                 if self.ekf.initialised:
                     self.ekf.update_position(fix.position_ned[:2], fix.covariance[:2, :2])
-        nav_ok, since_range_s, nav_sigma_m = self.ekf.failsafe_inputs(t)
-        c1 = clock()
-        self.stage_ns[0] = c1 - c0
 
-        # failsafes and mode
-        fin_fault = self.fins.check(t, self.started_s) if self.armed else None
+    def _supervise(self, t: float, nav: _Nav, depth: float, events: list[str]) -> Command | None:
+        """Failsafes, the fence and the modes without guidance: the command when the tick ends here (disarmed:
+        neutral; MANUAL: the pilot's sticks, neutral without them), else None."""
+        started = self.started_s if self.started_s is not None else t  # set by tick before this
+        fin_fault = self.fins.check(t, started) if self.armed else None
         for name, action, reason in self.failsafes.evaluate(
-                nav_initialised=nav_ok, since_range_s=since_range_s, nav_sigma_m=nav_sigma_m, depth_m=depth,
+                nav_initialised=nav.ok, since_range_s=nav.since_range_s, nav_sigma_m=nav.sigma_m, depth_m=depth,
                 fin_fault=fin_fault, depth_fault=self.sensors.depth_fault, prop_fault=self.sensors.prop_fault):
             events.extend(self.failsafe_action(name, action, reason))
         if self.armed:
-            self._check_fence(t, self.ekf.position if nav_ok else None, events)
+            self._check_fence(t, self.ekf.position if nav.ok else None, events)
         if not self.armed:
-            return self._out(self._neutral(), events)
-        if self.mode is Mode.MANUAL:  # the pilot's sticks; none (or stale): neutral
-            return self._out(self._neutral() if self.pilot is None else pilot_command(self.pilot, self.pilot_map),
-                             events)
+            return self._neutral()
+        if self.mode is Mode.MANUAL:
+            return self._neutral() if self.pilot is None else pilot_command(self.pilot, self.pilot_map)
+        return None
 
-        # guidance
-        pos = self.ekf.position if nav_ok else None
-        ground = self.ekf.ground_velocity if nav_ok else np.array([u_w * math.cos(att.yaw_rad),
-                                                                   u_w * math.sin(att.yaw_rad)])
-        speed = float(np.hypot(*ground))
+    def _guidance(self, t: float, snap: Snapshot, att: Attitude, depth: float, nav: _Nav,
+                  events: list[str]) -> _Setpoints | Command:
+        """The mode's set-points (heading, depth, propeller speed), or the command itself for a mode that does
+        not steer this tick (at the surface, braking or drifting in GUIDED, a crash stop)."""
+        u_w = nav.u_w
+        pos = self.ekf.position if nav.ok else None
         rpm = self.cfg.mission.cruise_rpm
         self.steering.heading_ref_omega = self.steering.heading_ref_rate_max = None  # terminal homing sets them
         if self.mode is Mode.SURFACE:
             if any(n in self.failsafes.active for n in STEERLESS):  # cannot steer: stop, rise on buoyancy
-                return self._out(self._crash_stop(u_w, events), events)
+                return self._crash_stop(u_w, events)
             if self._surfaced(depth, events):  # at the surface: propeller stopped, fins neutral
-                return self._out(self._neutral(), events)
+                return self._neutral()
             psi_d, depth_d, rpm = self._hold(att.yaw_rad, 0.0)[0], 0.0, self.cfg.failsafe.surface_rpm
             if pos is not None:  # rising, it keeps clear of the chart as a vehicle waiting for the dock does
                 psi_d = self.mission.clear_course(pos, psi_d)
         elif self.mode is Mode.HOLD or pos is None:
-            psi_d, depth_d = self._hold(att.yaw_rad, depth if self.mode is Mode.HOLD else self.cfg.mission.cruise_depth_m)
+            hold_depth = depth if self.mode is Mode.HOLD else self.cfg.mission.cruise_depth_m
+            psi_d, depth_d = self._hold(att.yaw_rad, hold_depth)
         elif self.mode is Mode.GUIDED:
-            guided = self._guided(pos, att.yaw_rad, depth, u_w, dt, events)
+            guided = self._guided(pos, att.yaw_rad, depth, u_w, nav.dt, events)
             if not isinstance(guided, tuple):  # holding: braking (fins neutral), then a drift
-                return self._out(self._neutral() if guided is None else (0.0, 0.0, 0.0, 0.0, guided), events)
+                return self._neutral() if guided is None else (0.0, 0.0, 0.0, 0.0, guided)
             psi_d, depth_d, rpm = guided
         elif self.mode is Mode.AUTO and (wpc := self.sequencer.step(t, pos, self.mission.phase)) is not None:
             psi_d, depth_d = wpc.psi_d_rad, wpc.depth_d_m  # an uploaded mission's waypoint (or loiter)
@@ -356,44 +416,56 @@ class Autopilot:
             self.sequencer.finished = False
             psi_d, depth_d = self._hold(att.yaw_rad, depth)
         else:
-            dp = self.dock.pose(t)
-            mdock = v_rel = rel = None
-            if dp is not None:
-                if dp.nodes_ne is not None:  # the docking node last, as the weight sets expect
-                    mdock = MissionDock(dp.position_ned, dp.heading_rad, dp.nodes_ne, len(dp.nodes_ne) - 1,
-                                        dp.time_valid_s, dp.rate_ne, dp.heading_rate_rad_s)
-                v_rel = ground - np.array(dp.rate_ne)  # the vehicle's velocity relative to the dock
-                if self.usbl_rel is not None and t - self.usbl_rel[0] <= _USBL_MAX_AGE_S:
-                    # the latest terminal-homing fix, carried forward with the velocity relative to the dock
-                    rel = self.usbl_rel[1] + v_rel * (t - self.usbl_rel[0])
-            current = self.ekf.current if nav_ok else None
-            fixes = []  # this tick's terminal-homing fixes, relative to the dock, for the mission's filter
-            for u in snap.usbl:
-                fr = usbl_relative(u.range_m, u.bearing_rad, u.elevation_rad, u.sigma_range_m, u.sigma_bearing_rad,
-                                   u.sigma_elevation_rad)
-                if fr is not None:
-                    fixes.append((u.time_s, fr[0][:2], fr[1][:2, :2]))
-            out = self.mission.step(t, pos, att.yaw_rad, speed, mdock, rel, current_ne=current, water_speed_m_s=u_w,
-                                    nose_offset_m=0.5 * self.vehicle.length_m, usbl_fixes=fixes,
-                                    rel_velocity_ne=v_rel)
-            events.extend(out.events)
-            self.sequencer.step(t, pos, out.phase)  # marks an uploaded homing / docking item reached
-            psi_d, depth_d, rpm = out.psi_d_rad, out.depth_d_m, out.rpm
-            if out.terminal:  # terminal homing runs the heading loop faster
-                self.steering.heading_ref_omega = self.cfg.mission.terminal_heading_ref_omega_rad_s
-                self.steering.heading_ref_rate_max = self.cfg.mission.terminal_heading_ref_rate_max_rad_s
-            elif out.heading_rate_max_rad_s is not None:  # a phase that turns faster (homing: MissionConfig)
-                self.steering.heading_ref_rate_max = out.heading_rate_max_rad_s
-            if out.phase is Phase.FAILED:
-                events.append("mission failed -> SURFACE")
-                events.append(self.set_mode(Mode.SURFACE))
-            phase_mode = {Phase.HOMING: Mode.HOMING, Phase.DOCKING: Mode.DOCKING}.get(out.phase)
-            if phase_mode is not None and self.mode is not phase_mode and self.mode in (Mode.AUTO, Mode.HOMING,
-                                                                                          Mode.DOCKING):
-                self.mode = phase_mode
-        c2 = clock()
-        self.stage_ns[1] = c2 - c1
-        # control: velocities relative to the water for the design models
+            return self._homing_docking(t, snap, att, pos, nav, events)
+        return _Setpoints(psi_d, depth_d, rpm)
+
+    def _homing_docking(self, t: float, snap: Snapshot, att: Attitude, pos: np.ndarray, nav: _Nav,
+                        events: list[str]) -> _Setpoints:
+        """AUTO, HOMING and DOCKING: the homing-and-docking mission's step on the dock estimate and this tick's
+        terminal-homing fixes; its phase becomes the mode."""
+        u_w = nav.u_w
+        ground = self.ekf.ground_velocity if nav.ok else np.array([u_w * math.cos(att.yaw_rad),
+                                                                   u_w * math.sin(att.yaw_rad)])
+        speed = float(np.hypot(*ground))
+        dp = self.dock.pose(t)
+        mdock = v_rel = rel = None
+        if dp is not None:
+            if dp.nodes_ne is not None:  # the docking node last, as the weight sets expect
+                mdock = MissionDock(dp.position_ned, dp.heading_rad, dp.nodes_ne, len(dp.nodes_ne) - 1,
+                                    dp.time_valid_s, dp.rate_ne, dp.heading_rate_rad_s)
+            v_rel = ground - np.array(dp.rate_ne)  # the vehicle's velocity relative to the dock
+            if self.usbl_rel is not None and t - self.usbl_rel[0] <= _USBL_MAX_AGE_S:
+                # the latest terminal-homing fix, carried forward with the velocity relative to the dock
+                rel = self.usbl_rel[1] + v_rel * (t - self.usbl_rel[0])
+        current = self.ekf.current if nav.ok else None
+        fixes = []  # this tick's terminal-homing fixes, relative to the dock, for the mission's filter
+        for us in snap.usbl:
+            fr = usbl_relative(us.range_m, us.bearing_rad, us.elevation_rad, us.sigma_range_m,
+                               us.sigma_bearing_rad, us.sigma_elevation_rad)
+            if fr is not None:
+                fixes.append((us.time_s, fr[0][:2], fr[1][:2, :2]))
+        out = self.mission.step(t, pos, att.yaw_rad, speed, mdock, rel, current_ne=current, water_speed_m_s=u_w,
+                                nose_offset_m=0.5 * self.vehicle.length_m, usbl_fixes=fixes,
+                                rel_velocity_ne=v_rel)
+        events.extend(out.events)
+        self.sequencer.step(t, pos, out.phase)  # marks an uploaded homing / docking item reached
+        if out.terminal:  # terminal homing runs the heading loop faster
+            self.steering.heading_ref_omega = self.cfg.mission.terminal_heading_ref_omega_rad_s
+            self.steering.heading_ref_rate_max = self.cfg.mission.terminal_heading_ref_rate_max_rad_s
+        elif out.heading_rate_max_rad_s is not None:  # a phase that turns faster (homing: MissionConfig)
+            self.steering.heading_ref_rate_max = out.heading_rate_max_rad_s
+        if out.phase is Phase.FAILED:
+            events.append("mission failed -> SURFACE")
+            events.append(self.set_mode(Mode.SURFACE))
+        phase_mode = {Phase.HOMING: Mode.HOMING, Phase.DOCKING: Mode.DOCKING}.get(out.phase)
+        if phase_mode is not None and self.mode is not phase_mode and self.mode in (Mode.AUTO, Mode.HOMING,
+                                                                                      Mode.DOCKING):
+            self.mode = phase_mode
+        return _Setpoints(out.psi_d_rad, out.depth_d_m, out.rpm)
+
+    def _control(self, t: float, snap: Snapshot, att: Attitude, depth: float, u_w: float,
+                 sp: _Setpoints) -> Command:
+        """Control: the heading and depth laws on the velocities relative to the water (the design models')."""
         if self.last_dvl_body is not None:
             cu, cv = self._current_body_ne(att.yaw_rad)
             d0, d1, d2 = self.last_dvl_body.tolist()
@@ -407,16 +479,11 @@ class Autopilot:
         if self.motion is not None:
             est = self.motion.update(t, att.roll_rad, theta, psi, q, r, z, u_r, v_r, w_r)
             psi, theta, z, v_r, w_r, q, r = est
-        st = self.steering.step(t, psi_d, depth_d, psi=psi, r=r, theta=theta, q=q, depth=z, v_r=v_r, w_r=w_r,
-                                u_r=u_r)
-        cmd = (st.rudder_rad, st.stern_rad, 0.0, 0.0, rpm)
+        st = self.steering.step(t, sp.psi_d, sp.depth_d, psi=psi, r=r, theta=theta, q=q, depth=z, v_r=v_r,
+                                w_r=w_r, u_r=u_r)
         self.last_steering = st
-        self.last_psi_d_rad, self.last_depth_d_m = psi_d, depth_d
-        self.stage_ns[2] = clock() - c2
-        o = self._out(cmd, events)
-        o.psi_d_rad, o.depth_d_m = psi_d, depth_d
-        o.nav_ne = tuple(pos) if pos is not None else o.nav_ne
-        return o
+        self.last_psi_d_rad, self.last_depth_d_m = sp.psi_d, sp.depth_d
+        return (st.rudder_rad, st.stern_rad, 0.0, 0.0, sp.rpm)
 
     def _guided(self, pos: np.ndarray, psi: float, depth: float, u_w: float, dt: float,
                 events: list[str]) -> tuple[float, float, float] | float | None:
@@ -433,6 +500,7 @@ class Autopilot:
         g = self.cfg.guided
         settings = GotoSettings(g.gain_1_s, g.decel_m_s2, g.max_speed_m_s, g.min_speed_m_s, g.extend_m,
                                 g.extend_rad)
+        assert self.guided_target is not None  # set just above when it was not
         n, e, depth_d = self.guided_target
         dist = math.hypot(n - pos[0], e - pos[1])
         if not self._guided_arrived and dist <= g.accept_radius_m:
@@ -473,7 +541,7 @@ class Autopilot:
         return cy * cn + sy * ce, -sy * cn + cy * ce
 
     def _hold(self, psi: float, depth: float) -> tuple[float, float]:
-        if self.hold_psi is None:
+        if self.hold_psi is None or self.hold_depth is None:  # both or neither: they are set together
             self.hold_psi, self.hold_depth = psi, depth
         return self.hold_psi, self.hold_depth
 

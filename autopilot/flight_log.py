@@ -137,7 +137,8 @@ class FlightLog:
         pts = np.concatenate([p for _, p in self.paths]) if self.paths else np.zeros((0, 2))
         meta = dict(self.counters, record_errors=self.record_errors, dropped=self.dropped,
                     first_error=self.first_error, rate_hz=1.0 / self.period_s)
-        return {"samples": samples, "sample_columns": np.array(SAMPLE_COLUMNS), "modes": np.array(self.modes, dtype=str),
+        return {"samples": samples, "sample_columns": np.array(SAMPLE_COLUMNS),
+                "modes": np.array(self.modes, dtype=str),
                 "lbl": ranges, "lbl_columns": np.array(LBL_COLUMNS), "lbl_reasons": np.array(self.reasons, dtype=str),
                 "path_t": np.array([t for t, _ in self.paths], dtype=np.float64), "path_start": starts,
                 "path_ne": pts, "meta_json": np.array(json.dumps(meta, default=str))}
@@ -147,7 +148,7 @@ class FlightLog:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         buf = io.BytesIO()
-        np.savez_compressed(buf, **self.arrays())
+        np.savez_compressed(buf, **self.arrays())  # type: ignore[arg-type]  # numpy's stub: **kwds as allow_pickle
         tmp = path.with_name(path.name + ".tmp")
         tmp.write_bytes(buf.getvalue())
         os.replace(tmp, path)

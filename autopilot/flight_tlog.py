@@ -19,6 +19,7 @@ from autopilot.gcs.telemetry import (
     FIN_PWM_US,  # SERVO_OUTPUT_RAW scaled as the live telemetry scales it
 )
 from configs.modes import MODE_NUMBERS_BY_NAME
+from geometry.angles import wrap_2pi
 
 _STAMP = struct.Struct(">Q")
 
@@ -55,7 +56,7 @@ def write_tlog(log: FlightLog, path: Path | str, mav: Any, *, start_unix_s: floa
             put(t, mav.local_position_ned_encode(ms, float(n), float(e), _num(depth), 0.0, 0.0, 0.0))
             lat, lon = ned_to_geodetic(float(n), float(e), *origin)
             alt_mm = round(-_num(depth) * 1000.0)
-            hdg = round(math.degrees(psi % (2 * math.pi)) * 100.0) % 36000
+            hdg = round(math.degrees(wrap_2pi(psi)) * 100.0) % 36000
             put(t, mav.global_position_int_encode(ms, round(lat * 1e7), round(lon * 1e7), alt_mm, alt_mm,
                                                   0, 0, 0, hdg))
         psi_d, depth_d = row[col["psi_d_rad"]], row[col["depth_d_m"]]

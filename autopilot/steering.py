@@ -10,7 +10,7 @@ as tuples of floats; hs, ds, ref_h and ref_d are views of them (LawState, RefSta
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -64,20 +64,21 @@ class Steering:
     def __init__(self, vehicle: VehicleConfig, control: ControlConfig, law: str | None = None) -> None:
         self.control = control
         self.law_name = law or control.law
-        self.heading = make_law(self.law_name, Subsystem.HEADING, vehicle, control)
-        self.depth = make_law(self.law_name, Subsystem.DEPTH, vehicle, control)
+        # Any: the three laws share update() and initial_state(); only SDRE-HOSMC has the compiled step
+        self.heading: Any = cast(Any, make_law(self.law_name, Subsystem.HEADING, vehicle, control))
+        self.depth: Any = cast(Any, make_law(self.law_name, Subsystem.DEPTH, vehicle, control))
         # both laws have the compiled step (whose depth reference uses the law's min_speed): step()'s fast path
         self._compiled = bool(getattr(self.heading, "compiled", False) and getattr(self.depth, "compiled", False)
                               and self.depth.min_speed == control.min_speed_m_s)
-        self._hk = self.heading.kernel if self._compiled else None
-        self._dk = self.depth.kernel if self._compiled else None
-        self._hs: tuple = ()  # (t_s | None, nu, e_int, fin_rad) of a LawState
-        self._ds: tuple = ()
+        self._hk: Any = self.heading.kernel if self._compiled else None
+        self._dk: Any = self.depth.kernel if self._compiled else None
+        self._hs: tuple[Any, ...] = ()  # (t_s | None, nu, e_int, fin_rad) of a LawState
+        self._ds: tuple[Any, ...] = ()
         self.hs, self.ds = self.heading.initial_state(), self.depth.initial_state()
         # the heading model's sway in a turn, for heading_desired's v_d (the compiled step has the same)
         self._turn_sway = self.heading.model.turn_sway()
-        self._ref_h: tuple | None = None  # (y, y_dot, y_ddot, y_dddot) of a RefState
-        self._ref_d: tuple | None = None
+        self._ref_h: tuple[float, ...] | None = None  # (y, y_dot, y_ddot, y_dddot) of a RefState
+        self._ref_d: tuple[float, ...] | None = None
         self.t_prev: float | None = None
         # the heading reference model's natural frequency and rate limit when not None (a guidance phase that
         # needs a faster heading loop than the configured one: terminal homing), else control.heading's
@@ -88,11 +89,16 @@ class Steering:
         self.last_psi: float = float("nan")
         self.last_depth: float = float("nan")
 
+    @property
+    def kernel(self) -> str:
+        """"c" if step() runs the compiled SDRE-HOSMC step (autopilot.control._care.SdreKernel), else "python"."""
+        return "c" if self._compiled else "python"
+
     def step(self, t_s: float, psi_d: float, depth_d: float, *, psi: float, r: float, theta: float, q: float,
              depth: float, v_r: float, w_r: float, u_r: float) -> SteeringOutput:
         g = self.control
         rh, rd = self._ref_h, self._ref_d
-        if rh is None:
+        if rh is None or rd is None:  # both or neither: they are set together
             rh, rd = (psi, 0.0, 0.0, 0.0), (depth, 0.0, 0.0, 0.0)
         dt = 0.0 if self.t_prev is None else max(0.0, t_s - self.t_prev)
         self.t_prev = t_s

@@ -23,6 +23,7 @@ from pathlib import Path
 from benchmarks.common import write_json
 from harness.campaign import CAMPAIGN_DIR, campaign_jobs, load_campaign
 from harness.engine import run_campaign
+from harness.inproc import Job
 from harness.table import read_rows
 
 VOLATILE = ("wall_s", "worker")
@@ -38,10 +39,10 @@ def main(argv: list[str] | None = None) -> int:
     spec = load_campaign(args.campaign)
     jobs = [j._replace(time_limit_s=args.time_limit) for j in campaign_jobs(spec)]
     # the first N runs, taken round-robin over the families
-    by_family: dict[str, list] = {}
+    by_family: dict[str, list[Job]] = {}
     for j in jobs:
         by_family.setdefault(j.family, []).append(j)
-    picked = []
+    picked: list[Job] = []
     while len(picked) < args.runs and any(by_family.values()):
         for fam in list(by_family):
             if by_family[fam] and len(picked) < args.runs:

@@ -63,6 +63,7 @@ def measure_codec(n: int = 20000) -> dict:
     deg = (5.7, -11.4, 2.8, 17.2, 1200.0, 5)
     raw = pack(*deg)
     sig = dict(zip(codec.cmd_frame.order, unpack(raw)), checksum=raw[7])
+    frame = enc(cmd)
     fast = _best_us(lambda: dec(enc(cmd)), n)
     slow = _best_us(cantools_round_trip, max(n // 10, 100))
     fast_bare = _best_us(lambda: unpack(pack(*deg)), n)
@@ -75,7 +76,7 @@ def measure_codec(n: int = 20000) -> dict:
         "encode_decode_us_cantools": slow_bare,
         "pack_cantools_over_fast": slow_bare / fast_bare,
         "encode_us_fast": _best_us(lambda: enc(cmd), n),
-        "decode_us_fast": _best_us(lambda m=enc(cmd): dec(m), n),
+        "decode_us_fast": _best_us(lambda: dec(frame), n),
     }
 
 
@@ -83,6 +84,7 @@ def measure_loopback(frames: int = 2000, timeout_s: float = 0.5) -> dict:
     port = free_port()
     proc = subprocess.Popen([sys.executable, "-m", "drivers.can_loopback", "echo", "--port", str(port),
                              "--idle", "5"], cwd=ROOT, stdout=subprocess.PIPE, text=True)
+    assert proc.stdout is not None  # stdout=PIPE
     rtt: list[float] = []
     lost = 0
     try:
@@ -131,7 +133,8 @@ def main(argv: list[str] | None = None) -> int:
     r.update(measure_loopback(frames))
     print(f"FIN_CMD encode+decode   fast {r['codec_us_fast']:6.2f} us   cantools {r['codec_us_cantools']:6.1f} us"
           f"   cantools/fast {r['codec_cantools_over_fast']:5.1f}x   (dataclass -> can.Message -> dataclass)")
-    print(f"frame pack+unpack only  fast {r['pack_unpack_us_fast']:6.2f} us   cantools {r['encode_decode_us_cantools']:6.1f} us"
+    print(f"frame pack+unpack only  fast {r['pack_unpack_us_fast']:6.2f} us   "
+          f"cantools {r['encode_decode_us_cantools']:6.1f} us"
           f"   cantools/fast {r['pack_cantools_over_fast']:5.1f}x")
     print(f"encode {r['encode_us_fast']:.2f} us, decode {r['decode_us_fast']:.2f} us (fast path)")
     if r["loopback_rtt_us_median"] is not None:

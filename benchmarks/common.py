@@ -8,15 +8,30 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
+
+from configs.kernels import kernel_report
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def kernels() -> dict[str, str]:
+    """The compiled kernels of this tree and what became of them (configs.kernels): what this process, and the
+    processes a benchmark starts from the same tree, run."""
+    import autopilot.control.riccati  # noqa: F401 - importing them loads and checks the kernels
+    import sitl.vehicle.dynamics  # noqa: F401
+
+    return kernel_report()
+
+
 def write_json(path: Path, result: Any, *, allow_nan: bool = True) -> None:
-    """Write a benchmark's figures (numpy scalars become floats); the folder is created if needed."""
+    """Write a benchmark's figures (numpy scalars become floats), with the kernels that ran (`kernels`); the
+    folder is created if needed."""
+    if isinstance(result, dict) and "kernels" not in result:
+        result = {**result, "kernels": kernels()}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(result, indent=2, default=float, allow_nan=allow_nan))
 

@@ -16,19 +16,23 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 import scipy.signal
 
-from benchmarks.common import write_json
 from autopilot.control import make_law
 from autopilot.control.design_model import Subsystem
 from autopilot.control.reference import RefState, depth_desired, heading_desired, reference_step
+from benchmarks.common import write_json
 from configs.control import LAWS, ControlConfig, load_control
 from configs.schema import CONFIG_DIR, Table, read_toml
 from configs.vehicle import VehicleConfig, load_vehicle
 from sitl.vehicle.dynamics import Environment, SixDofModel
 from sitl.vehicle.kinematics import rotation_body_to_ned
+
+if TYPE_CHECKING:
+    from autopilot.control.sdre_hosmc import SdreHosmc
 
 SCENARIO = CONFIG_DIR / "benchmarks" / "controllers.toml"
 
@@ -194,7 +198,7 @@ def simulate_step(law_name: str, channel: Subsystem, sc: Scenario, vehicle: Vehi
             x = model.step(x, cmd, env, sc.sim_dt_s)
     solver = None
     if law_name == "sdre_hosmc":
-        law = heading if channel is Subsystem.HEADING else depth
+        law = cast("SdreHosmc", heading if channel is Subsystem.HEADING else depth)  # make_law("sdre_hosmc")
         solver = {"fast_solves": law.solver.fast_solves, "fallback_solves": law.solver.fallback_solves,
                   "kernel": law.solver.kernel}
     return Run(rec[:, 0], rec[:, 1], psi_d if channel is Subsystem.HEADING else z_d,
@@ -238,7 +242,8 @@ def plot(runs: dict, sc: Scenario, out: Path) -> list[str]:
     out.mkdir(parents=True, exist_ok=True)
     files = []
     fig, axes = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
-    for ax, ch, label in zip(axes, (Subsystem.HEADING, Subsystem.DEPTH), ("(a) heading: rudder", "(b) depth: stern plane")):
+    panels = ((Subsystem.HEADING, "(a) heading: rudder"), (Subsystem.DEPTH, "(b) depth: stern plane"))
+    for ax, (ch, label) in zip(axes, panels):
         for law in ("smc_sign", "smc_sat", "smc_tanh"):
             r = runs[ch][law]
             ax.plot(r.t, np.degrees(r.fin_cmd), lw=0.8, label=law)
@@ -323,7 +328,7 @@ def main(argv: list[str] | None = None) -> int:
           f"speedup {s['speedup']:.1f}  max_rel_err {s['max_rel_err']:.2e}  kernel {s['kernel']}")
     result["scenario"] = {"file": str(args.scenario), "control": control.path, "truth_seed": sc.seed,
                           "truth_spread": sc.spread}
-    if args.plots and all(l in laws for l in LAWS):
+    if args.plots and all(law in laws for law in LAWS):
         result["plots"] = plot(runs, sc, args.plots)
     if args.json:
         write_json(args.json, result, allow_nan=False)

@@ -16,8 +16,9 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -71,11 +72,14 @@ def summarise(results: Sequence[dict]) -> dict[str, Any]:
 
 def _row(name: str, f: dict) -> str:
     return (f"{name:<11} {f['docked']:>3}/{f['runs']:<3} {100 * f['success_rate']:5.1f} % "
-            f"[{100 * f['wilson_low']:5.1f}, {100 * f['wilson_high']:5.1f}]  first {100 * f['first_attempt_rate']:5.1f} %"
-            f"  contacts obst {f['obstacle_contacts']} plat {f['platform_contacts']} floor {f['floor_contacts']}  |lat| "
+            f"[{100 * f['wilson_low']:5.1f}, {100 * f['wilson_high']:5.1f}]  "
+            f"first {100 * f['first_attempt_rate']:5.1f} %"
+            f"  contacts obst {f['obstacle_contacts']} plat {f['platform_contacts']} "
+            f"floor {f['floor_contacts']}  |lat| "
             f"{f['lateral_err_m']['mean']:.2f}/{f['lateral_err_m']['p95']:.2f}/{f['lateral_err_m']['max']:.2f} m  "
             f"|hdg| {f['heading_err_deg']['mean']:.1f}/{f['heading_err_deg']['p95']:.1f}/"
-            f"{f['heading_err_deg']['max']:.1f} deg  attempts {f['attempts_mean']:.2f}  t {f['time_to_dock_s']['mean']:.0f}"
+            f"{f['heading_err_deg']['max']:.1f} deg  attempts {f['attempts_mean']:.2f}  "
+            f"t {f['time_to_dock_s']['mean']:.0f}"
             f" s  fin TV {f['fin_tv_deg_s']['rudder']:.1f}/{f['fin_tv_deg_s']['stern']:.1f} deg/s")
 
 

@@ -10,11 +10,12 @@ import numpy as np
 
 from autopilot.control import make_law
 from autopilot.control.design_model import Subsystem
-from autopilot.control.reference import RefState, depth_desired, heading_desired, reference_step, wrap_pi
+from autopilot.control.reference import RefState, depth_desired, heading_desired, reference_step
+from benchmarks.controllers import water_relative
 from configs.control import ControlConfig
 from configs.vehicle import VehicleConfig
+from geometry.angles import wrap_pi
 from guidance.los import LosParams, LosState, los_step
-from benchmarks.controllers import water_relative
 from sitl.vehicle.dynamics import Environment, SixDofModel
 
 

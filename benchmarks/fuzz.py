@@ -39,6 +39,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -158,7 +159,7 @@ class MavFuzzer:
         elif name == "MISSION_CLEAR_ALL" and v.get("mission_type", 0) in (0, 1, 2, 255):
             v["mission_type"] = 77
 
-    def _edge_cases(self):
+    def _edge_cases(self) -> Iterator[list[Any]]:
         """The protocol's edge cases, cycled (each a list of messages sent together)."""
         m = self.mav
         nan = math.nan

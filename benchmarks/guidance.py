@@ -17,6 +17,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 
@@ -28,7 +29,8 @@ from configs.homing import HomingConfig, load_homing
 from configs.los import load_los
 from configs.schema import CONFIG_DIR, ConfigError, Table, read_toml
 from configs.vehicle import load_vehicle
-from guidance.homing import Circle, HomingPlan, Polygon, PotentialParams, Workspace, navigation_function, plan_home
+from geometry.planar import Circle, Polygon
+from guidance.homing import HomingPlan, PotentialParams, Workspace, navigation_function, plan_home
 from guidance.los import LosParams
 from guidance.vector_field import (
     DockingPath,
@@ -89,11 +91,11 @@ def load_scene(path: Path | str = SCENE) -> Scene:
     boxed = hom.table("boxed")
     three, four = hom.table("three"), hom.table("four")
     scene = Scene(
-        workspace_m=tuple(hom.vector("workspace_m", 4)),
-        goal=tuple(hom.vector("goal_m", 2)),
-        starts=[tuple(p) for p in hom.rows("starts_m", 2)],
+        workspace_m=cast("tuple[float, float, float, float]", tuple(hom.vector("workspace_m", 4))),
+        goal=cast("tuple[float, float]", tuple(hom.vector("goal_m", 2))),
+        starts=[cast("tuple[float, float]", tuple(p)) for p in hom.rows("starts_m", 2)],
         obstacles={},
-        boxed_goal=tuple(boxed.vector("goal_m", 2)),
+        boxed_goal=cast("tuple[float, float]", tuple(boxed.vector("goal_m", 2))),
         boxed=_obstacles(boxed),
         nodes3=np.array(dock.rows("nodes3_m", 2)),
         nodes4=np.array(dock.rows("nodes4_m", 2)),
@@ -182,9 +184,10 @@ def vector_field_section(scene: Scene, cfg: DockingConfig, speed_m_s: float) -> 
     rng = np.random.default_rng(scene.replan_seed)
     base = paths[0]
     replan_ms = []
-    for k in range(scene.replan_calls):
+    for _ in range(scene.replan_calls):
         i = int(rng.integers(0, max(1, len(base.points) // 2)))
-        moved = transform_nodes(scene.nodes3, *rng.uniform(-scene.replan_drift_m, scene.replan_drift_m, 2),
+        moved = transform_nodes(scene.nodes3, *cast("tuple[float, float]",  # two draws: (dx, dy)
+                                                    rng.uniform(-scene.replan_drift_m, scene.replan_drift_m, 2)),
                                 rng.uniform(-scene.replan_yaw_rad, scene.replan_yaw_rad))
         t0 = time.perf_counter()
         generate_docking_path(base.points[i], base.headings[i], moved, sched, scene.dock_index,
@@ -342,7 +345,7 @@ def main(argv: list[str] | None = None) -> int:
     scene = load_scene(args.scene)
     vehicle, control = load_vehicle(), load_control()
     dcfg = load_docking()
-    los = LosParams(**load_los())
+    los = LosParams(**cast("dict[str, Any]", load_los()))  # load_los checks the names and types
     speed = vehicle.prop_advance_k_m * scene.rpm * 2 * math.pi / 60
     hom, hom_data = homing_section(scene, load_homing())
     print(f"homing   cases {hom['cases']} reached {hom['reached']}  min clearance {hom['min_clearance_m']:.2f} m "
@@ -357,7 +360,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"los      {name:9s} xte rms {m['xte_rms_m']:.2f} m  max {m['xte_max_m']:.2f} m  final dist "
               f"{m['final_dist_to_dock_m']:.2f} m  final heading err {m['final_heading_err_deg']:.2f} deg  "
               f"({m['flight_time_s']:.0f} s flown)")
-    result = {"homing": hom, "vector_field": vf, "los": los_out}
+    result: dict[str, Any] = {"homing": hom, "vector_field": vf, "los": los_out}
     if args.plots:
         result["plots"] = plot_all(scene, hom_data, vf_data, flights, args.plots)
     if args.json:

@@ -33,7 +33,8 @@ __all__ = ["Job", "Probe", "build_autopilot", "job_scenario", "main", "run_job",
 
 def _line(label: str, res: dict) -> str:
     e = res["entrance"]
-    return (f"{label:>6}  {'DOCKED' if res['docked'] else 'miss  '}  {res['reason']:<22} lateral {e['lateral_err_m']:+6.2f} m"
+    return (f"{label:>6}  {'DOCKED' if res['docked'] else 'miss  '}  {res['reason']:<22} "
+            f"lateral {e['lateral_err_m']:+6.2f} m"
             f"  vertical {e['vertical_err_m']:+5.2f} m  heading {e['heading_err_deg']:+6.1f} deg  speed "
             f"{e['speed_m_s']:4.2f} m/s  t {res['time_s']:6.1f} s  (wall {res['wall_s']:.0f} s)")
 

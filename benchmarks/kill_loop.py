@@ -19,6 +19,7 @@ import tempfile
 import time
 import types
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -32,11 +33,11 @@ def depth_of(k: int) -> float:
 def _stores(folder: Path):
     os.environ.setdefault("MAVLINK20", "1")
     from autopilot.__main__ import param_store
-    from autopilot.gcs.missions import MissionServer
+    from autopilot.gcs.mission_protocol import MissionServer
     from configs.autopilot import DEFAULT_AUTOPILOT
 
-    ps = param_store(types.SimpleNamespace(config=DEFAULT_AUTOPILOT, law=None, params=folder / "params.json",
-                                           no_state=False))
+    ps = param_store(cast(argparse.Namespace, types.SimpleNamespace(  # param_store only reads these attributes
+        config=DEFAULT_AUTOPILOT, law=None, params=folder / "params.json", no_state=False)))
     ms = MissionServer(folder / "mission.json", LAT0, LON0, 100.0, 10_000.0)
     return ps, ms
 

@@ -50,9 +50,10 @@ def run_pair(out: Path, *, time_limit_s: float | None = None, seed: int | None =
         "us_per_step": wall_s / res["steps"] * 1e6 if res["steps"] else None,
         "launch_wall_s": launch_wall,
         "sitl": {"rtf": res["rtf"], "late_commands": res["late_commands"],
-                 "mavlink_bad_packets": res["mavlink_bad_packets"], "fin_node": res["fin_node"]},
+                 "mavlink_bad_packets": res["mavlink_bad_packets"], "fin_node": res["fin_node"],
+                 "kernels": res["kernels"]},
         "autopilot": {"ticks": apj["ticks"], "timing": apj["timing"], "bad_fin_frames": apj["bad_fin_frames"],
-                      "final_mode": apj["final_mode"], "failsafes": apj["failsafes"]},
+                      "final_mode": apj["final_mode"], "failsafes": apj["failsafes"], "kernels": apj["kernels"]},
         "outcome": {"docked": res["docked"], "reason": res["reason"], "time_s": res["time_s"],
                     "entrance": res["entrance"], "truth_sha256": res["truth_sha256"], "seed": res["seed"]},
     }

@@ -28,7 +28,8 @@ from configs.vehicle import load_vehicle
 KEYS = ("fast_us_median", "scipy_us_median", "speedup", "max_rel_err", "kernel", "fallbacks", "calls")
 
 
-def depth_sequence(calls: int, augmented: bool = False, phase: float = 0.0) -> tuple[list[tuple], np.ndarray, np.ndarray]:
+def depth_sequence(calls: int, augmented: bool = False,
+                   phase: float = 0.0) -> tuple[list[tuple], np.ndarray, np.ndarray]:
     """(A(x_k), B(x_k)) along a state trajectory, and the Q, R of the depth law."""
     model = DesignModel(load_vehicle(), Subsystem.DEPTH)
     gains = load_control().depth

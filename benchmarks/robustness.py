@@ -58,7 +58,8 @@ def _law(vehicle: VehicleConfig, control: ControlConfig, sub: Subsystem) -> Sdre
     return law
 
 
-def augmented(vehicle: VehicleConfig, control: ControlConfig, sub: Subsystem, u: float) -> tuple[np.ndarray, np.ndarray]:
+def augmented(vehicle: VehicleConfig, control: ControlConfig, sub: Subsystem,
+              u: float) -> tuple[np.ndarray, np.ndarray]:
     """A_a, B_a of the law's own design model of `vehicle` at x = 0 and speed u (with the output integrator)."""
     law = _law(vehicle, control, sub)
     return law.augmented(np.zeros(law.model.n), u)

@@ -31,7 +31,9 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.common import write_json
-from configs.scenario import Scenario, dock_to_ned, load_scenario
+from configs.scenario import Scenario, load_scenario
+from geometry.angles import wrap_pi
+from geometry.frames import dock_to_ned
 
 COMPONENTS = ("dock", "lbl", "sensors", "current", "judge")
 WAYPOINTS = ((15.0, 100.0), (85.0, 200.0))  # between the start and the valley, >= 10 m clear of the obstacles
@@ -89,7 +91,7 @@ def trajectory(scenario: Scenario) -> list[np.ndarray]:
             on_true = pose.to_ned([x_d, 0.0, 0.0])
             bow = (1.0 - w) * on_mean + w * on_true
             bow[2] = depth
-            dh = (pose.heading_rad - h0 + math.pi) % (2.0 * math.pi) - math.pi
+            dh = wrap_pi(pose.heading_rad - h0)
             psi = h0 + w * dh
             if x_d > 1.0:
                 break
@@ -117,7 +119,7 @@ def trajectory(scenario: Scenario) -> list[np.ndarray]:
         x[0:3] = rot.T @ vel[i]
         x[3:6] = rates[i]  # Euler rates stand in for body rates (small angles)
         x[6:9] = pos_a[i]
-        x[9:12] = [roll[i], pitch[i], (heads_a[i] + math.pi) % (2.0 * math.pi) - math.pi]
+        x[9:12] = [roll[i], pitch[i], wrap_pi(heads_a[i])]
         out.append(x)
     return out
 
@@ -252,8 +254,9 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     r = measure(steps=args.steps, repeats=args.repeats)
     j = r["judge"]
+    judged = "undecided" if j is None else f"{j['reason']} at {j['time_s']:.2f} s"
     print(f"SITL environment step, {r['steps']} steps ({r['simulated_s']:.0f} s simulated, {r['lbl_pings']} LBL pings,"
-          f" judge: {'undecided' if j is None else j['reason'] + ' at %.2f s' % j['time_s']}), best of {r['repeats']}")
+          f" judge: {judged}), best of {r['repeats']}")
     print(f"{'component':10s} {'median us':>10s} {'mean us':>9s} {'p99 us':>9s} {'max us':>9s}")
     for name in (*COMPONENTS, "all"):
         s = r["components"][name]

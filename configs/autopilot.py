@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from configs.schema import CONFIG_DIR, ConfigError, Table, read_toml
 
@@ -165,7 +166,7 @@ def _gcs(t: Table) -> GcsConfig:
     return cfg
 
 
-def load_autopilot(path: Path | str = DEFAULT_AUTOPILOT, data: dict | None = None) -> AutopilotConfig:
+def load_autopilot(path: Path | str = DEFAULT_AUTOPILOT, data: dict[str, Any] | None = None) -> AutopilotConfig:
 
     path = Path(path)
     root = Table(read_toml(path) if data is None else data, path)

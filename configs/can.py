@@ -20,7 +20,7 @@ INTERFACES = ("auv_loopback", "socketcan", "virtual")
 _IFNAME = re.compile(r"^[A-Za-z0-9_.:-]{1,15}$")  # Linux IFNAMSIZ - 1
 
 
-class CanProfile(dict):
+class CanProfile(dict[str, Any]):
     """A plain dict of can.Bus keyword arguments that also remembers where it came from
     (``name``, ``path``, ``description``), so error messages can name the profile."""
 

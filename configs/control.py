@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from configs.schema import CONFIG_DIR, ConfigError, Table, read_toml
 
@@ -59,7 +60,7 @@ def _gains(t: Table, n: int, rate_key: str) -> SubsystemGains:
     return g
 
 
-def load_control(path: Path | str = DEFAULT_CONTROL, data: dict | None = None) -> ControlConfig:
+def load_control(path: Path | str = DEFAULT_CONTROL, data: dict[str, Any] | None = None) -> ControlConfig:
     """Read and validate the control file; problems raise ConfigError naming the key and the file."""
     path = Path(path)
     root = Table(read_toml(path) if data is None else data, path)

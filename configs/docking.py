@@ -48,7 +48,7 @@ def _weights(t: Table, name: str, n: int | None = None) -> tuple[float, ...]:
     return tuple(t.vector(name, n, WEIGHT_MIN, WEIGHT_MAX))
 
 
-def load_docking(path: Path | str = DEFAULT_DOCKING, data: dict | None = None) -> DockingConfig:
+def load_docking(path: Path | str = DEFAULT_DOCKING, data: dict[str, Any] | None = None) -> DockingConfig:
     """Read and validate a docking file; every problem raises ConfigError naming the key and the file."""
     path = Path(path)
     root = Table(read_toml(path) if data is None else data, path)

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from configs.schema import CONFIG_DIR, ConfigError, Table, read_toml
 
@@ -27,7 +28,7 @@ class HomingConfig:
                 "repulsive_weight": self.repulsive_weight}
 
 
-def load_homing(path: Path | str = DEFAULT_HOMING, data: dict | None = None) -> HomingConfig:
+def load_homing(path: Path | str = DEFAULT_HOMING, data: dict[str, Any] | None = None) -> HomingConfig:
     """Read and validate the homing file; problems raise ConfigError naming the key and the file."""
     path = Path(path)
     root = Table(read_toml(path) if data is None else data, path)

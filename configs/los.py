@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from configs.schema import CONFIG_DIR, Table, read_toml
 
@@ -10,7 +11,7 @@ DEFAULT_LOS = CONFIG_DIR / "los.toml"
 SWITCHING = ("circle", "along_track")
 
 
-def load_los(path: Path | str = DEFAULT_LOS, data: dict | None = None) -> dict[str, float | str]:
+def load_los(path: Path | str = DEFAULT_LOS, data: dict[str, Any] | None = None) -> dict[str, float | str]:
     """Read the LoS settings; a missing, misspelt or out-of-range entry raises ConfigError naming it."""
     path = Path(path)
     t = Table(read_toml(path) if data is None else data, path)

@@ -58,8 +58,11 @@ def comments(path: Path) -> dict[str, str]:
     return out
 
 
-def recorded_bounds(paths: dict[str, Path], loaders: dict[str, Callable[[Path, dict], Any]],
-                    docs: dict[str, dict]) -> dict[tuple[str, str], tuple[float, float]]:
+Loader = Callable[[Path, dict[str, Any]], Any]  # a config file's loader: (path, parsed document) -> config
+
+
+def recorded_bounds(paths: dict[str, Path], loaders: dict[str, Loader],
+                    docs: dict[str, dict[str, Any]]) -> dict[tuple[str, str], tuple[float, float]]:
     """(source, dotted key) -> (lo, hi) of every number and integer the loaders check."""
     seen: dict[tuple[str, str], tuple[float, float]] = {}
     by_path = {str(Path(paths[s])): s for s in SOURCES}
@@ -81,15 +84,15 @@ def _short(text: str, n: int = 80) -> str:
     return cut.rstrip(",;:(") + " ..."
 
 
-def _value(doc: dict, spec: ParamSpec) -> Any:
+def _value(doc: dict[str, Any], spec: ParamSpec) -> Any:
     node: Any = doc
     for part in spec.key.split("."):
         node = node[part]
     return node if spec.index is None else node[spec.index]
 
 
-def build(specs: tuple[ParamSpec, ...], paths: dict[str, Path], loaders: dict[str, Callable[[Path, dict], Any]],
-          docs: dict[str, dict]) -> list[dict[str, Any]]:
+def build(specs: tuple[ParamSpec, ...], paths: dict[str, Path], loaders: dict[str, Loader],
+          docs: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
     """The metadata of every parameter (module docstring), in the parameter table's order."""
     bounds = recorded_bounds(paths, loaders, docs)
     notes = {s: comments(paths[s]) for s in SOURCES}

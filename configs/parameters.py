@@ -8,6 +8,7 @@ a write is validated by re-reading the changed document with the file's own load
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from configs.autopilot import ACTIONS, SIGNING
 from configs.control import LAWS
@@ -149,8 +150,8 @@ class ParamSpec:
     choices: tuple[str, ...] = ()
 
 
-def _lookup(doc: dict, key: str):
-    node = doc
+def _lookup(doc: dict[str, Any], key: str) -> Any:
+    node: Any = doc
     for part in key.split("."):
         if not isinstance(node, dict) or part not in node:
             raise KeyError(key)
@@ -158,7 +159,7 @@ def _lookup(doc: dict, key: str):
     return node
 
 
-def build_specs(docs: dict[str, dict]) -> tuple[ParamSpec, ...]:
+def build_specs(docs: dict[str, dict[str, Any]]) -> tuple[ParamSpec, ...]:
     """The parameter list for these parsed documents (lists expand to their current length). A key the table
     names but the document lacks raises KeyError: the table and the config files must agree."""
     specs: list[ParamSpec] = []

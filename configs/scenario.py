@@ -10,10 +10,8 @@ Random streams: `component_rng(seed, name)` (and `Scenario.rng(name)`) give each
 numpy Generator from the scenario seed, keyed by the component's name (SeedSequence with a spawn key from the
 name), so adding a component or drawing more numbers in one never changes another's stream.
 
-The obstacle dataclasses carry their own exact 2-D distance helpers (point and segment), used here to check
-the scenario and by the simulator's docking judge (sitl may import configs, not guidance). They mirror the
-attribute names of guidance.homing.Circle / Polygon (`center`, `radius_m`, `vertices`), so converting is
-`Circle(o.center, o.radius_m)` / `Polygon(o.vertices)`.
+The obstacles are the shared `geometry.planar.Circle` / `Polygon`, the ones the homing planner, the fence
+and the simulator's judge measure distances to; the dock frame is `geometry.frames`.
 """
 from __future__ import annotations
 
@@ -21,12 +19,14 @@ import math
 import zlib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Union
+from typing import Any
 
 import numpy as np
 
 from configs.schema import CONFIG_DIR, ConfigError, Table, read_toml_extending
 from configs.vehicle import VehicleConfig, load_vehicle
+from geometry.frames import dock_to_ned, ned_to_dock
+from geometry.planar import Circle, Obstacle, Polygon, polygon_problem
 
 DEFAULT_SCENARIO = CONFIG_DIR / "scenarios" / "dock.toml"
 DEFAULT_VEHICLE_FILE = "vehicles/nps_auv.toml"
@@ -36,8 +36,8 @@ __all__ = [
     "RunConfig",
     "VehicleStart",
     "CurrentConfig",
-    "CircleObstacle",
-    "PolygonObstacle",
+    "Circle",
+    "Polygon",
     "Obstacle",
     "BeaconConfig",
     "LblConfig",
@@ -53,8 +53,6 @@ __all__ = [
     "PlantConfig",
     "Scenario",
     "component_rng",
-    "dock_to_ned",
-    "ned_to_dock",
     "load_scenario",
 ]
 
@@ -64,113 +62,6 @@ def component_rng(seed: int, name: str) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(zlib.crc32(name.encode()),)))
 
 
-def _rot(heading_rad: float) -> np.ndarray:
-    c, s = math.cos(heading_rad), math.sin(heading_rad)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def dock_to_ned(points_dock: Any, origin_ned: Any, heading_rad: float) -> np.ndarray:
-    """Dock-frame points (..., 3) to NED: rotate by the axis heading (the dock stays level), add the origin."""
-    p = np.asarray(points_dock, dtype=float)
-    return p @ _rot(heading_rad).T + np.asarray(origin_ned, dtype=float)
-
-
-def ned_to_dock(points_ned: Any, origin_ned: Any, heading_rad: float) -> np.ndarray:
-    """NED points (..., 3) to the dock frame (inverse of dock_to_ned)."""
-    p = np.asarray(points_ned, dtype=float) - np.asarray(origin_ned, dtype=float)
-    return p @ _rot(heading_rad)
-
-
-# ------------------------------------------------------------------------------------------------ obstacles
-
-
-def _point_segment_distance(p: Any, a: Any, b: Any) -> float:
-    """Distance from point p to segment ab (2-D, plain floats: called in the simulator's step)."""
-    px, py, ax, ay, bx, by = float(p[0]), float(p[1]), float(a[0]), float(a[1]), float(b[0]), float(b[1])
-    abx, aby = bx - ax, by - ay
-    den = abx * abx + aby * aby
-    t = 0.0 if den <= 0.0 else min(1.0, max(0.0, ((px - ax) * abx + (py - ay) * aby) / den))
-    return math.hypot(px - ax - t * abx, py - ay - t * aby)
-
-
-def _cross(o: Any, a: Any, b: Any) -> float:
-    ox, oy = float(o[0]), float(o[1])
-    return (float(a[0]) - ox) * (float(b[1]) - oy) - (float(a[1]) - oy) * (float(b[0]) - ox)
-
-
-def _segments_cross(a: Any, b: Any, c: Any, d: Any) -> bool:
-    """Proper crossing of segments ab and cd (touching is caught by the distance test)."""
-    d1, d2 = _cross(c, d, a), _cross(c, d, b)
-    d3, d4 = _cross(a, b, c), _cross(a, b, d)
-    return d1 * d2 < 0.0 and d3 * d4 < 0.0
-
-
-def _segment_segment_distance(a: Any, b: Any, c: Any, d: Any) -> float:
-    if _segments_cross(a, b, c, d):
-        return 0.0
-    return min(
-        _point_segment_distance(a, c, d),
-        _point_segment_distance(b, c, d),
-        _point_segment_distance(c, a, b),
-        _point_segment_distance(d, a, b),
-    )
-
-
-@dataclass(frozen=True)
-class CircleObstacle:
-    """A vertical circular column: center (north, east) m, radius m."""
-
-    center: tuple[float, float]
-    radius_m: float
-
-    def distance(self, p: Any) -> float:
-        """Horizontal distance from point (north, east[, down]) to the obstacle; 0 inside."""
-        return max(0.0, math.hypot(float(p[0]) - self.center[0], float(p[1]) - self.center[1]) - self.radius_m)
-
-    def segment_distance(self, a: Any, b: Any) -> float:
-        """Horizontal distance from segment ab to the obstacle; 0 if they meet."""
-        return max(0.0, _point_segment_distance(self.center, a, b) - self.radius_m)
-
-
-@dataclass(frozen=True)
-class PolygonObstacle:
-    """A vertical column with a simple polygonal section: vertices (north, east) m, either orientation."""
-
-    vertices: tuple[tuple[float, float], ...]
-
-    @property
-    def array(self) -> np.ndarray:
-        return np.asarray(self.vertices, dtype=float)
-
-    def contains(self, p: Any) -> bool:
-        """Even-odd test of the horizontal position of p."""
-        x, y = float(p[0]), float(p[1])
-        inside = False
-        v = self.vertices
-        for i in range(len(v)):
-            (x0, y0), (x1, y1) = v[i], v[(i + 1) % len(v)]
-            if (y0 > y) != (y1 > y) and x < x0 + (y - y0) * (x1 - x0) / (y1 - y0):
-                inside = not inside
-        return inside
-
-    def _edges(self):
-        v = self.vertices
-        return zip(v, v[1:] + v[:1])
-
-    def distance(self, p: Any) -> float:
-        """Horizontal distance from point (north, east[, down]) to the obstacle; 0 inside."""
-        if self.contains(p):
-            return 0.0
-        return min(_point_segment_distance(p, a, b) for a, b in self._edges())
-
-    def segment_distance(self, a: Any, b: Any) -> float:
-        """Horizontal distance from segment ab to the obstacle; 0 if they meet or ab lies inside."""
-        if self.contains(a) or self.contains(b):
-            return 0.0
-        return min(_segment_segment_distance(a, b, c, d) for c, d in self._edges())
-
-
-Obstacle = Union[CircleObstacle, PolygonObstacle]
 
 
 # ------------------------------------------------------------------------------------------------ sections
@@ -411,7 +302,7 @@ def parse_fault(text: str, where: str = "--fault") -> FaultSpec:
     head, _, rest = text.partition(":")
     kind, _, when = head.partition("@")
     start, _, dur = when.partition("+")
-    doc: dict = {"kind": kind.strip(), "start_s": _float_text(start, where, text)}
+    doc: dict[str, Any] = {"kind": kind.strip(), "start_s": _float_text(start, where, text)}
     if dur:
         doc["duration_s"] = _float_text(dur, where, text)
     for item in filter(None, rest.split(",")):
@@ -492,7 +383,7 @@ class PlantConfig:
     @staticmethod
     def from_groups(groups: dict[str, float], derivatives: dict[str, float] | None = None,
                     surge_drag_scale: float = 1.0, net_buoyancy_n: float = 0.0,
-                    fin_offset_rad: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)) -> "PlantConfig":
+                    fin_offset_rad: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)) -> PlantConfig:
         """Group factors ({"rudder_scale": 0.8, ...}) expanded to their derivatives; single-derivative factors
         multiply on top."""
         scale: dict[str, float] = {}
@@ -555,24 +446,10 @@ def _pair_list(t: Table, name: str, lo: float, hi: float) -> list[tuple[float, f
 
 
 def _check_polygon(path: Path, key: str, verts: list[tuple[float, float]]) -> tuple[tuple[float, float], ...]:
-    if len(verts) >= 4 and verts[0] == verts[-1]:
-        verts = verts[:-1]
-    if len(verts) < 3:
-        raise ConfigError(path, key, "a polygon needs at least 3 distinct vertices")
-    v = np.asarray(verts)
-    area2 = float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
-    if abs(area2) < 1e-6:
-        raise ConfigError(path, key, "the polygon encloses no area")
-    n = len(v)
-    for i in range(n):
-        if np.allclose(v[i], v[(i + 1) % n]):
-            raise ConfigError(path, key, f"repeated consecutive vertices at index {i}")
-        for k in range(i + 2, n):
-            if i == 0 and k == n - 1:
-                continue  # adjacent through the closing edge
-            if _segment_segment_distance(v[i], v[(i + 1) % n], v[k], v[(k + 1) % n]) <= 0.0:
-                raise ConfigError(path, key, f"the polygon is not simple: edges {i} and {k} meet")
-    return tuple(verts)
+    ring, problem = polygon_problem(verts)
+    if problem is not None:
+        raise ConfigError(path, key, problem)
+    return ring
 
 
 def _obstacles(root: Table, path: Path) -> tuple[Obstacle, ...]:
@@ -586,10 +463,10 @@ def _obstacles(root: Table, path: Path) -> tuple[Obstacle, ...]:
             raise ConfigError(path, t.prefix, "give either center_m and radius_m (a circle) or vertices_m (a polygon)")
         if t.has("center_m"):
             c = t.vector("center_m", 2, -_XY_M, _XY_M)
-            out.append(CircleObstacle((c[0], c[1]), t.number("radius_m", 0.01, 1e4)))
+            out.append(Circle((c[0], c[1]), t.number("radius_m", 0.01, 1e4)))
         else:
             verts = _pair_list(t, "vertices_m", -_XY_M, _XY_M)
-            out.append(PolygonObstacle(_check_polygon(path, t.key("vertices_m"), verts)))
+            out.append(Polygon(_check_polygon(path, t.key("vertices_m"), verts)))
         t.finish()
     return tuple(out)
 
@@ -633,7 +510,8 @@ def _vehicle(root: Table, path: Path) -> VehicleStart:
         speed = t.number("speed_m_s", 0.0, 5.0)
         rpm = vcfg.propeller_rpm_for_speed(speed)
         if rpm > vcfg.prop_max_rpm:
-            raise ConfigError(path, t.key("speed_m_s"), f"needs {rpm:.0f} rpm, above the maximum {vcfg.prop_max_rpm:.0f}")
+            raise ConfigError(path, t.key("speed_m_s"),
+                              f"needs {rpm:.0f} rpm, above the maximum {vcfg.prop_max_rpm:.0f}")
     else:
         rpm = t.number("propeller_rpm", 0.0, vcfg.prop_max_rpm)
         speed = rpm * 2.0 * math.pi / 60.0 * vcfg.prop_advance_k_m

@@ -4,6 +4,7 @@ from __future__ import annotations
 import contextlib
 import math
 import tomllib
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +20,7 @@ class ConfigError(ValueError):
         self.problem = problem
         super().__init__(f"{self.path}: '{key}': {problem}")
 
-    def __reduce__(self) -> tuple:
+    def __reduce__(self) -> tuple[Any, ...]:
         # picklable with its own arguments: a campaign worker that meets a broken file reports this error,
         # not a broken process pool (ValueError's pickling would call __init__ with the message alone)
         return (type(self), (self.path, self.key, self.problem))
@@ -74,7 +75,7 @@ _RECORDERS: list[list[tuple[str, str, float, float]]] = []
 
 
 @contextlib.contextmanager
-def recording():
+def recording() -> Iterator[list[tuple[str, str, float, float]]]:
     """Within it, every number and integer a Table checks is recorded as (file, dotted key, lo, hi): the bounds
     the loaders enforce, read back for the parameter metadata (configs.param_metadata)."""
     rec: list[tuple[str, str, float, float]] = []
@@ -114,7 +115,7 @@ class Table:
     def has(self, name: str) -> bool:
         return name in self.data
 
-    def table(self, name: str) -> "Table":
+    def table(self, name: str) -> Table:
         return Table(self._get(name), self.path, self.key(name))
 
     def number(self, name: str, lo: float = -math.inf, hi: float = math.inf, default: Any = ...) -> float:
@@ -172,7 +173,8 @@ class Table:
                 raise ConfigError(self.path, f"{self.key(name)}[{i}]", f"expected {width} numbers, got {row!r}")
             for j, x in enumerate(row):
                 if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) or not lo <= x <= hi:
-                    raise ConfigError(self.path, f"{self.key(name)}[{i}][{j}]", f"{x!r} is not a number in [{lo}, {hi}]")
+                    raise ConfigError(self.path, f"{self.key(name)}[{i}][{j}]",
+                                      f"{x!r} is not a number in [{lo}, {hi}]")
             out.append([float(x) for x in row])
         return out
 

@@ -123,13 +123,14 @@ class VehicleConfig:
 
     def mass_matrix(self) -> np.ndarray:
         """M = M_RB + M_A of eq. (2)."""
-        return self.rigid_body_mass_matrix() + self.added_mass_matrix()
+        m: np.ndarray = self.rigid_body_mass_matrix() + self.added_mass_matrix()
+        return m
 
     def propeller_rpm_for_speed(self, u_m_s: float) -> float:
         """Propeller speed that holds u on a straight run: u0 = k n[rad/s]."""
         return u_m_s / self.prop_advance_k_m * 60.0 / (2.0 * np.pi)
 
-    def with_scaled_derivatives(self, factors: dict[str, float]) -> "VehicleConfig":
+    def with_scaled_derivatives(self, factors: dict[str, float]) -> VehicleConfig:
         """A copy whose named derivatives are multiplied by the given factors (model uncertainty studies)."""
         unknown = set(factors) - set(self.hydro) - set(self.added_mass)
         if unknown:
@@ -146,6 +147,10 @@ def skew(a: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
+def _xyz(v: list[float]) -> tuple[float, float, float]:
+    return (v[0], v[1], v[2])
+
+
 def _derivative(tab: Table, name: str, section: str, vocabulary: set[str]) -> Derivative:
     entry = tab.table(name)
     value = entry.number("value", -1.0, 1.0)
@@ -160,7 +165,8 @@ def _derivative(tab: Table, name: str, section: str, vocabulary: set[str]) -> De
         raise ConfigError(tab.path, key + ".terms", f"unknown term(s) {bad or terms}; allowed: {sorted(vocabulary)}")
     k = int(scale[1])
     if k != scale_rule(name, terms):
-        raise ConfigError(tab.path, key + ".scale", f"{scale} breaks the prime-system rule, expected r{scale_rule(name, terms)}")
+        raise ConfigError(tab.path, key + ".scale",
+                          f"{scale} breaks the prime-system rule, expected r{scale_rule(name, terms)}")
     return Derivative(name, value, k, terms)
 
 
@@ -206,8 +212,8 @@ def load_vehicle(path: Path | str = DEFAULT_VEHICLE) -> VehicleConfig:
         buoyancy_n=veh.number("buoyancy_n", 1.0, 1e8),
         g_m_s2=veh.number("g_m_s2", 9.7, 9.9),
         rho_kg_m3=veh.number("rho_kg_m3", 990.0, 1050.0),
-        r_g_m=tuple(veh.vector("cg_m", 3, -10.0, 10.0)),
-        r_b_m=tuple(veh.vector("cb_m", 3, -10.0, 10.0)),
+        r_g_m=_xyz(veh.vector("cg_m", 3, -10.0, 10.0)),
+        r_b_m=_xyz(veh.vector("cb_m", 3, -10.0, 10.0)),
         inertia=inert,
         fin_max_rad=np.radians(fins.number("max_deg", 1.0, 45.0)),
         fin_rate_rad_s=np.radians(fins.number("rate_limit_deg_s", 1.0, 500.0)),

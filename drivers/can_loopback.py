@@ -31,12 +31,14 @@ import socket
 import struct
 import sys
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any, cast
 
 import can
 from can import BusABC, CanProtocol, Message
 from can.bus import LOG as _BUS_LOG
 from can.interfaces.udp_multicast.utils import is_msgpack_installed, pack_message
+from can.typechecking import AutoDetectedConfig
 
 try:
     import msgpack
@@ -164,7 +166,8 @@ def _multicast_group(channel: Any) -> str:
         addr = ipaddress.ip_address(str(channel))
     except ValueError:
         raise can.CanInitializationError(
-            f"auv_loopback: channel {channel!r} is not an IP address; give an IPv4 multicast group such as {DEFAULT_GROUP}"
+            f"auv_loopback: channel {channel!r} is not an IP address; "
+            f"give an IPv4 multicast group such as {DEFAULT_GROUP}"
         ) from None
     if addr.version != 4:
         raise can.CanInterfaceNotImplementedError("auv_loopback: only IPv4 multicast groups are supported")
@@ -318,8 +321,8 @@ class LoopbackMulticastBus(BusABC):
         if type(fields) is not dict or not fields.keys() <= _WIRE_KEYS:
             return None
         payload = fields.get("data", b"")
-        arb = fields.get("arbitration_id")
-        if not isinstance(payload, (bytes, bytearray)) or type(arb) is not int:
+        arb_id = fields.get("arbitration_id")
+        if not isinstance(payload, (bytes, bytearray)) or type(arb_id) is not int:
             return None
         fields["timestamp"] = _timestamp(anc)
         fields["channel"] = self.channel
@@ -348,7 +351,8 @@ class LoopbackMulticastBus(BusABC):
         if sent != len(data):
             raise can.CanOperationError("auv_loopback: datagram sent partially")
 
-    def data_frame_sender(self, arbitration_id: int, dlc: int = 8, *, is_extended_id: bool = False) -> Callable[[bytes], None]:
+    def data_frame_sender(self, arbitration_id: int, dlc: int = 8, *,
+                          is_extended_id: bool = False) -> Callable[[bytes], None]:
         """A function ``send(data)`` that sends a classical data frame with this id and ``dlc`` bytes of data:
         the datagram is byte for byte the one ``send(Message(arbitration_id=..., is_extended_id=..., dlc=dlc,
         data=data))`` sends (python-can's msgpack wire format, timestamp 0.0, no channel), built from a packed
@@ -401,8 +405,9 @@ class LoopbackMulticastBus(BusABC):
                 pass
 
     @staticmethod
-    def _detect_available_configs() -> list[dict[str, Any]]:
-        return [{"interface": "auv_loopback", "channel": DEFAULT_GROUP, "port": DEFAULT_PORT}]
+    def _detect_available_configs() -> list[AutoDetectedConfig]:
+        # python-can's AutoDetectedConfig TypedDict has no "port" key; the dict is passed on as bus kwargs
+        return [cast(AutoDetectedConfig, {"interface": "auv_loopback", "channel": DEFAULT_GROUP, "port": DEFAULT_PORT})]
 
 
 # ---------------------------------------------------------------------------------------------------------

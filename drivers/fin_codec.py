@@ -4,9 +4,8 @@ Python side: SI units and radians (propeller in rpm); degrees exist only in the 
 once; from its signal definitions (start bit, length, byte order, signedness, scale, offset, min, max) a fast
 path is generated per frame: one straight-line Python function that packs or unpacks the frame with integer
 shifts and masks and a table CRC, equal to cantools' encode/decode bit for bit (tests/test_fin_codec.py).
-Measured (benchmarks/can.py, 2-core box): FIN_CMD encode+decode with dataclasses and can.Message 4.5 us vs
-15.5 us doing the same with cantools; bare frame pack+unpack 2.2 us vs 10.3 us. Inspect the generated code
-with FastFrame.source.
+`python -m benchmarks.can` measures it against cantools side by side (the fast path is several times
+faster). Inspect the generated code with FastFrame.source.
 
 Policy
 - encode: a finite set-point or measurement beyond the DBC [min|max] saturates to it (the fin node clamps
@@ -22,10 +21,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from enum import IntEnum
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Any, cast
 
 import can
 import cantools
@@ -81,7 +81,7 @@ class FrameError(ValueError):
         super().__init__(f"{kind}: {detail}" if detail else kind)
 
 
-def _fast_slots_init(cls: type) -> type:
+def _fast_slots_init(cls: type[Any]) -> type:
     """Class decorator (above @dataclass(frozen=True, slots=True)): an __init__ that sets each slot through
     its member descriptor, as dataclasses' frozen __init__ does through object.__setattr__, at about half the
     cost (one of these is made per frame). Same signature, equality, hash, repr and immutability."""
@@ -270,7 +270,7 @@ class FastFrame:
         n, L = self.length, self.layouts
         args = ", ".join(f"v{i}" for i in range(len(self.order)))
         pk = [f"def pack({args}):", "    try:"]
-        words = {False: [], True: []}
+        words: dict[bool, list[str]] = {False: [], True: []}
         for i, name in enumerate(self.order):
             s = L[name]
             if s.kind == "identity":
@@ -283,7 +283,8 @@ class FastFrame:
                 expr = f"round((v{i} - O{i}) / S{i})" if s.offset else f"round(v{i} / S{i})"
             pk.append(f"        r{i} = {expr}")
             if name in reject:
-                pk.append(f"        if not {s.raw_min} <= r{i} <= {s.raw_max}: raise FrameError('range', '{self.name}.{name} out of range')")
+                pk.append(f"        if not {s.raw_min} <= r{i} <= {s.raw_max}: "
+                          f"raise FrameError('range', '{self.name}.{name} out of range')")
             else:
                 pk.append(f"        if r{i} < {s.raw_min}: r{i} = {s.raw_min}")
                 pk.append(f"        elif r{i} > {s.raw_max}: r{i} = {s.raw_max}")
@@ -318,7 +319,8 @@ class FastFrame:
             for k in range(n):
                 if k != cb:
                     up.append(f"    c = T[c ^ data[{k}]]")
-            up.append(f"    if c ^ {CRC8_XOROUT} != data[{cb}]: raise FrameError('checksum', '{self.name}: checksum mismatch')")
+            up.append(f"    if c ^ {CRC8_XOROUT} != data[{cb}]: "
+                      f"raise FrameError('checksum', '{self.name}: checksum mismatch')")
         if words[False]:
             up.append("    w = int.from_bytes(data, 'little')")
         if words[True]:
@@ -365,14 +367,14 @@ class FinCodec:
 
     def __init__(self, dbc_path: Path | str = DEFAULT_DBC) -> None:
         self.dbc_path = str(dbc_path)
-        self.db = cantools.database.load_file(self.dbc_path, strict=True)
+        # a .dbc file loads as a CAN database (load_file's diagnostics alternative is for .cdd files)
+        self.db = cast(cantools.database.Database, cantools.database.load_file(self.dbc_path, strict=True))
         self.cmd_frame = FastFrame(self.db.get_message_by_frame_id(FIN_CMD_ID), CMD_SIGNALS, reject=("counter",))
         self.status_frame = FastFrame(self.db.get_message_by_frame_id(FIN_STATUS_ID), STATUS_SIGNALS,
                                       reject=("counter",))
         self.heartbeat_frame = FastFrame(self.db.get_message_by_frame_id(FIN_HEARTBEAT_ID), HEARTBEAT_SIGNALS,
                                          reject=("node_state", "counter"))
-        for f, fid in ((self.cmd_frame, FIN_CMD_ID), (self.status_frame, FIN_STATUS_ID),
-                       (self.heartbeat_frame, FIN_HEARTBEAT_ID)):
+        for f in (self.cmd_frame, self.status_frame, self.heartbeat_frame):
             if f.length != 8:
                 raise ValueError(f"{self.dbc_path}: {f.name} must be 8 bytes")
         self._pack_cmd = self.cmd_frame.pack
@@ -496,4 +498,5 @@ class CounterTracker:
             return 0
         self._candidate = counter if ahead and delta else None
         self.stale += 1
-        raise FrameError("stale", f"counter {counter} after {self.last} ({'repeated' if delta == 0 else 'out of sequence'})")
+        why = "repeated" if delta == 0 else "out of sequence"
+        raise FrameError("stale", f"counter {counter} after {self.last} ({why})")

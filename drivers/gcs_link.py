@@ -5,9 +5,10 @@ from __future__ import annotations
 import os
 import stat
 import time
-from typing import Any, Callable, Iterable
+from collections.abc import Callable, Iterable
+from typing import Any
 
-from drivers.mavlink_link import drain, open_link
+from drivers.mavlink_link import drain, link_state, open_link
 from drivers.mavlink_signing import SignaturePolicy
 from drivers.tlog import TlogWriter
 
@@ -64,7 +65,7 @@ class GcsLink:
     @property
     def bad_packets(self) -> int:
         """Malformed packets (bad CRC, truncated, junk) and signature rejections."""
-        return int(self.link.auv_bad_packets)
+        return link_state(self.link).bad_packets
 
     @property
     def signature_rejected(self) -> int:

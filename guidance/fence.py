@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from guidance.homing import Obstacle, distance_to_obstacle
+from geometry.planar import Obstacle, distance_to_obstacle
 
 
 @dataclass(frozen=True)
@@ -17,7 +17,7 @@ class Fence:
     inclusions: tuple[Obstacle, ...] = ()  # none: no operating area (everywhere outside the exclusions)
 
 
-def breach(pos_ne: Sequence[float], fence: Fence) -> str | None:
+def breach(pos_ne: Sequence[float] | np.ndarray, fence: Fence) -> str | None:
     """Why the point is outside the fence (inside an exclusion zone, or outside every inclusion zone), or None."""
     p = np.asarray(pos_ne, dtype=float)[None, :]
     for k, z in enumerate(fence.exclusions):

@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from geometry.angles import wrap_pi
+
 
 @dataclass(frozen=True)
 class GotoSettings:
@@ -48,8 +50,6 @@ def speed_profile(to_go_m: float, s: GotoSettings) -> float:
     return min(s.max_speed_m_s, math.sqrt(2.0 * s.decel_m_s2 * x), s.gain_1_s * x)
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def goto(pos_ne: np.ndarray, target_ne: np.ndarray, psi_rad: float, current_ne: np.ndarray | None,
@@ -60,7 +60,7 @@ def goto(pos_ne: np.ndarray, target_ne: np.ndarray, psi_rad: float, current_ne: 
     d = np.asarray(target_ne, dtype=float) - np.asarray(pos_ne, dtype=float)
     dist = float(math.hypot(d[0], d[1]))
     bearing = math.atan2(d[1], d[0])
-    if dist < s.extend_m and abs(_wrap(bearing - psi_rad)) > s.extend_rad:
+    if dist < s.extend_m and abs(wrap_pi(bearing - psi_rad)) > s.extend_rad:
         return GotoCommand(psi_prev_rad, speed_profile(s.extend_m, s), dist)
     v_g = d * (speed_profile(dist, s) / dist) if dist > 1e-9 else np.zeros(2)
     v_w = v_g - (np.zeros(2) if current_ne is None else np.asarray(current_ne, dtype=float))

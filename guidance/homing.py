@@ -12,28 +12,26 @@ clearance to the original obstacles is at least the safety radius, so the guaran
 the grid.
 
 Coordinates are (x north, y east) in metres.  Grid arrays have shape (ny, nx): row j is y_centres[j],
-column i is x_centres[i].  Pure library: numpy and scipy only, no I/O.
+column i is x_centres[i].  The obstacles and their exact distances are the shared ones of `geometry.planar`.
+Pure library: numpy, scipy and geometry only, no I/O.
 """
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import Sequence, Union
 
 import numpy as np
 from scipy import ndimage, sparse
 from scipy.sparse import csgraph
 
+from geometry.angles import wrap_pi
+from geometry.planar import Circle, Obstacle, distance_to_obstacle, finite_pair, segments_clearance
+
 __all__ = [
-    "Circle",
-    "Polygon",
-    "Obstacle",
     "Workspace",
     "PotentialParams",
     "HomingPlan",
-    "distance_to_obstacle",
-    "segments_clearance",
-    "segment_clearance",
     "navigation_function",
     "plan_home",
     "turn_arc",
@@ -41,160 +39,6 @@ __all__ = [
 ]
 
 _MAX_CELLS = 4_000_000  # grid size guard (memory of the graph: ~8 edges per cell)
-
-
-def _finite_pair(p: object, what: str) -> tuple[float, float]:
-    try:
-        a, b = (float(v) for v in p)  # type: ignore[union-attr]
-    except (TypeError, ValueError):
-        raise ValueError(f"{what} must be a pair of numbers, got {p!r}") from None
-    if not (math.isfinite(a) and math.isfinite(b)):
-        raise ValueError(f"{what} must be finite, got {p!r}")
-    return a, b
-
-
-# --------------------------------------------------------------------------------------------- obstacles
-
-
-@dataclass(frozen=True)
-class Circle:
-    """A circular obstacle: centre (x, y) in m, radius in m (> 0)."""
-
-    center: tuple[float, float]
-    radius_m: float
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "center", _finite_pair(self.center, "Circle.center"))
-        r = float(self.radius_m)
-        if not (math.isfinite(r) and r > 0.0):
-            raise ValueError(f"Circle.radius_m must be finite and > 0, got {self.radius_m!r}")
-        object.__setattr__(self, "radius_m", r)
-
-
-def _orient(ax, ay, bx, by, cx, cy):  # twice the signed area of triangle abc (numpy-broadcasting)
-    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
-
-
-@dataclass(frozen=True)
-class Polygon:
-    """A simple polygonal obstacle (filled), vertices (x, y) in m in either orientation, >= 3 of them."""
-
-    vertices: tuple[tuple[float, float], ...]
-
-    def __post_init__(self) -> None:
-        try:
-            verts = tuple(_finite_pair(v, "Polygon vertex") for v in self.vertices)
-        except TypeError:
-            raise ValueError(f"Polygon.vertices must be a sequence of (x, y) pairs, got {self.vertices!r}") from None
-        if len(verts) >= 2 and verts[0] == verts[-1]:
-            verts = verts[:-1]  # tolerate an explicitly closed ring
-        if len(verts) < 3:
-            raise ValueError(f"a Polygon needs at least 3 distinct vertices, got {len(verts)}")
-        v = np.asarray(verts)
-        area2 = float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
-        scale = float(np.ptp(v, axis=0).max()) ** 2
-        if abs(area2) <= 1e-12 * max(scale, 1e-300):
-            raise ValueError("a Polygon must enclose a non-zero area (vertices are collinear)")
-        n = len(verts)
-        for i in range(n):
-            if np.allclose(v[i], v[(i + 1) % n]):
-                raise ValueError(f"Polygon has repeated consecutive vertices at index {i}")
-        # Simple: no two non-adjacent edges may touch or cross.
-        for i in range(n):
-            a, b = v[i], v[(i + 1) % n]
-            for k in range(i + 1, n):
-                if k == i or (k + 1) % n == i or k == (i + 1) % n:
-                    continue
-                c, d = v[k], v[(k + 1) % n]
-                if _seg_seg_dist(a[None], b[None], c[None], d[None])[0] <= 0.0:
-                    raise ValueError(f"Polygon is not simple: edges {i} and {k} intersect")
-        object.__setattr__(self, "vertices", verts)
-
-    @property
-    def array(self) -> np.ndarray:
-        return np.asarray(self.vertices, dtype=float)
-
-
-Obstacle = Union[Circle, Polygon]
-
-
-def _point_seg_dist(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance from points p to segments ab (all (..., 2), broadcasting)."""
-    abx, aby = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
-    apx, apy = p[..., 0] - a[..., 0], p[..., 1] - a[..., 1]
-    den = abx * abx + aby * aby
-    safe = np.where(den > 0.0, den, 1.0)
-    t = np.clip(np.where(den > 0.0, (apx * abx + apy * aby) / safe, 0.0), 0.0, 1.0)
-    return np.hypot(apx - t * abx, apy - t * aby)
-
-
-def _seg_seg_dist(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """Exact distance between segments ab and cd (broadcasting over leading axes): 0 if they meet."""
-    o1 = _orient(a[..., 0], a[..., 1], b[..., 0], b[..., 1], c[..., 0], c[..., 1])
-    o2 = _orient(a[..., 0], a[..., 1], b[..., 0], b[..., 1], d[..., 0], d[..., 1])
-    o3 = _orient(c[..., 0], c[..., 1], d[..., 0], d[..., 1], a[..., 0], a[..., 1])
-    o4 = _orient(c[..., 0], c[..., 1], d[..., 0], d[..., 1], b[..., 0], b[..., 1])
-    crossing = (o1 * o2 < 0.0) & (o3 * o4 < 0.0)
-    dist = np.minimum(
-        np.minimum(_point_seg_dist(a, c, d), _point_seg_dist(b, c, d)),
-        np.minimum(_point_seg_dist(c, a, b), _point_seg_dist(d, a, b)),
-    )  # touching / collinear-overlap cases make one of these exactly 0
-    return np.where(crossing, 0.0, dist)
-
-
-def _inside_polygon(points: np.ndarray, verts: np.ndarray) -> np.ndarray:
-    """Even-odd point-in-polygon test for points (N, 2)."""
-    px, py = points[:, 0:1], points[:, 1:2]
-    x0, y0 = verts[:, 0][None], verts[:, 1][None]
-    x1, y1 = np.roll(verts[:, 0], -1)[None], np.roll(verts[:, 1], -1)[None]
-    straddle = (y0 > py) != (y1 > py)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x_cross = x0 + (py - y0) * (x1 - x0) / (y1 - y0)
-    hits = straddle & (px < x_cross)
-    return (np.count_nonzero(hits, axis=1) % 2) == 1
-
-
-def distance_to_obstacle(points: np.ndarray, obstacle: Obstacle) -> np.ndarray:
-    """Exact Euclidean distance (m) from points (N, 2) to the obstacle, clamped at 0 inside it."""
-    p = np.asarray(points, dtype=float).reshape(-1, 2)
-    if isinstance(obstacle, Circle):
-        c = np.asarray(obstacle.center)
-        return np.maximum(np.hypot(p[:, 0] - c[0], p[:, 1] - c[1]) - obstacle.radius_m, 0.0)
-    if isinstance(obstacle, Polygon):
-        v = obstacle.array
-        w = np.roll(v, -1, axis=0)
-        d = _point_seg_dist(p[:, None, :], v[None], w[None]).min(axis=1)
-        return np.where(_inside_polygon(p, v), 0.0, d)
-    raise TypeError(f"not an obstacle: {obstacle!r}")
-
-
-def segments_clearance(a: np.ndarray, b: np.ndarray, obstacles: Sequence[Obstacle]) -> np.ndarray:
-    """Exact minimum distance (m) from each segment a[k]b[k] (a, b: (M, 2)) to any obstacle; inf if none.
-
-    Circle: point-segment distance of the centre minus the radius (clamped at 0).  Polygon: 0 if the segment
-    crosses an edge or lies inside, else the minimum segment-segment distance to its edges.
-    """
-    a = np.asarray(a, dtype=float).reshape(-1, 2)
-    b = np.asarray(b, dtype=float).reshape(-1, 2)
-    out = np.full(a.shape[0], np.inf)
-    for ob in obstacles:
-        if isinstance(ob, Circle):
-            c = np.asarray(ob.center)[None]
-            d = np.maximum(_point_seg_dist(c, a, b) - ob.radius_m, 0.0)
-        elif isinstance(ob, Polygon):
-            v = ob.array
-            w = np.roll(v, -1, axis=0)
-            d = _seg_seg_dist(a[:, None, :], b[:, None, :], v[None], w[None]).min(axis=1)
-            d = np.where(_inside_polygon(a, v), 0.0, d)
-        else:
-            raise TypeError(f"not an obstacle: {ob!r}")
-        out = np.minimum(out, d)
-    return out
-
-
-def segment_clearance(a: Sequence[float], b: Sequence[float], obstacles: Sequence[Obstacle]) -> float:
-    """Exact minimum distance (m) from segment ab to any obstacle (inf if there are none)."""
-    return float(segments_clearance(np.asarray(a, float)[None], np.asarray(b, float)[None], obstacles)[0])
 
 
 # ------------------------------------------------------------------------------------ workspace, params
@@ -320,7 +164,8 @@ def _build_grid(obstacles: Sequence[Obstacle], ws: Workspace, safety_radius_m: f
     return _Grid(ws, xc, yc, free, un, u)
 
 
-def _snap(p: tuple[float, float], g: _Grid, obstacles: Sequence[Obstacle], what: str) -> tuple[tuple[int, int] | None, str]:
+def _snap(p: tuple[float, float], g: _Grid, obstacles: Sequence[Obstacle],
+          what: str) -> tuple[tuple[int, int] | None, str]:
     """Grid cell (row j, col i) for point p, or None and the reason.  A point in a free cell uses it; else
     the nearest free cell among the 3 x 3 block around p's cell is used (snap within one cell)."""
     ws, res = g.ws, g.ws.resolution_m
@@ -371,7 +216,7 @@ def _nf1(g: _Grid, goal: tuple[int, int], repulsive_weight: float) -> np.ndarray
         wts.append(step * 0.5 * (fac[a][ok] + fac[b][ok]))
     n = ny * nx
     m = sparse.csr_matrix((np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
-    d = csgraph.dijkstra(m, directed=False, indices=goal[0] * nx + goal[1])
+    d: np.ndarray = csgraph.dijkstra(m, directed=False, indices=goal[0] * nx + goal[1])
     return d.reshape(ny, nx)
 
 
@@ -388,7 +233,7 @@ def navigation_function(
     unreachable cells; potential (ny, nx): U_att + U_rep, inf on occupied cells; x_centres (nx,);
     y_centres (ny,)).  Raises ValueError if the goal cannot be placed on a free cell (see plan_home).
     """
-    goal = _finite_pair(goal_xy, "goal_xy")
+    goal = finite_pair(goal_xy, "goal_xy")
     _check_safety(safety_radius_m)
     g = _build_grid(tuple(obstacles), workspace, float(safety_radius_m), params)
     cell, why = _snap(goal, g, tuple(obstacles), "goal")
@@ -498,38 +343,46 @@ def plan_home(
     the inflated margin with no free cell within one cell, or a start not connected to the goal, returns
     found=False with the reason.
     """
-    start = _finite_pair(start_xy, "start_xy")
-    goal = _finite_pair(goal_xy, "goal_xy")
+    start = finite_pair(start_xy, "start_xy")
+    goal = finite_pair(goal_xy, "goal_xy")
     _check_safety(safety_radius_m)
-    safety = float(safety_radius_m)
-    obstacles = tuple(obstacles)
+    plan, _ = _plan_home(start, goal, tuple(obstacles), workspace, float(safety_radius_m), params)
+    return plan
+
+
+@dataclass(frozen=True)
+class _Field:
+    """The inflated grid and the NF1 wavefront from the goal's cell: built once, descended from any start."""
+
+    grid: _Grid
+    nf1: np.ndarray
+
+
+def _plan_home(start: tuple[float, float], goal: tuple[float, float], obstacles: tuple[Obstacle, ...],
+               workspace: Workspace, safety: float, params: PotentialParams) -> tuple[HomingPlan, _Field | None]:
+    """plan_home on checked arguments, and its field (None when the goal has no free cell)."""
     g = _build_grid(obstacles, workspace, safety, params)
     notes = []
     gcell, why = _snap(goal, g, obstacles, "goal")
     if gcell is None:
-        return _fail(why)
-    if why:
-        notes.append(why)
-    scell, why = _snap(start, g, obstacles, "start")
-    if scell is None:
-        return _fail(why)
+        return _fail(why), None
     if why:
         notes.append(why)
     nf1 = _nf1(g, gcell, params.repulsive_weight)
+    field_ = _Field(g, nf1)
+    scell, why = _snap(start, g, obstacles, "start")
+    if scell is None:
+        return _fail(why), field_
+    if why:
+        notes.append(why)
     expanded = int(np.count_nonzero(np.isfinite(nf1)))
     if not np.isfinite(nf1[scell]):
         return _fail(
             f"goal unreachable: the start cell is not connected to the goal cell (the goal's free region has "
             f"{expanded} cells; obstacles inflated by {safety:g} m close every gap)",
             expanded,
-        )
-    cells = _descend(nf1, scell)
-    centres = np.array([(g.xc[i], g.yc[j]) for j, i in cells])
-    pts = np.vstack([np.array(start)[None], centres, np.array(goal)[None]])
-    keep = np.ones(len(pts), bool)
-    keep[1:] = np.any(np.diff(pts, axis=0) != 0.0, axis=1)  # drop exact repeats (start on a cell centre)
-    pts = pts[keep]
-    wps = _string_pull(pts, obstacles, safety) if len(pts) > 1 else pts
+        ), field_
+    wps, cells, centres = _descent(field_, scell, start, goal, obstacles, safety)
     if obstacles:
         if len(wps) > 1:
             clr = float(segments_clearance(wps[:-1], wps[1:], obstacles).min())
@@ -540,14 +393,24 @@ def plan_home(
     reason = "path found" + (f" ({'; '.join(notes)})" if notes else "")
     if clr < safety:
         reason += f"; minimum clearance {clr:.2f} m is below the safety radius (start or goal in the margin)"
-    return HomingPlan(True, _ro(wps), reason, clr, expanded, len(cells), _ro(centres))
+    return HomingPlan(True, _ro(wps), reason, clr, expanded, cells, _ro(centres)), field_
+
+
+def _descent(f: _Field, cell: tuple[int, int], start: tuple[float, float], goal: tuple[float, float],
+             obstacles: tuple[Obstacle, ...], safety: float) -> tuple[np.ndarray, int, np.ndarray]:
+    """Steepest descent on NF1 from a start's cell, string-pulled: (waypoints, cells descended, cell centres)."""
+    g = f.grid
+    cells = _descend(f.nf1, cell)
+    centres = np.array([(g.xc[i], g.yc[j]) for j, i in cells])
+    pts = np.vstack([np.array(start)[None], centres, np.array(goal)[None]])
+    keep = np.ones(len(pts), bool)
+    keep[1:] = np.any(np.diff(pts, axis=0) != 0.0, axis=1)  # drop exact repeats (start on a cell centre)
+    pts = pts[keep]
+    wps = _string_pull(pts, obstacles, safety) if len(pts) > 1 else pts
+    return wps, len(cells), centres
 
 
 # ------------------------------------------------------------------------------- planning from a pose
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def turn_arc(start_xy: Sequence[float], heading_rad: float, turn_rad: float, radius_m: float,
@@ -565,13 +428,49 @@ def turn_arc(start_xy: Sequence[float], heading_rad: float, turn_rad: float, rad
     ang = a0 + s * phi
     pts = np.column_stack([cx - radius_m * np.cos(ang), cy - radius_m * np.sin(ang)])
     pts[0] = (x0, y0)
-    return pts, _wrap(heading_rad + s * sweep)
+    return pts, wrap_pi(heading_rad + s * sweep)
 
 
 def _points_clearance(pts: np.ndarray, obstacles: Sequence[Obstacle]) -> float:
     if not obstacles or len(pts) == 0:
         return math.inf
     return float(min(distance_to_obstacle(pts, ob).min() for ob in obstacles))
+
+
+def _turn_first(th: float, plain: HomingPlan, f: _Field, start: tuple[float, float], h0: float,
+                goal: tuple[float, float], obstacles: tuple[Obstacle, ...], workspace: Workspace, safety: float,
+                need: float, radius_m: float) -> tuple[float, np.ndarray, int, np.ndarray, float] | None:
+    """One candidate of plan_home_from_pose: the arc turning by th from the start pose, the NF1 plan from its
+    end (plan_home's own for th = 0) and the turn onto its first leg; (cost, waypoints, cells, cell centres, th),
+    or None when it comes closer than `need` to an obstacle or leaves the workspace."""
+    spacing = 0.25 * radius_m
+    arc, hq = turn_arc(start, h0, th, radius_m, spacing)
+    q = (float(arc[-1, 0]), float(arc[-1, 1]))
+    if th != 0.0 and (not workspace.contains(q) or _points_clearance(arc, obstacles) < need):
+        return None
+    if th == 0.0:
+        wps, cells, centres = plain.waypoints, plain.grid_path_cells, plain.grid_path_xy
+    else:
+        qcell, _ = _snap(q, f.grid, obstacles, "start")
+        if qcell is None or not np.isfinite(f.nf1[qcell]):
+            return None
+        wps, cells, centres = _descent(f, qcell, q, goal, obstacles, safety)
+    rem = 0.0
+    if len(wps) > 1:
+        d = wps[1] - wps[0]
+        rem = wrap_pi(math.atan2(d[1], d[0]) - hq) if np.any(d != 0.0) else 0.0
+    if abs(rem) > 1e-9:
+        # the turn onto the first leg is part of the path the vehicle is given (a follower of straight legs
+        # does not fly a reversal on a circle: it cuts towards the next leg), then straight to the leg's end
+        turn_in, _ = turn_arc(wps[0], hq, rem, radius_m, spacing)
+        if _points_clearance(turn_in, obstacles) < need:
+            return None
+        wps = np.vstack([turn_in, wps[1:]])
+        if obstacles and float(segments_clearance(wps[:-1], wps[1:], obstacles).min()) < need - 1e-6:
+            return None
+    cost = radius_m * abs(th) + float(np.sum(np.hypot(*np.diff(wps, axis=0).T))) + radius_m * abs(rem)
+    full = np.vstack([arc[:-1], wps]) if th != 0.0 else np.asarray(wps)
+    return cost, full, cells, centres, th
 
 
 def plan_home_from_pose(
@@ -599,62 +498,27 @@ def plan_home_from_pose(
     (the leg re-aimed from where the turn ends, and checked again); when no candidate is feasible, the plain
     plan_home from the start, marked turn_feasible=False. theta = 0 with no remaining turn is plan_home's own
     plan."""
-    start = _finite_pair(start_xy, "start_xy")
-    goal = _finite_pair(goal_xy, "goal_xy")
+    start = finite_pair(start_xy, "start_xy")
+    goal = finite_pair(goal_xy, "goal_xy")
     h0 = float(start_heading_rad)
     if not (math.isfinite(h0) and math.isfinite(float(turn_radius_m)) and turn_radius_m > 0.0 and turn_step_rad > 0.0):
         raise ValueError("start heading must be finite; turn radius and turn step must be > 0")
     _check_safety(safety_radius_m)
     safety = float(safety_radius_m)
     obstacles = tuple(obstacles)
-    plain = plan_home(start, goal, obstacles, workspace, safety, params)
+    plain, field_ = _plan_home(start, goal, obstacles, workspace, safety, params)
     if not plain.found:
         return plain
-    g = _build_grid(obstacles, workspace, safety, params)
-    gcell, _ = _snap(goal, g, obstacles, "goal")
-    nf1 = _nf1(g, gcell, params.repulsive_weight)
+    assert field_ is not None  # a plan was found on it
     need = min(safety, _points_clearance(np.array([start]), obstacles))
-    R = float(turn_radius_m)
-    spacing = 0.25 * R
     n = int(math.floor(math.pi / turn_step_rad + 1e-9))
     thetas = [0.0] + [s * k * turn_step_rad for k in range(1, n + 1) for s in (1.0, -1.0)]
-    best: tuple[float, np.ndarray, int, np.ndarray] | None = None
+    best: tuple[float, np.ndarray, int, np.ndarray, float] | None = None
     for th in thetas:
-        arc, hq = turn_arc(start, h0, th, R, spacing)
-        q = (float(arc[-1, 0]), float(arc[-1, 1]))
-        if th != 0.0 and (not workspace.contains(q) or _points_clearance(arc, obstacles) < need):
-            continue
-        if th == 0.0:
-            wps, cells, centres = plain.waypoints, plain.grid_path_cells, plain.grid_path_xy
-        else:
-            qcell, _ = _snap(q, g, obstacles, "start")
-            if qcell is None or not np.isfinite(nf1[qcell]):
-                continue
-            cl = _descend(nf1, qcell)
-            centres = np.array([(g.xc[i], g.yc[j]) for j, i in cl])
-            pts = np.vstack([np.array(q)[None], centres, np.array(goal)[None]])
-            keep = np.ones(len(pts), bool)
-            keep[1:] = np.any(np.diff(pts, axis=0) != 0.0, axis=1)
-            pts = pts[keep]
-            wps = _string_pull(pts, obstacles, safety) if len(pts) > 1 else pts
-            cells = len(cl)
-        rem = 0.0
-        if len(wps) > 1:
-            d = wps[1] - wps[0]
-            rem = _wrap(math.atan2(d[1], d[0]) - hq) if np.any(d != 0.0) else 0.0
-        if abs(rem) > 1e-9:
-            # the turn onto the first leg is part of the path the vehicle is given (a follower of straight legs
-            # does not fly a reversal on a circle: it cuts towards the next leg), then straight to the leg's end
-            turn_in, _ = turn_arc(wps[0], hq, rem, R, spacing)
-            if _points_clearance(turn_in, obstacles) < need:
-                continue
-            wps = np.vstack([turn_in, wps[1:]])
-            if obstacles and float(segments_clearance(wps[:-1], wps[1:], obstacles).min()) < need - 1e-6:
-                continue
-        cost = R * abs(th) + float(np.sum(np.hypot(*np.diff(wps, axis=0).T))) + R * abs(rem)
-        if best is None or cost < best[0]:
-            full = np.vstack([arc[:-1], wps]) if th != 0.0 else np.asarray(wps)
-            best = (cost, full, cells, centres, th)
+        cand = _turn_first(th, plain, field_, start, h0, goal, obstacles, workspace, safety, need,
+                           float(turn_radius_m))
+        if cand is not None and (best is None or cand[0] < best[0]):
+            best = cand
     if best is None:
         return replace(plain, turn_feasible=False)
     _, full, cells, centres, th = best

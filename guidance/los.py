@@ -16,10 +16,10 @@ Integral LoS (Borhaug, Pavlov and Pettersen 2008) removes the steady cross-track
 
 (kappa = 0 gives plain LoS). y_int is bounded (anti-windup). It is a cross-track quantity of the active leg, so
 at a leg switch it is carried over projected onto the new leg's normal (times cos of the course change): the
-current does not change when the leg does, but its cross-track share does. Waypoint switching: circle of acceptance (|p - p_i+1| <= R) or along-track
-(s >= L_i - R); in both modes a leg whose end has been passed (s >= L_i) is left. The last waypoint is
-reached only when its perpendicular plane is crossed (s >= L): the end of a docking path is the dock's
-entrance, to be met, not cut short. Pure: state in, state out.
+current does not change when the leg does, but its cross-track share does. Waypoint switching: circle of
+acceptance (|p - p_i+1| <= R) or along-track (s >= L_i - R); in both modes a leg whose end has been passed
+(s >= L_i) is left. The last waypoint is reached only when its perpendicular plane is crossed (s >= L): the end
+of a docking path is the dock's entrance, to be met, not cut short. Pure: state in, state out.
 """
 from __future__ import annotations
 
@@ -28,6 +28,8 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+
+from geometry.angles import wrap_pi
 
 
 @dataclass(frozen=True)
@@ -116,7 +118,7 @@ def los_step(params: LosParams, path: np.ndarray, state: LosState, t_s: float,
         lim = params.integral_limit_m / k
         y_int = max(-lim, min(lim, y_int))
     psi_d = alpha - math.atan(lateral / delta)
-    psi_d = (psi_d + math.pi) % (2.0 * math.pi) - math.pi
+    psi_d = wrap_pi(psi_d)
     return LosOutput(psi_d, e, s, leg, dist, done, alpha), LosState(leg, y_int, t_s, done)
 
 
@@ -133,7 +135,7 @@ def los_repeat(params: LosParams, out: LosOutput, state: LosState) -> tuple[LosO
         lim = params.integral_limit_m / k
         y_int = max(-lim, min(lim, y_int))
     psi_d = out.path_angle_rad - math.atan(lateral / delta)
-    psi_d = (psi_d + math.pi) % (2.0 * math.pi) - math.pi
+    psi_d = wrap_pi(psi_d)
     return (LosOutput(psi_d, e, out.along_track_m, out.leg, out.dist_to_wp_m, done, out.path_angle_rad),
             LosState(out.leg, y_int, state.t_s, done))
 
@@ -146,4 +148,4 @@ def orbit_heading(pos_ne: np.ndarray, center_ne: np.ndarray, radius_m: float, lo
     dist = float(np.hypot(d[0], d[1]))
     radial = math.atan2(d[1], d[0]) if dist > 1e-9 else 0.0
     psi = radial + 0.5 * math.pi + math.atan2(dist - radius_m, lookahead_m)
-    return (psi + math.pi) % (2.0 * math.pi) - math.pi
+    return wrap_pi(psi)

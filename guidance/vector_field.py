@@ -24,6 +24,8 @@ from typing import NamedTuple
 import numpy as np
 from scipy.optimize import minimize
 
+from geometry.angles import wrap_pi
+
 __all__ = [
     "potential",
     "field",
@@ -39,15 +41,8 @@ __all__ = [
     "generate_docking_path",
     "decimate",
     "transform_nodes",
-    "wrap_angle",
 ]
 
-TWO_PI = 2.0 * math.pi
-
-
-def wrap_angle(a: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (a + math.pi) % TWO_PI - math.pi
 
 
 def _as_nodes_weights(nodes: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -81,8 +76,8 @@ def field(q: np.ndarray, nodes: np.ndarray, weights: np.ndarray) -> np.ndarray:
     r = np.sqrt((d * d).sum(axis=2))
     with np.errstate(divide="ignore", invalid="ignore"):
         c = np.where(r > 0.0, w[None, :] / np.where(r > 0.0, r, 1.0), 0.0)
-    out = (c[:, :, None] * d).sum(axis=1)
-    return out[0] if qa.ndim == 1 else out
+    out: np.ndarray = (c[:, :, None] * d).sum(axis=1)
+    return np.asarray(out[0]) if qa.ndim == 1 else out
 
 
 def _vertex_minimum(nx: list[float], ny: list[float], w: list[float]) -> int | None:
@@ -173,15 +168,15 @@ def field_minimum(nodes: np.ndarray, weights: np.ndarray, grid_n: int = 41) -> n
 
     def fun(z: np.ndarray) -> tuple[float, np.ndarray]:
         q = z * scale
-        return potential(q, n, w) / scale, -field(q, n, w)
+        return float(potential(q, n, w)) / scale, -field(q, n, w)
 
     res = minimize(fun, x0 / scale, jac=True, method="BFGS", options={"gtol": 1e-12, "maxiter": 500})
-    best = res.x * scale
-    u_best = potential(best, n, w)
-    u_nodes = potential(n, n, w)
+    best: np.ndarray = res.x * scale
+    u_best = float(potential(best, n, w))
+    u_nodes = np.asarray(potential(n, n, w))
     k = int(np.argmin(u_nodes))
     if u_nodes[k] <= u_best + 1e-12 * max(1.0, abs(u_best)):
-        return n[k].copy()
+        return np.array(n[k])
     return best
 
 
@@ -268,7 +263,8 @@ def weights_at(schedule: WeightSchedule, t_since_switch_s: float | None) -> np.n
     0 <= t < blend_time_s, the second set afterwards."""
     s = _blend(schedule, t_since_switch_s)
     a, b = np.array(schedule.first), np.array(schedule.second)
-    return a + s * (b - a)
+    rho: np.ndarray = a + s * (b - a)
+    return rho
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -294,6 +290,153 @@ class DockingPath:
     final_heading_err_rad: float
     final_dist_m: float
     valley_xy: np.ndarray
+
+
+def _path_nodes(nodes: np.ndarray, schedule: WeightSchedule, dock_index: int, speed_m_s: float, step_s: float,
+                turn_radius_m: float, arrive_radius_m: float,
+                capture_radius_m: float) -> tuple[list[float], list[float]]:
+    """generate_docking_path's arguments checked (ValueError naming the bad one); the nodes' x and y as floats."""
+    if speed_m_s <= 0.0 or step_s <= 0.0 or turn_radius_m <= 0.0 or arrive_radius_m <= 0.0:
+        raise ValueError("speed, step, turn radius and arrive radius must be positive")
+    if float(capture_radius_m) < 0.0:
+        raise ValueError("capture_radius_m must be >= 0")
+    nd = np.asarray(nodes, dtype=float)
+    if nd.ndim != 2 or nd.shape[1] != 2 or nd.shape[0] != len(schedule.first):
+        raise ValueError("nodes must be (m, 2) with m equal to the number of weights")
+    nx: list[float] = nd[:, 0].tolist()
+    ny: list[float] = nd[:, 1].tolist()
+    if not -len(nx) <= dock_index < len(nx):
+        raise ValueError(f"dock_index {dock_index} out of range for {len(nx)} nodes")
+    return nx, ny
+
+
+class _FieldSteering:
+    """The direction generate_docking_path steers towards at a point: the weighted field Q(q, rho) of eq. 21
+    with rho = first + s (second - first) (eq. 22), blended inside the capture circle with a line-of-sight onto
+    the dock axis (see generate_docking_path). Plain floats: it runs once per path step."""
+
+    def __init__(self, nx: list[float], ny: list[float], wa: list[float], wd: list[float], dock_x: float,
+                 dock_y: float, capture_radius_m: float, final_heading_rad: float) -> None:
+        self.nodes = list(zip(nx, ny, wa, wd))
+        self.dock_x, self.dock_y = dock_x, dock_y
+        self.cap, self.cap2 = capture_radius_m, capture_radius_m * capture_radius_m
+        self.final = final_heading_rad
+        self.fhx, self.fhy = math.cos(final_heading_rad), math.sin(final_heading_rad)
+
+    def direction(self, x: float, y: float, s: float, armed: bool) -> tuple[float, float]:
+        sqrt = math.sqrt
+        fx = fy = 0.0
+        for node_x, node_y, a, d in self.nodes:
+            dx = node_x - x
+            dy = node_y - y
+            r = sqrt(dx * dx + dy * dy)
+            if r > 0.0:
+                c = (a + s * d) / r
+                fx += c * dx
+                fy += c * dy
+        cap = self.cap
+        if armed and cap > 0.0:
+            rx, ry = x - self.dock_x, y - self.dock_y
+            d2 = rx * rx + ry * ry
+            along = rx * self.fhx + ry * self.fhy
+            if d2 < self.cap2 and along < 0.0:  # inside the capture circle, on the entrance side
+                beta = smoothstep(1.0 - sqrt(d2) / cap)
+                cross = -rx * self.fhy + ry * self.fhx
+                psi_axis = self.final - math.atan(cross / max(-0.5 * along, 1e-3))
+                fn = math.hypot(fx, fy) or 1.0
+                fx = (1.0 - beta) * fx / fn + beta * math.cos(psi_axis)
+                fy = (1.0 - beta) * fy / fn + beta * math.sin(psi_axis)
+        return fx, fy
+
+
+def _arrival(x: float, y: float, ux: float, uy: float, ds: float, dock_x: float, dock_y: float,
+             arrive_radius_m: float) -> tuple[float, float, float] | None:
+    """Where the step from (x, y) along (ux, uy) of length ds comes within arrive_radius_m of the dock: the
+    closest point of the segment to the dock (distance along it, x, y), or None."""
+    a = (dock_x - x) * ux + (dock_y - y) * uy
+    a = 0.0 if a < 0.0 else (ds if a > ds else a)
+    cx, cy = x + a * ux, y + a * uy
+    if (cx - dock_x) ** 2 + (cy - dock_y) ** 2 <= arrive_radius_m * arrive_radius_m:
+        return a, cx, cy
+    return None
+
+
+class _Switch:
+    """When generate_docking_path's weights switch: the first set until the valley criterion holds (within
+    valley_radius_m of the first set's minimum, latched), then a smoothstep blend to the second (eq. 22), from
+    the start when replanning after the switch. `s` is the blend fraction, `armed` whether the dock counts."""
+
+    def __init__(self, schedule: WeightSchedule, nx: list[float], ny: list[float], wa: list[float], step_s: float,
+                 t_since_switch_s: float | None) -> None:
+        self.switching = schedule.switching
+        if self.switching:
+            self.vx, self.vy = _weiszfeld_lists(nx, ny, wa, 1e-6, 10_000)
+            self.vr2 = schedule.valley_radius_m**2
+        else:
+            self.vx, self.vy, self.vr2 = math.nan, math.nan, -1.0
+        self.blend_t = schedule.blend_time_s
+        self.step_s = step_s
+        self.index: int | None = None
+        self.t_switch = 0.0
+        self.armed = not self.switching  # arrival counts only once the docking weights are in play
+        self.blending = False
+        self.s = 0.0  # blend fraction of eq. 22: rho = first + s (second - first)
+        if self.switching and t_since_switch_s is not None:
+            self.index, self.t_switch = 0, -float(t_since_switch_s)
+            self.armed = self.blending = True
+
+    def update(self, k: int, x: float, y: float) -> None:
+        """Step k at (x, y): latch the switch, advance the blend."""
+        if self.switching and self.index is None:
+            ex, ey = x - self.vx, y - self.vy
+            if ex * ex + ey * ey <= self.vr2:  # valley criterion, latched
+                self.index = k
+                self.t_switch = k * self.step_s
+                self.armed = self.blending = True
+        if self.blending:
+            tau = (k * self.step_s - self.t_switch) / self.blend_t if self.blend_t > 0.0 else 1.0
+            self.s = smoothstep(tau)  # the same blend as weights_at
+            self.blending = self.s < 1.0
+
+
+def _fly(xs: list[float], ys: list[float], hs: list[float], sw: _Switch, steer: _FieldSteering, speed_m_s: float,
+         step_s: float, turn_radius_m: float, arrive_radius_m: float, n_steps: int) -> tuple[bool, float | None]:
+    """The unicycle of generate_docking_path from the last point of xs, ys, hs, appending to them: each step
+    turns towards the field's direction by at most speed / turn radius * step and moves speed * step. Returns
+    (reached, the shortened last segment's duration or None)."""
+    cos, sin, atan2 = math.cos, math.sin, math.atan2
+    ds = speed_m_s * step_s
+    dpsi_max = ds / turn_radius_m
+    near2 = (arrive_radius_m + ds) ** 2
+    dock_x, dock_y = steer.dock_x, steer.dock_y
+    x, y, h = xs[-1], ys[-1], hs[-1]
+    for k in range(n_steps):
+        sw.update(k, x, y)
+        fx, fy = steer.direction(x, y, sw.s, sw.armed)
+        if fx != 0.0 or fy != 0.0:
+            e = wrap_pi(atan2(fy, fx) - h)
+            if e > dpsi_max:
+                e = dpsi_max
+            elif e < -dpsi_max:
+                e = -dpsi_max
+            h = wrap_pi(h + e)
+        ux, uy = cos(h), sin(h)
+        nxp, nyp = x + ds * ux, y + ds * uy
+        if sw.armed:
+            ex, ey = nxp - dock_x, nyp - dock_y
+            if ex * ex + ey * ey <= near2 and (hit := _arrival(x, y, ux, uy, ds, dock_x, dock_y,
+                                                                arrive_radius_m)) is not None:
+                if hit[0] > 0.0:  # 0: the current point is already the closest
+                    xs.append(hit[1])
+                    ys.append(hit[2])
+                    hs.append(h)
+                    return True, hit[0] / speed_m_s
+                return True, None
+        x, y = nxp, nyp
+        xs.append(x)
+        ys.append(y)
+        hs.append(h)
+    return False, None
 
 
 def generate_docking_path(
@@ -331,118 +474,22 @@ def generate_docking_path(
     square of that distance and the heading error with it, so the path arrives on the axis, along the required
     heading, even when the node geometry would bring it in at another angle. 0 leaves the flow alone (the
     paper's method)."""
-    if speed_m_s <= 0.0 or step_s <= 0.0 or turn_radius_m <= 0.0 or arrive_radius_m <= 0.0:
-        raise ValueError("speed, step, turn radius and arrive radius must be positive")
-    nd = np.asarray(nodes, dtype=float)
-    if nd.ndim != 2 or nd.shape[1] != 2 or nd.shape[0] != len(schedule.first):
-        raise ValueError("nodes must be (m, 2) with m equal to the number of weights")
-    nx: list[float] = nd[:, 0].tolist()
-    ny: list[float] = nd[:, 1].tolist()
+    nx, ny = _path_nodes(nodes, schedule, dock_index, speed_m_s, step_s, turn_radius_m, arrive_radius_m,
+                         capture_radius_m)
     wa = list(schedule.first)
     wd = [b - a for a, b in zip(schedule.first, schedule.second)]
-    idx = range(len(nx))
-    if not -len(nx) <= dock_index < len(nx):
-        raise ValueError(f"dock_index {dock_index} out of range for {len(nx)} nodes")
     dock_x, dock_y = nx[dock_index], ny[dock_index]
-    switching = schedule.switching
-    if switching:
-        vx, vy = _weiszfeld_lists(nx, ny, wa, 1e-6, 10_000)
-        vr2 = schedule.valley_radius_m**2
-    else:
-        vx, vy, vr2 = math.nan, math.nan, -1.0
-    blend_t = schedule.blend_time_s
-
-    ds = speed_m_s * step_s
-    dpsi_max = ds / turn_radius_m
-    ar = arrive_radius_m
-    near2 = (ar + ds) ** 2
-    n_steps = int(math.ceil(max_time_s / step_s))
-
+    sw = _Switch(schedule, nx, ny, wa, step_s, t_since_switch_s)
+    steer = _FieldSteering(nx, ny, wa, wd, dock_x, dock_y, float(capture_radius_m), final_heading_rad)
     x, y = float(start_xy[0]), float(start_xy[1])
-    h = wrap_angle(float(start_heading_rad))
-    xs, ys, hs = [x], [y], [h]
-    switch_index: int | None = None
-    t_switch = 0.0
-    armed = not switching  # arrival counts only once the docking weights are in play
-    blending = False
-    s = 0.0  # blend fraction of eq. 22: rho = first + s (second - first)
-    if switching and t_since_switch_s is not None:
-        switch_index, t_switch = 0, -float(t_since_switch_s)
-        armed = blending = True
-    reached = False
-    last_dt: float | None = None
-    cos, sin, atan2, sqrt = math.cos, math.sin, math.atan2, math.sqrt
-    pi = math.pi
-
-    cap = float(capture_radius_m)
-    if cap < 0.0:
-        raise ValueError("capture_radius_m must be >= 0")
-    cap2 = cap * cap
-    fhx, fhy = cos(final_heading_rad), sin(final_heading_rad)
-
-    d0 = math.hypot(x - dock_x, y - dock_y)
-    if not switching and d0 <= ar:
-        reached = True
-        n_steps = 0
-    for k in range(n_steps):
-        if switching and switch_index is None:
-            ex, ey = x - vx, y - vy
-            if ex * ex + ey * ey <= vr2:  # valley criterion, latched
-                switch_index = k
-                t_switch = k * step_s
-                armed = blending = True
-        if blending:
-            tau = (k * step_s - t_switch) / blend_t if blend_t > 0.0 else 1.0
-            s = smoothstep(tau)  # the same blend as weights_at
-            blending = s < 1.0
-        fx = fy = 0.0
-        for i in idx:
-            dx = nx[i] - x
-            dy = ny[i] - y
-            r = sqrt(dx * dx + dy * dy)
-            if r > 0.0:
-                c = (wa[i] + s * wd[i]) / r
-                fx += c * dx
-                fy += c * dy
-        if armed and cap > 0.0:
-            rx, ry = x - dock_x, y - dock_y
-            d2 = rx * rx + ry * ry
-            along = rx * fhx + ry * fhy
-            if d2 < cap2 and along < 0.0:  # inside the capture circle, on the entrance side
-                beta = smoothstep(1.0 - sqrt(d2) / cap)
-                cross = -rx * fhy + ry * fhx
-                psi_axis = final_heading_rad - math.atan(cross / max(-0.5 * along, 1e-3))
-                fn = math.hypot(fx, fy) or 1.0
-                fx = (1.0 - beta) * fx / fn + beta * cos(psi_axis)
-                fy = (1.0 - beta) * fy / fn + beta * sin(psi_axis)
-        if fx != 0.0 or fy != 0.0:
-            e = (atan2(fy, fx) - h + pi) % TWO_PI - pi
-            if e > dpsi_max:
-                e = dpsi_max
-            elif e < -dpsi_max:
-                e = -dpsi_max
-            h = (h + e + pi) % TWO_PI - pi
-        ux, uy = cos(h), sin(h)
-        nxp, nyp = x + ds * ux, y + ds * uy
-        if armed:
-            ex, ey = nxp - dock_x, nyp - dock_y
-            if ex * ex + ey * ey <= near2:
-                # closest point of segment [p, p + ds u] to the dock
-                a = (dock_x - x) * ux + (dock_y - y) * uy
-                a = 0.0 if a < 0.0 else (ds if a > ds else a)
-                cx, cy = x + a * ux, y + a * uy
-                if (cx - dock_x) ** 2 + (cy - dock_y) ** 2 <= ar * ar:
-                    reached = True
-                    if a > 0.0:  # a == 0: the current point is already the closest
-                        xs.append(cx)
-                        ys.append(cy)
-                        hs.append(h)
-                        last_dt = a / speed_m_s
-                    break
-        x, y = nxp, nyp
-        xs.append(x)
-        ys.append(y)
-        hs.append(h)
+    xs, ys, hs = [x], [y], [wrap_pi(float(start_heading_rad))]
+    if not sw.switching and math.hypot(x - dock_x, y - dock_y) <= arrive_radius_m:
+        reached, last_dt = True, None
+    else:
+        reached, last_dt = _fly(xs, ys, hs, sw, steer, speed_m_s, step_s, turn_radius_m, arrive_radius_m,
+                                int(math.ceil(max_time_s / step_s)))
+    switch_index = sw.index
+    vx, vy = sw.vx, sw.vy
 
     pts = np.column_stack([xs, ys])
     times = np.arange(len(xs), dtype=float) * step_s
@@ -454,7 +501,7 @@ def generate_docking_path(
         times=times,
         switch_index=switch_index,
         reached=reached,
-        final_heading_err_rad=wrap_angle(hs[-1] - final_heading_rad),
+        final_heading_err_rad=wrap_pi(hs[-1] - final_heading_rad),
         final_dist_m=math.hypot(xs[-1] - dock_x, ys[-1] - dock_y),
         valley_xy=np.array([vx, vy]),
     )
@@ -495,4 +542,5 @@ def transform_nodes(
     c = n.mean(axis=0) if about is None else np.asarray(about, dtype=float)
     cs, sn = math.cos(dyaw_rad), math.sin(dyaw_rad)
     rot = np.array([[cs, -sn], [sn, cs]])
-    return (n - c) @ rot.T + c + np.array([dx, dy])
+    moved: np.ndarray = (n - c) @ rot.T + c + np.array([dx, dy])
+    return moved

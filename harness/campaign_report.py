@@ -63,7 +63,8 @@ def replay_command(row: dict[str, Any], out_root: str = "out/replay") -> str:
 
 def _badness(r: dict[str, Any], window_m: float, tol_deg: float) -> tuple[int, float]:
     """Sort key, worst first: contacts, errors, misses, time limits, then docked runs by their use of the window."""
-    rank = {"obstacle": 0, "floor": 0, "platform": 0, "error": 1, "time_limit": 3}.get(r["reason"], 2 if not r["docked"] else 4)
+    ranks = {"obstacle": 0, "floor": 0, "platform": 0, "error": 1, "time_limit": 3}
+    rank = ranks.get(r["reason"], 2 if not r["docked"] else 4)
     lat, hdg = r["lateral_err_m"], r["heading_err_deg"]
     use = max(abs(lat) / window_m if lat is not None else 0.0, abs(hdg) / tol_deg if hdg is not None else 0.0)
     return rank, -use
@@ -133,7 +134,8 @@ def _html(report: dict[str, Any], pngs: list[Path]) -> str:
     reasons = "".join(f"<tr><td>{html.escape(str(k))}</td><td>{v}</td></tr>"
                       for k, v in report["overall"]["reasons"].items())
     worst = "".join(f"<tr><td>{html.escape(w['key'])}</td><td>{html.escape(str(w['reason']))}</td>"
-                    f"<td>{html.escape(str(w['detail'] or ''))}</td><td><code>{html.escape(w['replay'])}</code></td></tr>"
+                    f"<td>{html.escape(str(w['detail'] or ''))}</td>"
+                    f"<td><code>{html.escape(w['replay'])}</code></td></tr>"
                     for w in report["worst"])
     return f"""<!doctype html>
 <html><head><meta charset="utf-8"><title>Campaign {html.escape(report['campaign'])}</title>

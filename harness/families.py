@@ -14,7 +14,8 @@ from configs.schema import CONFIG_DIR, ConfigError, Table, read_toml
 __all__ = ["DEFAULT_FAMILIES", "NO_CROSSING", "Z95", "attempts", "load_families", "spread", "wilson"]
 
 DEFAULT_FAMILIES = CONFIG_DIR / "scenarios" / "families.toml"
-NO_CROSSING = ("obstacle", "floor", "platform", "time_limit")  # sitl.judge's reasons of a run that never crossed the entrance
+# sitl.judge's reasons of a run that never crossed the entrance
+NO_CROSSING = ("obstacle", "floor", "platform", "time_limit")
 Z95 = 1.959963984540054
 
 

@@ -94,6 +94,7 @@ def run_scenario(scenario: Scenario, *, law: str | None = None, probe: Probe | N
                 continue
             snap = inputs.take()
             tt = snap.t_s
+            assert tt is not None  # tick_ready: the HIL_SENSOR that closed the snapshot set its time
             for f in status_frames:
                 try:
                     st = codec.decode_status(f)

@@ -31,9 +31,10 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from configs.modes import MODE_NAMES_BY_NUMBER
 from configs.scenario import DEFAULT_SCENARIO, Scenario, load_scenario
@@ -42,8 +43,9 @@ from harness.pair import ROOT, autopilot_command, sitl_command
 
 GCS_SYSTEM_ID, GCS_COMPONENT_ID = 255, 190  # a ground station's usual ids
 MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE = 400, 176
-RUN_FILES = ("scenario.json", "sitl_result.json", "truth.npz", "autopilot.json", "flight.npz", "gcs.tlog", "can.log", "report.json",
-             "launch.json", "sitl.log", "autopilot.log", "mavproxy.log", "mavproxy.tlog", "mavproxy.tlog.raw", "mav.parm")
+RUN_FILES = ("scenario.json", "sitl_result.json", "truth.npz", "autopilot.json", "flight.npz", "gcs.tlog", "can.log",
+             "report.json", "launch.json", "sitl.log", "autopilot.log", "mavproxy.log", "mavproxy.tlog",
+             "mavproxy.tlog.raw", "mav.parm")
 EXIT_DOCKED, EXIT_NOT_DOCKED, EXIT_USAGE, EXIT_CHILD, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 
@@ -115,7 +117,7 @@ class Child:
         self.log.write("$ " + shlex.join(cmd) + "\n")
         self.tail: list[str] = []
         if foreground:  # MAVProxy: on the launcher's terminal
-            self.proc = subprocess.Popen(cmd, cwd=cwd)
+            self.proc: subprocess.Popen[Any] = subprocess.Popen(cmd, cwd=cwd)
             self.thread = None
             return
         self.proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
@@ -124,6 +126,7 @@ class Child:
         self.thread.start()
 
     def _read(self, on_line: Callable[[str], None] | None) -> None:
+        assert self.proc.stdout is not None  # the reader thread runs only for stdout=PIPE
         for line in self.proc.stdout:
             self.log.write(line)
             self.tail = (self.tail + [line.rstrip()])[-20:]
@@ -223,13 +226,7 @@ def run_once(opts: LaunchOptions, stop_flag: threading.Event | None = None,
     from drivers.mavlink_link import bound_port, drain, free_udp_port, open_link
 
     stop_flag = stop_flag or threading.Event()
-    # absolute: the children run in the repository's root (cwd=ROOT), the user's --out is relative to theirs
-    out = Path(opts.out).resolve()
-    out.mkdir(parents=True, exist_ok=True)
-    for name in RUN_FILES:  # nothing of an earlier run in this folder may be reported as this one's
-        (out / name).unlink(missing_ok=True)
-    for png in out.glob("*.png"):
-        png.unlink()
+    out = _fresh_run_folder(opts.out)
     scenario = effective_scenario(opts)
     # the simulator flies exactly this scenario (variation, seed and time limit applied here: the variations
     # are the harness's, which the simulator does not import)
@@ -237,20 +234,82 @@ def run_once(opts: LaunchOptions, stop_flag: threading.Event | None = None,
 
     scenario_file = write_scenario_json(scenario, out / "scenario.json")
     fence_items = fence_for(scenario)
-    mavproxy = mavproxy_executable() if opts.mavproxy else None
+    mavproxy = mavproxy_executable() if opts.mavproxy else None  # a missing MAVProxy stops it before anything runs
     sim_port, can_port = free_udp_port(), free_can_port()
     profile = load_can_profile(opts.can_profile, port=can_port)
     realtime = opts.realtime or opts.speedup != 1.0
     limit = scenario.run.time_limit_s
     wall_timeout = opts.wall_timeout_s or (limit / opts.speedup * 1.5 + 120.0 if realtime else limit + 120.0)
-    dock_ne = scenario.dock.mean_position_ned[:2]
-    start_ne = scenario.vehicle.position_ned[:2]
-    prog = Progress(dock0_m=math.hypot(*(dock_ne - start_ne)))
-    prog.dock_m = prog.dock0_m
+    prog, on_sitl, on_ap = _progress_from_logs(scenario)
     launch: dict[str, Any] = {"sim_port": sim_port, "can_port": can_port, "can_profile": profile.get("interface"),
                               "lockstep": not realtime, "speedup": opts.speedup,
                               "vary": list(opts.vary) if opts.vary else None, "seed": scenario.run.seed,
                               "time_limit_s": limit}
+    children: list[Child] = []
+    recorder = None
+    gcs = None
+    status, reason = EXIT_NOT_DOCKED, ""
+    wall0, cpu0 = time.monotonic(), time.process_time()
+    try:
+        if opts.can_log:
+            recorder = CanRecorder(profile, out / "can.log")
+        # the launcher's own ground-station link: progress, arming and AUTO
+        gcs = open_link("udpin:127.0.0.1:0", source_system=GCS_SYSTEM_ID, source_component=GCS_COMPONENT_ID)
+        mavproxy_port = free_udp_port() if opts.mavproxy else None
+        ap_cmd = _autopilot_cmd(opts, sim_port, can_port, out, realtime, bound_port(gcs), mavproxy_port)
+        launch["autopilot_cmd"] = ap_cmd
+        children.append(Child("autopilot", ap_cmd, out / "autopilot.log", on_ap))
+        # the scenario's chart as the vehicle's fence, before anything runs
+        launch["fence_items"] = _upload_fence(gcs, drain, fence_items, prog, children[0], stop_flag)
+        if gcs is not None:  # arm and start AUTO before the simulator owns time, so nothing runs unarmed
+            _arm_and_auto(gcs, drain, prog, children[0], stop_flag, timeout_s=20.0)
+        launch["sitl_cmd"] = sitl_cmd = _sitl_cmd(opts, sim_port, can_port, out, scenario_file, realtime)
+        sitl = Child("sitl", sitl_cmd, out / "sitl.log", on_sitl)
+        children.append(sitl)
+        if mavproxy is not None and mavproxy_port is not None:
+            children.append(_mavproxy_child(mavproxy, mavproxy_port, out))
+        show = _progress_printer(opts.progress if not opts.mavproxy else "none", echo)
+        status, reason = _watch(sitl, children[0], gcs, drain, prog, show, stop_flag, wall0, wall_timeout)
+        show(prog, final=True)
+    except Interrupted:
+        status, reason = EXIT_INTERRUPTED, "interrupted"
+    except (OSError, TimeoutError) as exc:
+        status, reason = EXIT_CHILD, f"{type(exc).__name__}: {exc}"
+    finally:
+        launch["exit_codes"] = _stop_all(children)
+        if gcs is not None:
+            gcs.close()
+        launch["can_frames"] = recorder.stop() if recorder is not None else None
+    launch["wall_s"] = time.monotonic() - wall0
+    launch["launcher_cpu_s"] = time.process_time() - cpu0  # this process: progress, GCS link, CAN recorder
+    status, launch["reason"] = _sitl_failure(status, reason, children, launch["exit_codes"], out)
+    return _report(out, launch, status, scenario, opts.plots, echo)
+
+
+def _stop_all(children: list[Child]) -> dict[str, int | None]:
+    """Every child by its pid: the simulator first (it writes its truth and result on SIGTERM), then the
+    autopilot (its summary, flight log and the neutral fin command), MAVProxy last; their exit codes."""
+    return {c.name: c.stop(signal.SIGTERM, grace_s=15.0)
+            for c in sorted(children, key=lambda c: {"sitl": 0, "autopilot": 1}.get(c.name, 2))}
+
+
+def _sitl_failure(status: int, reason: str, children: list[Child], codes: dict[str, int | None],
+                  out: Path) -> tuple[int, str]:
+    """A simulator that failed without a result makes the run a child failure, with its last lines."""
+    sitl_rc = codes.get("sitl")
+    if status == EXIT_NOT_DOCKED and sitl_rc not in (0, None) and not (out / "sitl_result.json").is_file():
+        tail = next((c.tail for c in children if c.name == "sitl"), [])
+        return EXIT_CHILD, reason or f"auv-sitl exited with status {sitl_rc}: " + " | ".join(tail[-3:])
+    return status, reason
+
+
+def _progress_from_logs(scenario: Scenario) -> tuple[Progress, Callable[[str], None], Callable[[str], None]]:
+    """The progress bar's state and the two log-line readers that feed it (the simulator's position lines and
+    the autopilot's mode changes) until the ground-station link takes over."""
+    dock_ne = scenario.dock.mean_position_ned[:2]
+    start_ne = scenario.vehicle.position_ned[:2]
+    prog = Progress(dock0_m=math.hypot(*(dock_ne - start_ne)))
+    prog.dock_m = prog.dock0_m
 
     def on_sitl(line: str) -> None:
         m = _SITL_LINE.match(line)
@@ -263,96 +322,90 @@ def run_once(opts: LaunchOptions, stop_flag: threading.Event | None = None,
         if m and prog.source != "gcs":
             prog.mode = m.group(2)
 
-    children: list[Child] = []
-    recorder = None
-    gcs = None
-    status, reason = EXIT_NOT_DOCKED, ""
-    wall0, cpu0 = time.monotonic(), time.process_time()
-    try:
-        if opts.can_log:
-            recorder = CanRecorder(profile, out / "can.log")
-        ap_cmd = autopilot_command(sim_port, can_port, out, "--idle-timeout", "5")
-        if opts.can_profile:
-            ap_cmd += ["--can-profile", opts.can_profile]
-        if opts.law:
-            ap_cmd += ["--law", opts.law]
-        if realtime:
-            ap_cmd += ["--realtime"]
-        for flag, name in (("--tlog", "gcs.tlog"), ("--params", "params.json"), ("--mission-store", "mission.json"),
-                           ("--flight-log", "flight.npz"), ("--log-dir", "logs")):
-            ap_cmd += [flag, str(out / name)]
-        mavproxy_port = None
-        # the launcher's own ground-station link: progress, arming and AUTO
-        gcs = open_link("udpin:127.0.0.1:0", source_system=GCS_SYSTEM_ID, source_component=GCS_COMPONENT_ID)
-        ap_cmd += ["--gcs", f"udpout:127.0.0.1:{bound_port(gcs)}"]
-        for url in opts.gcs_out:
-            ap_cmd += ["--gcs", url]
-        if opts.mavproxy:
-            mavproxy_port = free_udp_port()
-            ap_cmd += ["--gcs", f"udpout:127.0.0.1:{mavproxy_port}"]
-        launch["autopilot_cmd"] = ap_cmd
-        children.append(Child("autopilot", ap_cmd, out / "autopilot.log", on_ap))
-        # the scenario's chart as the vehicle's fence, before anything runs
-        launch["fence_items"] = _upload_fence(gcs, drain, fence_items, prog, children[0], stop_flag)
-        if gcs is not None:  # arm and start AUTO before the simulator owns time, so nothing runs unarmed
-            _arm_and_auto(gcs, drain, prog, children[0], stop_flag, timeout_s=20.0)
-        sitl_cmd = sitl_command(sim_port, can_port, out, "--scenario", str(scenario_file), "--connect-timeout", "60")
-        if opts.can_profile:
-            sitl_cmd += ["--can-profile", opts.can_profile]
-        if realtime:
-            sitl_cmd += ["--realtime", "--speedup", str(opts.speedup)]
-        launch["sitl_cmd"] = sitl_cmd
-        sitl = Child("sitl", sitl_cmd, out / "sitl.log", on_sitl)
-        children.append(sitl)
-        if mavproxy_port is not None:
-            mp = [mavproxy, f"--master=udpin:127.0.0.1:{mavproxy_port}", "--cmd=set param_ftp 0",
-                  "--load-module=harness.mavproxy_auv",  # the vehicle's mode names (AVAILABLE_MODES)
-                  f"--state-basedir={out}", f"--logfile={out / 'mavproxy.tlog'}"]  # its logs in the run folder
-            children.append(Child("mavproxy", mp, out / "mavproxy.log", foreground=True, cwd=out))
-        show = _progress_printer(opts.progress if not opts.mavproxy else "none", echo)
-        while True:
-            if stop_flag.is_set():
-                raise Interrupted()
-            if gcs is not None:
-                _follow(gcs, drain, prog)
-            if not sitl.alive():
-                break
-            if not children[0].alive():
-                reason = f"the autopilot exited with status {children[0].proc.returncode} during the run"
-                status = EXIT_CHILD
-                break
-            if time.monotonic() - wall0 > wall_timeout:
-                reason = f"wall-clock timeout after {wall_timeout:.0f} s"
-                break
-            show(prog)
-            time.sleep(0.05)
-        show(prog, final=True)
-    except Interrupted:
-        status, reason = EXIT_INTERRUPTED, "interrupted"
-    except (OSError, TimeoutError) as exc:
-        status, reason = EXIT_CHILD, f"{type(exc).__name__}: {exc}"
-    finally:
-        # the simulator first (it writes its truth and result on SIGTERM), then the autopilot (its summary,
-        # flight log and the neutral fin command), MAVProxy last; every one by its pid
-        codes = {}
-        for c in sorted(children, key=lambda c: {"sitl": 0, "autopilot": 1}.get(c.name, 2)):
-            codes[c.name] = c.stop(signal.SIGTERM, grace_s=15.0)
+    return prog, on_sitl, on_ap
+
+
+def _mavproxy_child(mavproxy: str, port: int, out: Path) -> Child:
+    """MAVProxy in the foreground on its own link, with the vehicle's mode names and its logs in the run folder."""
+    mp = [mavproxy, f"--master=udpin:127.0.0.1:{port}", "--cmd=set param_ftp 0",
+          "--load-module=harness.mavproxy_auv",  # the vehicle's mode names (AVAILABLE_MODES)
+          f"--state-basedir={out}", f"--logfile={out / 'mavproxy.tlog'}"]
+    return Child("mavproxy", mp, out / "mavproxy.log", foreground=True, cwd=out)
+
+
+def _fresh_run_folder(out_arg: Path | str) -> Path:
+    """The run folder, absolute (the children run in the repository's root, cwd=ROOT, the user's --out is
+    relative to theirs), emptied of every file of an earlier run (none may be reported as this one's)."""
+    out = Path(out_arg).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    for name in RUN_FILES:
+        (out / name).unlink(missing_ok=True)
+    for png in out.glob("*.png"):
+        png.unlink()
+    return out
+
+
+def _autopilot_cmd(opts: LaunchOptions, sim_port: int, can_port: int, out: Path, realtime: bool, gcs_port: int,
+                   mavproxy_port: int | None) -> list[str]:
+    """The autopilot's command line: its links (the launcher's ground-station port, the user's, MAVProxy's) and
+    its files in the run folder."""
+    ap_cmd = autopilot_command(sim_port, can_port, out, "--idle-timeout", "5")
+    if opts.can_profile:
+        ap_cmd += ["--can-profile", opts.can_profile]
+    if opts.law:
+        ap_cmd += ["--law", opts.law]
+    if realtime:
+        ap_cmd += ["--realtime"]
+    for flag, name in (("--tlog", "gcs.tlog"), ("--params", "params.json"), ("--mission-store", "mission.json"),
+                       ("--flight-log", "flight.npz"), ("--log-dir", "logs")):
+        ap_cmd += [flag, str(out / name)]
+    ap_cmd += ["--gcs", f"udpout:127.0.0.1:{gcs_port}"]
+    for url in opts.gcs_out:
+        ap_cmd += ["--gcs", url]
+    if mavproxy_port is not None:
+        ap_cmd += ["--gcs", f"udpout:127.0.0.1:{mavproxy_port}"]
+    return ap_cmd
+
+
+def _sitl_cmd(opts: LaunchOptions, sim_port: int, can_port: int, out: Path, scenario_file: Path,
+              realtime: bool) -> list[str]:
+    """The simulator's command line: the effective scenario of the run folder, lockstep or real time."""
+    cmd = sitl_command(sim_port, can_port, out, "--scenario", str(scenario_file), "--connect-timeout", "60")
+    if opts.can_profile:
+        cmd += ["--can-profile", opts.can_profile]
+    if realtime:
+        cmd += ["--realtime", "--speedup", str(opts.speedup)]
+    return cmd
+
+
+def _watch(sitl: Child, ap: Child, gcs: Any, drain: Callable[..., Any], prog: Progress,
+           show: Callable[..., None], stop_flag: threading.Event, wall0: float,
+           wall_timeout: float) -> tuple[int, str]:
+    """Follow the run until the simulator ends it (exit status and reason left to the report), the autopilot
+    dies, the wall-clock deadline passes or stop_flag is set (Interrupted)."""
+    while True:
+        if stop_flag.is_set():
+            raise Interrupted()
         if gcs is not None:
-            gcs.close()
-        launch["can_frames"] = recorder.stop() if recorder is not None else None
-        launch["exit_codes"] = codes
-    launch["wall_s"] = time.monotonic() - wall0
-    launch["launcher_cpu_s"] = time.process_time() - cpu0  # this process: progress, GCS link, CAN recorder
-    sitl_rc = launch["exit_codes"].get("sitl")
-    if status == EXIT_NOT_DOCKED and sitl_rc not in (0, None) and not (out / "sitl_result.json").is_file():
-        tail = next((c.tail for c in children if c.name == "sitl"), [])
-        status, reason = EXIT_CHILD, reason or f"auv-sitl exited with status {sitl_rc}: " + " | ".join(tail[-3:])
-    launch["reason"] = reason
+            _follow(gcs, drain, prog)
+        if not sitl.alive():
+            return EXIT_NOT_DOCKED, ""
+        if not ap.alive():
+            return EXIT_CHILD, f"the autopilot exited with status {ap.proc.returncode} during the run"
+        if time.monotonic() - wall0 > wall_timeout:
+            return EXIT_NOT_DOCKED, f"wall-clock timeout after {wall_timeout:.0f} s"
+        show(prog)
+        time.sleep(0.05)
+
+
+def _report(out: Path, launch: dict[str, Any], status: int, scenario: Scenario, plots: bool,
+            echo: Callable[[str], None]) -> tuple[int, dict[str, Any]]:
+    """launch.json, report.json and the plots; the exit status (docked: 0)."""
     from harness.report import write_report
 
     (out / "launch.json").write_text(json.dumps(launch, indent=2, default=str))
     report = write_report(out, launch)
-    if opts.plots and (out / "truth.npz").is_file():
+    if plots and (out / "truth.npz").is_file():
         from harness.plots import write_plots
 
         try:
@@ -390,7 +443,8 @@ def _arm_and_auto(gcs, drain, prog: Progress, ap: Child, stop_flag: threading.Ev
         if stop_flag.is_set():
             raise Interrupted()
         if not ap.alive():
-            raise OSError(f"the autopilot exited with status {ap.proc.returncode} at start: " + " | ".join(ap.tail[-3:]))
+            raise OSError(f"the autopilot exited with status {ap.proc.returncode} at start: "
+                          + " | ".join(ap.tail[-3:]))
         _follow(gcs, drain, prog)
         if _started(prog):
             return

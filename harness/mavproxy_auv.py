@@ -111,7 +111,8 @@ def write_mode_map(path: Path) -> Path:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--write-mode-map", nargs="?", const=str(Path.home() / ".pymavlink" / "custom_mode_map.json"),
-                    metavar="PATH", help="write pymavlink's custom mode map (default ~/.pymavlink/custom_mode_map.json)")
+                    metavar="PATH",
+                    help="write pymavlink's custom mode map (default ~/.pymavlink/custom_mode_map.json)")
     args = ap.parse_args(argv)
     if args.write_mode_map:
         print(write_mode_map(Path(args.write_mode_map)))

@@ -16,10 +16,12 @@ import argparse
 import math
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from configs.scenario import CircleObstacle, Scenario, load_scenario
+from configs.scenario import Scenario, load_scenario
+from geometry.planar import Circle
 from harness.report import read_flight_log, read_truth
 
 
@@ -63,14 +65,25 @@ def write_plots(run_dir: Path, scenario: Scenario | None = None) -> list[str]:
     truth = read_truth(run_dir / "truth.npz")
     fpath = run_dir / "flight.npz"
     flight = read_flight_log(fpath) if fpath.is_file() else None
-    t = truth["t_s"]
-    names: list[str] = []
+    figures = [("plan.png", _plan_view), ("heading.png", _heading), ("depth.png", _depth), ("fins.png", _fins)]
+    if flight is not None:
+        figures += [("sliding.png", _sliding), ("lbl.png", _lbl), ("nav_error.png", _nav_error)]
+    return [_save(draw(plt, truth, flight, scenario), run_dir / name) for name, draw in figures]
 
-    # plan view
+
+def _label(ax: Any, xlabel: str, ylabel: str, **legend: Any) -> None:
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    ax.legend(**legend)
+
+
+def _plan_view(plt: Any, truth: Any, flight: Any, scenario: Scenario | None) -> Any:
+    """Obstacles, dock nodes and track, planned paths, the true and the estimated track."""
     fig, ax = plt.subplots(figsize=(7.5, 7.0))
     if scenario is not None:
         for i, ob in enumerate(scenario.obstacles):
-            if isinstance(ob, CircleObstacle):
+            if isinstance(ob, Circle):
                 ax.add_patch(plt.Circle((ob.center[1], ob.center[0]), ob.radius_m, color="0.6", alpha=0.7,
                                         label="obstacles" if i == 0 else None))
             else:
@@ -88,7 +101,7 @@ def write_plots(run_dir: Path, scenario: Scenario | None = None) -> list[str]:
         ax.annotate("", xy=(de[ok][-1] + 15 * math.sin(h), dn[ok][-1] + 15 * math.cos(h)),
                     xytext=(de[ok][-1], dn[ok][-1]), arrowprops={"arrowstyle": "->", "color": "m"})
     if flight is not None:
-        for k, (tp, pts) in enumerate(flight["paths"]):
+        for k, (_t, pts) in enumerate(flight["paths"]):
             last = k == len(flight["paths"]) - 1
             ax.plot(pts[:, 1], pts[:, 0], "--", color="tab:orange", lw=1.4 if last else 0.6,
                     alpha=1.0 if last else 0.35, label="planned path" if last else None)
@@ -102,9 +115,12 @@ def write_plots(run_dir: Path, scenario: Scenario | None = None) -> list[str]:
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     ax.set_title("plan view")
-    names.append(_save(fig, run_dir / "plan.png"))
+    return fig
 
-    # heading
+
+def _heading(plt: Any, truth: Any, flight: Any, scenario: Scenario | None) -> Any:
+    """True, commanded and measured heading, the set-point on the unwrapped truth's branch."""
+    t = truth["t_s"]
     fig, ax = plt.subplots(figsize=(9, 3.6))
     _mode_spans(ax, flight)
     ax.plot(t, np.degrees(np.unwrap(truth["x11"])), "k-", lw=1, label="true")
@@ -119,26 +135,24 @@ def write_plots(run_dir: Path, scenario: Scenario | None = None) -> list[str]:
         ax.plot(s["t_s"], np.degrees(psi_d_u), "r--", lw=1, label="set-point")
         psi_u = s["psi_rad"] + 2 * np.pi * np.round((near - s["psi_rad"]) / (2 * np.pi))
         ax.plot(s["t_s"][ok], np.degrees(psi_u[ok]), "b-", lw=0.6, alpha=0.7, label="measured")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("heading (deg)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    names.append(_save(fig, run_dir / "heading.png"))
+    _label(ax, "t (s)", "heading (deg)", fontsize=8)
+    return fig
 
-    # depth
+
+def _depth(plt: Any, truth: Any, flight: Any, scenario: Scenario | None) -> Any:
     fig, ax = plt.subplots(figsize=(9, 3.6))
     _mode_spans(ax, flight)
-    ax.plot(t, truth["x8"], "k-", lw=1, label="true")
+    ax.plot(truth["t_s"], truth["x8"], "k-", lw=1, label="true")
     if flight is not None:
         ax.plot(flight["s"]["t_s"], flight["s"]["depth_d_m"], "r--", lw=1, label="set-point")
     ax.invert_yaxis()
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("depth (m)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    names.append(_save(fig, run_dir / "depth.png"))
+    _label(ax, "t (s)", "depth (m)", fontsize=8)
+    return fig
 
-    # fins
+
+def _fins(plt: Any, truth: Any, flight: Any, scenario: Scenario | None) -> Any:
+    """Commanded and actual rudder, stern plane and propeller."""
+    t = truth["t_s"]
     fig, axs = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     for ax, cmd, act, label in ((axs[0], "cmd_rudder_rad", "x12", "rudder"), (axs[1], "cmd_stern_rad", "x13", "stern")):
         ax.plot(t, np.degrees(truth[cmd]), color="0.6", lw=0.5, label="commanded")
@@ -152,13 +166,12 @@ def write_plots(run_dir: Path, scenario: Scenario | None = None) -> list[str]:
     axs[2].set_xlabel("t (s)")
     axs[2].grid(alpha=0.3)
     axs[2].legend(fontsize=8, loc="upper right")
-    names.append(_save(fig, run_dir / "fins.png"))
+    return fig
 
-    if flight is None:
-        return names
+
+def _sliding(plt: Any, truth: Any, flight: Any, scenario: Scenario | None) -> Any:
+    """The sliding surfaces of the two laws (from the flight log)."""
     s = flight["s"]
-
-    # sliding surfaces
     fig, axs = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
     for ax, col, label in ((axs[0], "sigma_heading", "sigma heading"), (axs[1], "sigma_depth", "sigma depth")):
         _mode_spans(ax, flight)
@@ -167,9 +180,11 @@ def write_plots(run_dir: Path, scenario: Scenario | None = None) -> list[str]:
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     axs[1].set_xlabel("t (s)")
-    names.append(_save(fig, run_dir / "sliding.png"))
+    return fig
 
-    # LBL innovations
+
+def _lbl(plt: Any, truth: Any, flight: Any, scenario: Scenario | None) -> Any:
+    """LBL range innovations by beacon, accepted and rejected."""
     fig, ax = plt.subplots(figsize=(9, 4))
     lbl = flight["lbl"]
     acc = lbl["accepted"] > 0.5
@@ -181,13 +196,14 @@ def write_plots(run_dir: Path, scenario: Scenario | None = None) -> list[str]:
     if rej.any():
         ax.plot(lbl["rx_time_s"][rej], np.clip(inn[rej], -30, 30), "rx", ms=4, label="rejected (clipped at 30 m)")
     ax.set_ylim(-32, 32)
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("range innovation (m)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, ncol=2)
-    names.append(_save(fig, run_dir / "lbl.png"))
+    _label(ax, "t (s)", "range innovation (m)", fontsize=8, ncol=2)
+    return fig
 
-    # navigation error
+
+def _nav_error(plt: Any, truth: Any, flight: Any, scenario: Scenario | None) -> Any:
+    """The navigation error against the filter's own position sigma."""
+    t = truth["t_s"]
+    s = flight["s"]
     fig, ax = plt.subplots(figsize=(9, 3.6))
     ok = np.isfinite(s["nav_n"])
     if ok.any():
@@ -195,12 +211,8 @@ def write_plots(run_dir: Path, scenario: Scenario | None = None) -> list[str]:
         te = np.interp(s["t_s"][ok], t, truth["x7"])
         ax.plot(s["t_s"][ok], np.hypot(s["nav_n"][ok] - tn, s["nav_e"][ok] - te), "k-", lw=1, label="|error|")
         ax.plot(s["t_s"][ok], s["pos_sigma_m"][ok], "b--", lw=1, label="position sigma")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("m")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    names.append(_save(fig, run_dir / "nav_error.png"))
-    return names
+    _label(ax, "t (s)", "m", fontsize=8)
+    return fig
 
 
 def main(argv: list[str] | None = None) -> int:

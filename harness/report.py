@@ -9,15 +9,15 @@ import json
 import math
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
+
+from geometry.angles import wrap_pi
 
 FIN_MAX_RAD = math.radians(20.0)  # fallback when the vehicle file cannot be read
 
 
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def read_truth(path: Path) -> dict[str, np.ndarray]:
@@ -57,8 +57,8 @@ def _stats(x: np.ndarray) -> dict[str, float] | None:
     x = x[np.isfinite(x)]
     if x.size == 0:
         return None
-    return {"mean": float(np.mean(x)), "rms": float(np.sqrt(np.mean(x * x))), "p95": float(np.percentile(np.abs(x), 95)),
-            "max_abs": float(np.max(np.abs(x)))}
+    return {"mean": float(np.mean(x)), "rms": float(np.sqrt(np.mean(x * x))),
+            "p95": float(np.percentile(np.abs(x), 95)), "max_abs": float(np.max(np.abs(x)))}
 
 
 def phase_times(modes: list, end_s: float) -> dict[str, float]:
@@ -109,7 +109,8 @@ def _fin_max(scenario_path: str | None) -> float:
     try:
         from configs.scenario import load_scenario
 
-        return float(load_scenario(scenario_path).vehicle.config.fin_max_rad)
+        # None (no scenario in the result): Path(None) raises TypeError, caught below
+        return float(load_scenario(cast(str, scenario_path)).vehicle.config.fin_max_rad)
     except Exception:  # noqa: BLE001 - the report still works from the logs alone
         return FIN_MAX_RAD
 
@@ -128,7 +129,8 @@ def build_report(run_dir: Path, launch: dict | None = None) -> dict:
         "docked": bool(res.get("docked", False)),
         # the launcher's reason (interrupted, a child died, timeout) wins over the simulator's "stopped by signal"
         "reason": (res["reason"] if res.get("docked") or not (launch or {}).get("reason")
-                   else launch["reason"]) if res else ((launch or {}).get("reason") or "no simulator result"),
+                   else cast(dict, launch)["reason"])
+                  if res else ((launch or {}).get("reason") or "no simulator result"),
         "detail": res.get("detail", ""),
         "time_s": end_s,
         "seed": res.get("seed"),
@@ -160,7 +162,7 @@ def build_report(run_dir: Path, launch: dict | None = None) -> dict:
     if flight is not None:
         s = flight["s"]
         steering = np.isfinite(s["psi_rad"]) & np.isfinite(s["psi_d_rad"])
-        he = _stats(np.degrees(_wrap(s["psi_rad"][steering] - s["psi_d_rad"][steering])))
+        he = _stats(np.degrees(wrap_pi(s["psi_rad"][steering] - s["psi_d_rad"][steering])))
         de = _stats((s["depth_m"] - s["depth_d_m"])[np.isfinite(s["depth_m"])])
         ctl.update({"heading_err_deg": he, "depth_err_m": de, "sigma_heading": _stats(s["sigma_heading"]),
                     "sigma_depth": _stats(s["sigma_depth"]), "samples": int(len(s["t_s"])),

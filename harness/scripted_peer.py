@@ -14,7 +14,7 @@ import os
 import select
 import sys
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import can
 
@@ -27,12 +27,8 @@ from drivers.fin_codec import (
     FinCommand,
     next_counter,
 )
-from drivers.mavlink_link import open_link
-
-try:  # pymavlink's CRC dependency, as drivers.mavlink_link uses it
-    from fastcrc.crc16 import mcrf4xx as _mcrf4xx
-except Exception:  # pragma: no cover
-    _mcrf4xx = None
+from drivers.mavlink_link import link_state, open_link
+from drivers.mavlink_state import mcrf4xx as _mcrf4xx  # the CRC the receive fast path uses
 
 CHECK_EVERY = 256  # empty polls between looks at the clock (heartbeat, idle)
 
@@ -84,7 +80,7 @@ def serve(sim_port: int, can_port: int, rudder_deg: float = 0.0, stern_deg: floa
     else:  # another python-can interface: a can.Message per frame
         def send_data(data: bytes) -> None:
             bus.send(can.Message(arbitration_id=FIN_CMD_ID, is_extended_id=False, dlc=8, data=data, check=False))
-    hil_sensors = hil_sensor_counter(link.auv_dialect)
+    hil_sensors = hil_sensor_counter(link_state(link).dialect)
     sock = link.port  # non-blocking
     counter, ticks = 0, 0
     hb = link.mav.heartbeat_encode(12, 0, 0, 0, 0)

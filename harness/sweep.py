@@ -52,7 +52,9 @@ def table(results: list[dict], summary: dict) -> str:
             f"{'speed m/s':>9} {'t s':>7}  reason"]
     for r in results:
         e = r.get("entrance") or {}
-        f = (lambda k, fmt: format(e[k], fmt) if e.get(k) is not None else "-")
+        def f(k: str, fmt: str, e: dict = e) -> str:
+            return format(e[k], fmt) if e.get(k) is not None else "-"
+
         rows.append(f"{r['index']:>4} {str(r['seed']):>20} {'DOCKED' if r['docked'] else 'miss':<10} "
                     f"{f('lateral_err_m', '+9.2f'):>9} {f('vertical_err_m', '+10.2f'):>10} "
                     f"{f('heading_err_deg', '+11.1f'):>11} {f('speed_m_s', '9.2f'):>9} "

@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 import zlib
 from dataclasses import replace
+from typing import cast
 
 import numpy as np
 
@@ -38,10 +39,10 @@ from configs.scenario import (
     LblConfig,
     PlantConfig,
     Scenario,
-    dock_to_ned,
-    ned_to_dock,
 )
 from configs.sweep import AcousticRanges, PlantRanges, SweepRanges, load_sweep
+from geometry.angles import wrap_pi
+from geometry.frames import dock_to_ned, ned_to_dock
 from sitl.vehicle.turning import cached_hard_turn_track
 
 __all__ = ["vary_scenario", "variation_rng"]
@@ -55,8 +56,6 @@ def variation_rng(sweep_seed: int, index: int, name: str) -> np.random.Generator
                                                         spawn_key=(zlib.crc32(name.encode()),)))
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % _TWO_PI - math.pi
 
 
 def _uniform(rng: np.random.Generator, lo_hi: tuple[float, float]) -> float:
@@ -103,9 +102,9 @@ def _approach_ok(base: Scenario, dock_heading: float, length_m: float, clearance
 def vary_scenario(base: Scenario, sweep_seed: int, index: int, ranges: SweepRanges | None = None) -> Scenario:
     """Variation `index` of sweep `sweep_seed` of the base scenario (ranges: the loaded sweep.toml by default).
     ValueError for a negative seed or index, or when no valid start or current is found in max_draws draws."""
-    for name, v in (("sweep_seed", sweep_seed), ("index", index)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
-            raise ValueError(f"vary_scenario: {name} must be an integer >= 0, got {v!r}")
+    for name, value in (("sweep_seed", sweep_seed), ("index", index)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+            raise ValueError(f"vary_scenario: {name} must be an integer >= 0, got {value!r}")
     r = ranges if ranges is not None else load_sweep()
 
     def rng(name: str) -> np.random.Generator:
@@ -114,17 +113,17 @@ def vary_scenario(base: Scenario, sweep_seed: int, index: int, ranges: SweepRang
     # current, and with it the dock's mean axis when the dock weathervanes
     cur = base.current
     dk = base.dock
-    weathervanes = r.dock_weathervanes and abs(_wrap(dk.axis_heading_rad - (cur.direction_rad + math.pi))) < 1e-9
+    weathervanes = r.dock_weathervanes and abs(wrap_pi(dk.axis_heading_rad - (cur.direction_rad + math.pi))) < 1e-9
     g = rng("current")
     for _ in range(r.max_draws):
         speed = _uniform(g, r.current_speed_m_s)
         if r.current_cross_m_s is not None:  # across an axis that stays put, the rest against the entrance
             cross = _uniform(g, r.current_cross_m_s) * (1.0 if g.uniform() < 0.5 else -1.0)
             axis = dk.axis_heading_rad
-            direction = _wrap(axis + math.pi + math.asin(cross / speed))
+            direction = wrap_pi(axis + math.pi + math.asin(cross / speed))
         else:
-            direction = _wrap(cur.direction_rad + float(g.uniform(-1.0, 1.0)) * r.current_direction_rad)
-            axis = _wrap(direction + math.pi) if weathervanes else dk.axis_heading_rad
+            direction = wrap_pi(cur.direction_rad + float(g.uniform(-1.0, 1.0)) * r.current_direction_rad)
+            axis = wrap_pi(direction + math.pi) if weathervanes else dk.axis_heading_rad
         if _approach_ok(base, axis, r.approach_length_m, r.approach_clearance_m):
             break
     else:
@@ -141,7 +140,8 @@ def vary_scenario(base: Scenario, sweep_seed: int, index: int, ranges: SweepRang
     # LBL: the transponders on the dock's nodes sit where the (possibly turned) layout puts them
     g = rng("lbl")
     nodes = dock.node_positions_ned()
-    beacons = tuple(BeaconConfig(b.id, tuple(float(x) for x in nodes[b.id]), True) if b.on_dock else b
+    beacons = tuple(BeaconConfig(b.id, cast("tuple[float, float, float]", tuple(float(x) for x in nodes[b.id])),
+                                 True) if b.on_dock else b
                     for b in base.lbl.beacons)
     lbl = replace(base.lbl, beacons=beacons, range_sigma_m=_uniform(g, r.lbl_range_sigma_m),
                   outlier_rate=_uniform(g, r.lbl_outlier_rate), dropout_rate=_uniform(g, r.lbl_dropout_rate))
@@ -153,7 +153,7 @@ def vary_scenario(base: Scenario, sweep_seed: int, index: int, ranges: SweepRang
         rad = r.start_radius_m * math.sqrt(float(g.uniform()))
         ang = float(g.uniform(0.0, _TWO_PI))
         north, east = v.north_m + rad * math.cos(ang), v.east_m + rad * math.sin(ang)
-        heading = _wrap(v.heading_rad + float(g.uniform(-1.0, 1.0)) * r.start_heading_rad)
+        heading = wrap_pi(v.heading_rad + float(g.uniform(-1.0, 1.0)) * r.start_heading_rad)
         if (_start_ok(base, north, east, dock.mean_position_ned, dock.axis_heading_rad, r.start_min_clearance_m)
                 and _turn_ok(base, north, east, heading, r)):
             break

@@ -16,15 +16,16 @@ import json
 import os
 import signal
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Any
 
-
+from configs.kernels import kernel_report
 from configs.scenario import Scenario
 from drivers.can_bus import open_bus
 from drivers.fin_codec import FIN_STATUS_ID, FinCodec
-from drivers.mavlink_link import drain, open_link, send_many, write
+from drivers.mavlink_link import drain, link_state, open_link, send_many, write
 from sitl.fin_node import FinNode
 from sitl.sim_link import prepare as prepare_packets
 from sitl.sim_link import step_messages, usec
@@ -54,7 +55,7 @@ class Stop(Exception):
     pass
 
 
-def run(scenario: Scenario, opts: SitlOptions) -> dict:
+def run(scenario: Scenario, opts: SitlOptions) -> dict[str, Any]:
     """Run the scenario to the judge's decision (docked, failed or time limit); returns the result dict."""
     world = World(scenario)
     codec = FinCodec()
@@ -62,103 +63,152 @@ def run(scenario: Scenario, opts: SitlOptions) -> dict:
     log = TruthLog()
     link = open_link(opts.sim_url, source_system=SIM_SYSTEM_ID, source_component=SIM_COMPONENT_ID)
     bus = open_bus(opts.can_profile)
-    stopping = {"signal": None}
+    stopping: dict[str, int | None] = {"signal": None}
 
-    def on_signal(signum, _frame):
+    def on_signal(signum: int, _frame: Any) -> None:
         stopping["signal"] = signum
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    late = 0
-    silence_reason: str | None = None  # the run ended without the judge: the autopilot stopped answering
-    wall0 = time.monotonic()
-    frozen = False
+    steps = _Steps(scenario, world, node, log, link, bus, opts, stopping)
     try:
-        enc = prepare_packets(link)
-        send_status = _status_sender(bus)
-        _wait_for_peer(link, opts.connect_timeout_s, stopping)
+        steps.connect()
+        steps.loop()
+    finally:
+        if steps.frozen:
+            gc.unfreeze()
+        for s, h in old.items():
+            signal.signal(s, h)
+        wall = time.monotonic() - steps.wall0
+        bus.shutdown()
+        link.close()
+    result = _result(scenario, world, node, link, log, steps, wall, opts.lockstep)
+    if opts.out_dir is not None:
+        out = Path(opts.out_dir)
+        log.write(out / "truth.npz")
+        tmp = out / "sitl_result.json.tmp"
+        tmp.write_text(json.dumps(result, indent=2, allow_nan=False, default=float))
+        tmp.replace(out / "sitl_result.json")
+    return result
+
+
+class _Steps:
+    """The simulator's loop over its links: each step the sensors out on the sim link, the autopilot's command
+    awaited (lockstep) or the step paced (real time) on CAN, the world advanced, the fin node's answer out."""
+
+    def __init__(self, scenario: Scenario, world: World, node: FinNode, log: TruthLog, link: Any, bus: Any,
+                 opts: SitlOptions, stopping: dict[str, int | None]) -> None:
+        self.scenario, self.world, self.node, self.log = scenario, world, node, log
+        self.link, self.bus, self.opts, self.stopping = link, bus, opts, stopping
+        self.late = 0
+        self.silence_reason: str | None = None  # the run ended without the judge: the autopilot stopped answering
+        self.wall0 = time.monotonic()
+        self.frozen = False
+
+    def connect(self) -> None:
+        """Prepare the packers, wait for the autopilot, and freeze what exists now out of the collector."""
+        self.enc = prepare_packets(self.link)
+        self.send_status = _status_sender(self.bus)
+        _wait_for_peer(self.link, self.opts.connect_timeout_s, self.stopping)
         # what exists now (modules, the dialect, the world) lives on: keep it out of the collector's scans,
         # which otherwise cost a millisecond or so each in the middle of a step
         gc.collect()
         gc.freeze()
-        frozen = True
-        wall0 = time.monotonic()
-        mav = link.mav
-        sound = scenario.lbl.sound_speed_m_s
-        dt = world.dt
-        next_status_t = 0.0
+        self.frozen = True
+        self.wall0 = time.monotonic()
+
+    def loop(self) -> None:
+        world, log, node = self.world, self.log, self.node
+        self.next_status_t = 0.0
         pending = None  # the last step's truth (parts) and LBL replies: logged while the autopilot works
-        silent_since = None  # lockstep: wall time of the first of the late commands in a row
-        pace0 = wall0  # real time: step k ends at pace0 + k dt / speedup (a stall moves it on)
-        stalls = sorted((f for f in scenario.faults if f.kind == "sim_stall"), key=lambda f: f.start_s)
-        while world.result is None and stopping["signal"] is None:
+        self.silent_since: float | None = None  # lockstep: wall time of the first of the late commands in a row
+        self.pace0 = self.wall0  # real time: step k ends at pace0 + k dt / speedup (a stall moves it on)
+        stalls = sorted((f for f in self.scenario.faults if f.kind == "sim_stall"), key=lambda f: f.start_s)
+        while world.result is None and self.stopping["signal"] is None:
             t = world.t_s
             while stalls and stalls[0].start_s <= t:  # fault injection: the whole simulator stops (wall time),
                 stall_s = stalls.pop(0).param("stall_s")  # then goes on at its pace (no catching up)
                 time.sleep(stall_s)
-                pace0 += stall_s
-            sensed = world.sense()
-            if opts.lbl_off_after_s is not None and t >= opts.lbl_off_after_s:
-                sensed.ranges = []
-            status = None
-            if t + 1e-9 >= next_status_t:
-                wall = time.monotonic() - wall0
-                status = (usec(t), world.step_index, late, 0, t / wall if wall > 0 else 0.0, int(opts.lockstep))
-                next_status_t += 1.0
-            if mav.send_callback is None:  # packed without message objects, one datagram
-                write(link, b"".join(step_messages(enc, sensed, sound, status=status)))
-            else:  # a tlog writer or the like wants the message objects
-                send_many(link, step_messages(mav, sensed, sound, status=status))
+                self.pace0 += stall_s
+            sensed = self._send_sensors(t)
             if pending is not None:
                 log.add_parts(*pending)
                 pending = None
-            if opts.lockstep:
-                if _await_command(bus, node, t, opts.command_timeout_s):
-                    silent_since = None
-                else:
-                    late += 1
-                    drain(link)  # a restarted autopilot speaks from a new address: answer it from the next step
-                    now = time.monotonic()
-                    if silent_since is None:  # when the first of these waits began
-                        silent_since = now - opts.command_timeout_s
-                    if 0.0 < opts.silence_stop_s <= now - silent_since:
-                        silence_reason = f"autopilot silent (no command for {now - silent_since:.1f} s)"
-                        break
-            else:
-                _pace(bus, node, t, pace0 + (world.step_index + 1) * dt / opts.speedup)
+            if not self._exchange(t):
+                break
             command = node.actuator_command(t)
             pending = (world.truth_parts(command), sensed.ranges)
             world.advance(command)
-            t_next = world.t_s
-            silent = opts.fin_silent_after_s is not None and t_next >= opts.fin_silent_after_s
-            if silent:
-                pass  # fault injection: the fin node still drives the fins but no longer answers
-            elif send_status is not None:
-                send_status(node.status_data(world.measured_actuators(), t_next, world.faults.node_faults(t_next)))
-            else:
-                bus.send(node.status_frame(world.measured_actuators(), t_next, world.faults.node_faults(t_next)))
-            hb = None if silent else node.heartbeat_frame(t_next)
-            if hb is not None:
-                bus.send(hb)
-            if world.step_index % 50 == 0:
-                drain(link)  # the autopilot's heartbeats: keep the socket buffer empty
-                if opts.progress is not None:
-                    opts.progress(f"t {world.t_s:7.1f} s  pos ({world.x[6]:7.1f}, {world.x[7]:7.1f}, "
-                                  f"{world.x[8]:5.1f}) m")
+            self._answer(world.t_s)
         if pending is not None:
             log.add_parts(*pending)
-    finally:
-        if frozen:
-            gc.unfreeze()
-        for s, h in old.items():
-            signal.signal(s, h)
-        wall = time.monotonic() - wall0
-        bus.shutdown()
-        link.close()
+
+    def _send_sensors(self, t: float) -> Any:
+        """The step's sensor messages (and once a second SIM_STATUS) in one datagram."""
+        world, opts, link = self.world, self.opts, self.link
+        sensed = world.sense()
+        if opts.lbl_off_after_s is not None and t >= opts.lbl_off_after_s:
+            sensed.ranges = []
+        status = None
+        if t + 1e-9 >= self.next_status_t:
+            wall = time.monotonic() - self.wall0
+            status = (usec(t), world.step_index, self.late, 0, t / wall if wall > 0 else 0.0, int(opts.lockstep))
+            self.next_status_t += 1.0
+        sound = self.scenario.lbl.sound_speed_m_s
+        if link.mav.send_callback is None:  # packed without message objects, one datagram
+            write(link, b"".join(step_messages(self.enc, sensed, sound, status=status)))
+        else:  # a tlog writer or the like wants the message objects
+            send_many(link, step_messages(link.mav, sensed, sound, status=status))
+        return sensed
+
+    def _exchange(self, t: float) -> bool:
+        """Lockstep: the autopilot's command for this step, or a late step counted (False: it has been silent
+        for silence_stop_s, the run ends). Real time: the step paced on the wall clock."""
+        opts = self.opts
+        if not opts.lockstep:
+            _pace(self.bus, self.node, t, self.pace0 + (self.world.step_index + 1) * self.world.dt / opts.speedup)
+            return True
+        if _await_command(self.bus, self.node, t, opts.command_timeout_s):
+            self.silent_since = None
+            return True
+        self.late += 1
+        drain(self.link)  # a restarted autopilot speaks from a new address: answer it from the next step
+        now = time.monotonic()
+        if self.silent_since is None:  # when the first of these waits began
+            self.silent_since = now - opts.command_timeout_s
+        if 0.0 < opts.silence_stop_s <= now - self.silent_since:
+            self.silence_reason = f"autopilot silent (no command for {now - self.silent_since:.1f} s)"
+            return False
+        return True
+
+    def _answer(self, t_next: float) -> None:
+        """The fin node's status (and heartbeat) after the step; every 50 steps the sim link drained."""
+        world, node, opts = self.world, self.node, self.opts
+        silent = opts.fin_silent_after_s is not None and t_next >= opts.fin_silent_after_s
+        if silent:
+            pass  # fault injection: the fin node still drives the fins but no longer answers
+        elif self.send_status is not None:
+            self.send_status(node.status_data(world.measured_actuators(), t_next, world.faults.node_faults(t_next)))
+        else:
+            self.bus.send(node.status_frame(world.measured_actuators(), t_next, world.faults.node_faults(t_next)))
+        hb = None if silent else node.heartbeat_frame(t_next)
+        if hb is not None:
+            self.bus.send(hb)
+        if world.step_index % 50 == 0:
+            drain(self.link)  # the autopilot's heartbeats: keep the socket buffer empty
+            if opts.progress is not None:
+                opts.progress(f"t {world.t_s:7.1f} s  pos ({world.x[6]:7.1f}, {world.x[7]:7.1f}, "
+                              f"{world.x[8]:5.1f}) m")
+
+
+def _result(scenario: Scenario, world: World, node: FinNode, link: Any, log: TruthLog, steps: _Steps, wall: float,
+            lockstep: bool) -> dict[str, Any]:
+    """sitl_result.json: the judge's decision and entrance errors, the run's counts, the truth's hash, the
+    kernels that ran."""
     r = world.result
-    result = {
+    return {
         "docked": bool(r.docked) if r is not None else False,
-        "reason": (r.reason if r is not None else silence_reason if silence_reason is not None
-                   else f"stopped by signal {stopping['signal']}"),
+        "reason": (r.reason if r is not None else steps.silence_reason if steps.silence_reason is not None
+                   else f"stopped by signal {steps.stopping['signal']}"),
         "time_s": r.time_s if r is not None else world.t_s,
         "entrance": None if r is None else {
             "lateral_err_m": r.lateral_err_m, "vertical_err_m": r.vertical_err_m,
@@ -168,22 +218,16 @@ def run(scenario: Scenario, opts: SitlOptions) -> dict:
         "sim_time_s": world.t_s,
         "wall_s": wall,
         "rtf": world.t_s / wall if wall > 0 else None,
-        "lockstep": opts.lockstep,
-        "late_commands": late,
+        "lockstep": lockstep,
+        "late_commands": steps.late,
         "fin_node": {"accepted": node.counters.accepted, "rejected": node.counters.rejected,
                      "timeouts": node.counters.timeouts},
-        "mavlink_bad_packets": int(getattr(link, "auv_bad_packets", 0)),
+        "mavlink_bad_packets": link_state(link).bad_packets,
         "seed": scenario.run.seed,
         "scenario": scenario.path,
         "truth_sha256": log.sha256(),
+        "kernels": {"loaded": kernel_report(), "sixdof": world.model.kernel},
     }
-    if opts.out_dir is not None:
-        out = Path(opts.out_dir)
-        log.write(out / "truth.npz")
-        tmp = out / "sitl_result.json.tmp"
-        tmp.write_text(json.dumps(result, indent=2, allow_nan=False, default=float))
-        tmp.replace(out / "sitl_result.json")
-    return result
 
 
 def _wait_for_peer(link, timeout_s: float, stopping: dict) -> None:

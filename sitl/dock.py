@@ -56,12 +56,14 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
-from configs.scenario import DockConfig, Scenario, dock_to_ned, ned_to_dock
+from configs.scenario import DockConfig, Scenario
+from geometry.angles import wrap_pi
+from geometry.frames import dock_to_ned, ned_to_dock
 from sitl.lbl import BeaconPositions
 from sitl.sensors import NormalBlock, RateSchedule, fast_frozen_init
 
@@ -69,8 +71,6 @@ __all__ = ["DockPose", "DockReport", "UsblFix", "DockStep", "DockPlatform"]
 
 _N_SINES = 4
 _EPS_S = 1e-9
-_PI = math.pi
-_TWO_PI = 2.0 * math.pi
 _HALF_PI = 0.5 * math.pi
 
 
@@ -150,7 +150,7 @@ class DockStep:
     usbl: UsblFix | None  # delivered in this step
 
 
-def _wander_function(terms: tuple) -> object:
+def _wander_function(terms: tuple) -> Callable[[float], tuple[float, ...]]:
     """t -> (value, rate) of each channel's sum of sinusoids, sum_k w_k sin(om_k t + ph_k) and
     sum_k w_k om_k cos(om_k t + ph_k), as one generated function with the seeded constants written in
     (repr round-trips floats exactly; the same sums, in the same order, as a loop over the terms)."""
@@ -215,7 +215,7 @@ class DockPlatform:
         self._t_last: float | None = None
 
     @classmethod
-    def from_scenario(cls, scenario: Scenario) -> "DockPlatform":
+    def from_scenario(cls, scenario: Scenario) -> DockPlatform:
         return cls(scenario.dock, scenario.rng("dock"), scenario.rng("usbl"), scenario.rng("dock_faults"))
 
     # -------------------------------------------------------------------------------------------- pose
@@ -235,7 +235,7 @@ class DockPlatform:
             dn, de = vn * f + rn * k, ve * f + re * k
         else:
             on, oe, dn, de = rn, re, vn, ve
-        heading = (self._h0 + ry + _PI) % _TWO_PI - _PI
+        heading = wrap_pi(self._h0 + ry)
         return DockPose(t, self._n0 + on, self._e0 + oe, self._d0, heading, dn, de, vy)
 
     def _node_triples(self, north: float, east: float, down: float) -> dict[int, tuple[float, float, float]]:
@@ -253,7 +253,7 @@ class DockPlatform:
         z = self._noise.take(3)
         s = c.report_position_sigma_m
         pos = (pose.north_m + s * z[0], pose.east_m + s * z[1], pose.down_m)
-        heading = (pose.heading_rad + c.report_heading_sigma_rad * z[2] + _PI) % _TWO_PI - _PI
+        heading = wrap_pi(pose.heading_rad + c.report_heading_sigma_rad * z[2])
         nodes = self._node_triples(*pos)
         return DockReport(
             time_s=pose.time_s + c.report_latency_s,  # replaced by the delivery step's time
@@ -290,12 +290,12 @@ class DockPlatform:
         return UsblFix(
             t,
             max(0.0, measured),
-            (bearing + _PI) % _TWO_PI - _PI,
+            wrap_pi(bearing),
             min(_HALF_PI, max(-_HALF_PI, elevation)),
             u.range_sigma_m,
             u.bearing_sigma_rad,
             u.elevation_sigma_rad,
-            (pose.heading_rad + self.config.report_heading_sigma_rad * z[4] + _PI) % _TWO_PI - _PI,
+            wrap_pi(pose.heading_rad + self.config.report_heading_sigma_rad * z[4]),
             self.config.report_heading_sigma_rad,
         )
 

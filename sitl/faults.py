@@ -11,6 +11,7 @@ import numpy as np
 
 from configs.scenario import FaultSpec, Scenario
 from drivers.fin_codec import FAULT_ACTUATOR
+from geometry.angles import wrap_pi
 from sitl.sensors import DepthSample
 
 
@@ -99,5 +100,5 @@ class FaultInjector:
                                                             + b * self.hpa_per_m, depth_m=rd.depth.depth_m + b))
             elif k == "heading_step" and rd.ahrs is not None:
                 y = rd.ahrs.yaw_rad + math.radians(f.param("step_deg"))
-                sensed.readings = replace(rd, ahrs=replace(rd.ahrs, yaw_rad=(y + math.pi) % (2 * math.pi) - math.pi))
+                sensed.readings = replace(rd, ahrs=replace(rd.ahrs, yaw_rad=wrap_pi(y)))
         return sensed

@@ -30,7 +30,8 @@ _F64 = np.dtype(np.float64)
 @dataclass
 class FinNodeCounters:
     accepted: int = 0
-    rejected: dict[str, int] = field(default_factory=lambda: {k: 0 for k in ("id", "length", "checksum", "range", "stale")})
+    rejected: dict[str, int] = field(
+        default_factory=lambda: dict.fromkeys(("id", "length", "checksum", "range", "stale"), 0))
     timeouts: int = 0  # transitions into timeout-neutral
 
 
@@ -85,6 +86,7 @@ class FinNode:
             return np.zeros(5)
         self._in_timeout = False
         c = self.last_command
+        assert c is not None  # not timed out: a command was accepted (last_command_t is set with it)
         if c is not self._vector_of:
             v = (c.rudder_rad, c.stern_rad, c.bow_port_rad, c.bow_stbd_rad, c.prop_rpm)
             if v != self._values:  # a new command with the same set-points keeps the (never changed) vector

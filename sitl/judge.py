@@ -47,13 +47,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from configs.scenario import JudgeConfig, Scenario
+from geometry.angles import wrap_pi
 from sitl.dock import DockPose
 from sitl.sensors import fast_frozen_init, state_list
 
 __all__ = ["JudgeResult", "DockingJudge", "segment_box_distance"]
 
-_PI = math.pi
-_TWO_PI = 2.0 * math.pi
 
 
 @fast_frozen_init
@@ -147,7 +146,7 @@ class DockingJudge:
         self.result: JudgeResult | None = None
 
     @classmethod
-    def from_scenario(cls, scenario: Scenario) -> "DockingJudge":
+    def from_scenario(cls, scenario: Scenario) -> DockingJudge:
         return cls(scenario.judge)
 
     def _result(self, docked: bool, reason: str, t: float, bow_d: tuple, xs: list, pose: DockPose,
@@ -182,8 +181,8 @@ class DockingJudge:
         h = pose.heading_rad
         speed = (vn - pose.north_rate_m_s) * math.cos(h) + (ve - pose.east_rate_m_s) * math.sin(h)
         gspeed = math.sqrt(vn * vn + ve * ve + vd * vd)
-        head = (psi - h + _PI) % _TWO_PI - _PI
-        pitch = (theta + _PI) % _TWO_PI - _PI
+        head = wrap_pi(psi - h)
+        pitch = wrap_pi(theta)
         return head, pitch, speed, gspeed
 
     def _obstacle_hit(self, n: float, e: float, stern: tuple, bow: tuple) -> int | None:

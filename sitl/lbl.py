@@ -185,7 +185,7 @@ class LblNetwork:
         self.pings = 0
 
     @classmethod
-    def from_scenario(cls, scenario: Scenario) -> "LblNetwork":
+    def from_scenario(cls, scenario: Scenario) -> LblNetwork:
         return cls(scenario.lbl, scenario.rng("lbl"))
 
     @property

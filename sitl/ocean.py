@@ -43,7 +43,7 @@ class OceanCurrent:
         self._a = self._k = 0.0
 
     @classmethod
-    def from_scenario(cls, scenario: Scenario) -> "OceanCurrent":
+    def from_scenario(cls, scenario: Scenario) -> OceanCurrent:
         return cls(scenario.current, scenario.rng("current"))
 
     @property

@@ -22,17 +22,18 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from configs.scenario import AhrsConfig, DepthSensorConfig, DvlConfig, Scenario, SensorsConfig
+from geometry.angles import wrap_pi
 
 __all__ = [
     "RateSchedule",
     "NormalBlock",
     "fast_frozen_init",
     "state_list",
-    "wrap_pi",
     "AhrsSample",
     "DepthSample",
     "DvlSample",
@@ -44,17 +45,10 @@ __all__ = [
 ]
 
 _EPS_S = 1e-9
-_PI = math.pi
-_TWO_PI = 2.0 * math.pi
 _INV_SQRT2 = 1.0 / math.sqrt(2.0)
 
 
-def wrap_pi(a: float | np.ndarray) -> float | np.ndarray:
-    """Wrap an angle to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def fast_frozen_init(cls: type) -> type:
+def fast_frozen_init(cls: type[Any]) -> type:
     """Class decorator for a frozen dataclass (put it above @dataclass(frozen=True)): replaces the generated
     __init__, which sets each field through object.__setattr__ (about 0.15 us a field), by one that sets the
     instance __dict__ at once. Same signature, defaults, equality, hash, repr and immutability; for the
@@ -222,9 +216,9 @@ class Ahrs:
         sa, sr = self._angle_sigma, self._rate_sigma
         return AhrsSample(
             t,
-            (xs[9] + ab[0] + sa[0] * n[0] + _PI) % _TWO_PI - _PI,
-            (xs[10] + ab[1] + sa[1] * n[1] + _PI) % _TWO_PI - _PI,
-            (xs[11] + ab[2] + sa[2] * n[2] + _PI) % _TWO_PI - _PI,
+            wrap_pi(xs[9] + ab[0] + sa[0] * n[0]),
+            wrap_pi(xs[10] + ab[1] + sa[1] * n[1]),
+            wrap_pi(xs[11] + ab[2] + sa[2] * n[2]),
             xs[3] + rb[0] + sr[0] * n[3],
             xs[4] + rb[1] + sr[1] * n[4],
             xs[5] + rb[2] + sr[2] * n[5],
@@ -341,7 +335,7 @@ class SensorSuite:
         self._sa, self._sd, self._sv = self.ahrs._sched, self.depth._sched, self.dvl._sched
 
     @classmethod
-    def from_scenario(cls, scenario: Scenario) -> "SensorSuite":
+    def from_scenario(cls, scenario: Scenario) -> SensorSuite:
         return cls(scenario.sensors, scenario.rng("ahrs"), scenario.rng("depth"), scenario.rng("dvl"))
 
     def update(self, t: float, x: np.ndarray) -> SensorReadings:

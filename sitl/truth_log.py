@@ -45,7 +45,7 @@ class TruthLog:
         path.parent.mkdir(parents=True, exist_ok=True)
         buf = io.BytesIO()
         np.savez_compressed(buf, truth_columns=np.array(TRUTH_COLUMNS), lbl_columns=np.array(LBL_COLUMNS),
-                            **self.arrays())
+                            **self.arrays())  # type: ignore[arg-type]  # numpy stub: **dict vs allow_pickle: bool
         tmp = path.with_suffix(path.suffix + ".tmp")
         tmp.write_bytes(buf.getvalue())
         tmp.replace(path)

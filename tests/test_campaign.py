@@ -77,8 +77,8 @@ def test_bad_campaign_files_name_the_key(tmp_path, body, key):
         load_campaign(p)
     assert str(p) in str(e.value) and key in str(e.value)
     # and on the command line: a clear message and exit status 2, no traceback
-    r = subprocess.run([str(BIN / "auv-campaign"), str(p), "--out", str(tmp_path / "o")], capture_output=True, check=False,
-                       text=True, timeout=60)
+    r = subprocess.run([str(BIN / "auv-campaign"), str(p), "--out", str(tmp_path / "o")], capture_output=True,
+                       check=False, text=True, timeout=60)
     assert r.returncode == 2 and key in r.stderr and "Traceback" not in r.stderr
 
 

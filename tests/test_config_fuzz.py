@@ -120,7 +120,7 @@ def test_broken_parameter_and_mission_stores_are_refused_and_kept(tmp_path):
     import argparse
 
     from autopilot.__main__ import param_store
-    from autopilot.gcs.missions import MissionServer
+    from autopilot.gcs.mission_protocol import MissionServer
     from configs.autopilot import DEFAULT_AUTOPILOT
 
     corpus = [b"", b"{", b"[]", b"null", b'{"parameters": 3}', b'{"parameters": {"NO_SUCH": 1.0}}',

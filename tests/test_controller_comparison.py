@@ -23,7 +23,7 @@ def figures(vehicle):
                    for law in SMC + ("sdre_hosmc",)}
     return out
 
-
+@pytest.mark.slow
 @pytest.mark.parametrize("ch", [Subsystem.HEADING, Subsystem.DEPTH])
 def test_sdre_hosmc_removes_chattering(figures, ch):
     f = figures[ch]
@@ -31,14 +31,13 @@ def test_sdre_hosmc_removes_chattering(figures, ch):
     assert f["smc_sign"]["fin_hf_power_fraction"] > 0.5  # sign switching chatters above 1 Hz
     assert f["sdre_hosmc"]["fin_hf_power_fraction"] < 0.2
 
-
+@pytest.mark.slow
 @pytest.mark.parametrize("ch", [Subsystem.HEADING, Subsystem.DEPTH])
 def test_sdre_hosmc_tracks_as_well_as_the_best_smc(figures, ch):
     f = figures[ch]
     best = min(f[law]["iae"] for law in SMC)
     assert f["sdre_hosmc"]["iae"] <= 1.10 * best
-
-
+@pytest.mark.slow
 def test_sdre_hosmc_steady_state_error_under_constant_disturbance(figures):
     assert figures[Subsystem.HEADING]["sdre_hosmc"]["steady_state_error"] <= 0.5  # deg
     assert figures[Subsystem.DEPTH]["sdre_hosmc"]["steady_state_error"] <= 0.05  # m
@@ -47,7 +46,7 @@ def test_sdre_hosmc_steady_state_error_under_constant_disturbance(figures):
     for ch in figures:
         assert figures[ch]["sdre_hosmc"]["max_fin_deg"] <= 20.0 + 1e-9
 
-
+@pytest.mark.slow
 @pytest.mark.parametrize("ch", [Subsystem.HEADING, Subsystem.DEPTH])
 def test_sdre_hosmc_removes_chattering_with_the_sitl_sensor_noise(vehicle, ch):
     """The comparison as flown: the SITL's sensor noise on the measured states, through the autopilot's motion

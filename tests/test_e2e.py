@@ -11,6 +11,8 @@ import pytest
 
 from benchmarks.common import run_pair
 
+pytestmark = [pytest.mark.slow, pytest.mark.e2e]  # the two processes fly whole missions
+
 
 def mission(out: Path, *, seed: int | None = None, time_limit: float | None = None,
             sitl_extra: list[str] | None = None, ap_extra: list[str] | None = None) -> tuple[dict, dict]:

@@ -13,7 +13,7 @@ import tomli_w
 from configs.schema import CONFIG_DIR, read_toml
 from tests.test_e2e import _truth, mission
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.e2e]  # missions flown end to end with each fault
 
 
 def fly(tmp_path: Path, fault: str | None, time_limit: float | None = None, ap_extra: list[str] | None = None):

@@ -1,5 +1,5 @@
 """The geofence: its items (autopilot.gcs.fence), its breach test (guidance.fence), and the mission protocol
-keeping it as its own list (autopilot.gcs.missions with mission_type FENCE), through a real MAVLink 2 encoder
+keeping it as its own list (autopilot.gcs.mission_protocol with mission_type FENCE), through a real MAVLink 2 encoder
 and parser as on the wire."""
 from __future__ import annotations
 
@@ -20,11 +20,11 @@ from autopilot.gcs.fence import (
     validate_fence_item,
 )
 from autopilot.gcs.mission_items import MissionItem, MissionLimits, ned_to_geodetic
-from autopilot.gcs.missions import MissionServer
+from autopilot.gcs.mission_protocol import MissionServer
 from configs.autopilot import load_autopilot
 from configs.scenario import load_chart_obstacles
+from geometry.planar import Circle, Polygon
 from guidance.fence import Fence, breach
-from guidance.homing import Circle, Polygon
 from tests.test_gcs_missions import Gcs, upload
 
 LIMITS = MissionLimits(36.8, -121.9, 50.0, 20000.0)

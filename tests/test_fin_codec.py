@@ -369,6 +369,7 @@ def test_fin_node_takes_a_restarted_sender_back_after_the_timeout(codec):
 
 
 # -- cantools' own tooling reads our frames --------------------------------------------------------------------
+@pytest.mark.slow
 def test_cantools_decode_cli_reads_a_candump_log(codec, monkeypatch, capsys, tmp_path):
     frames = [codec.encode_command(FinCommand(5.75 * DEG, -11.45 * DEG, 0, 20 * DEG, 1200.0, 5)),
               codec.encode_status(FinStatus(5.7 * DEG, 0, 0, 0, 1190.0, FAULT_STALE_COUNTER, 5)),

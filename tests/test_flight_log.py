@@ -111,8 +111,7 @@ def test_bad_input_is_counted_not_raised():
     assert log.record_errors == 2 and log.samples == [] and log.first_error.startswith("ValueError")
     with pytest.raises(ValueError):
         FlightLog(rate_hz=0.0)
-
-
+@pytest.mark.slow
 def test_in_a_closed_loop_run_against_the_simulator(tmp_path):
     """30 s of the default scenario in process (benchmarks.inproc, the two processes' step order): the log's
     LBL records are every range the filter saw, the gate decisions agree with d^2, the samples come at 10 Hz."""

@@ -27,8 +27,7 @@ def _decode_all(frames: list[bytes]) -> list:
     for b in frames:
         out.extend(p.parse_buffer(b) or [])
     return out
-
-
+@pytest.mark.slow
 def test_every_message_of_the_dialect_is_generated_with_a_valid_crc_and_the_same_seed_repeats():
     f = MavFuzzer(3, ["LOS_LOOKAHEAD", "CTL_LAW"])
     frames = f.frames(4000)
@@ -43,6 +42,7 @@ def test_every_message_of_the_dialect_is_generated_with_a_valid_crc_and_the_same
     assert 80 < f.counts["edge"] == len(frames) - 4000 + 80 and f.counts["random"] == 4000 - 80
 
 
+@pytest.mark.slow
 def test_what_is_addressed_to_the_vehicle_cannot_be_a_valid_state_change():
     from autopilot.gcs.modes import MODES_BY_NUMBER
 

@@ -22,6 +22,8 @@ from drivers.can_loopback import free_port as free_can_port  # noqa: E402
 from drivers.mavlink_link import free_udp_port  # noqa: E402
 from harness.pair import sitl_command
 
+pytestmark = pytest.mark.slow  # MAVProxy against the daemon flying in SITL
+
 ROOT = Path(__file__).resolve().parents[1]
 MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).parent / "mavproxy.py")
 

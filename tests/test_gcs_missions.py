@@ -10,10 +10,17 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.gcs import missions as missions_mod
-from autopilot.gcs.mission_items import (Docking, Homing, MissionItem, Waypoint, earth_radii, geodetic_to_ned,
-                                         ned_to_geodetic)
-from autopilot.gcs.missions import MissionServer
+from autopilot.gcs import mission_protocol as missions_mod
+from autopilot.gcs.mission_items import (
+    Docking,
+    Homing,
+    MissionItem,
+    Waypoint,
+    earth_radii,
+    geodetic_to_ned,
+    ned_to_geodetic,
+)
+from autopilot.gcs.mission_protocol import MissionServer
 
 LAT0, LON0 = 36.6, -121.9
 MAX_DEPTH, MAX_RANGE = 100.0, 5000.0

@@ -12,8 +12,8 @@ import pytest
 from autopilot.__main__ import LOADERS, param_store
 from autopilot.gcs.mission_items import Docking, Homing, PlanStep, Waypoint
 from autopilot.gcs.params import MAV_PARAM_TYPE_INT32, MAV_PARAM_TYPE_REAL32
-from autopilot.mission import Phase
-from autopilot.sequencer import Sequencer
+from autopilot.homing_docking import Phase
+from autopilot.uploaded_mission import Sequencer
 from configs.autopilot import DEFAULT_AUTOPILOT
 from guidance.los import LosParams
 

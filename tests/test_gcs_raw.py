@@ -22,6 +22,8 @@ from pymavlink import mavutil  # noqa: E402
 from drivers.can_loopback import free_port as free_can_port  # noqa: E402
 from drivers.mavlink_link import free_udp_port  # noqa: E402
 
+pytestmark = pytest.mark.slow  # the daemon and the simulator over real sockets
+
 ROOT = Path(__file__).resolve().parents[1]
 KEY = bytes(range(32))
 OTHER_KEY = bytes(32 - i for i in range(32))

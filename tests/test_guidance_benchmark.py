@@ -40,6 +40,7 @@ def test_vector_field_minima_and_docking_orientation(scene, vehicle):
     assert all(p.switch_index is not None for p in data["paths"])
 
 
+@pytest.mark.slow
 def test_closed_loop_los_flight_docks_in_the_cross_current(scene, vehicle):
     out, flights = los_section(scene, load_docking(), vehicle, load_control(), LosParams(**load_los()))
     sw = out["switching"]

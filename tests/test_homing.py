@@ -11,17 +11,8 @@ from scipy.sparse.csgraph import dijkstra
 
 from configs.homing import DEFAULT_HOMING, load_homing
 from configs.schema import ConfigError
-from guidance.homing import (
-    Circle,
-    Polygon,
-    PotentialParams,
-    Workspace,
-    distance_to_obstacle,
-    navigation_function,
-    plan_home,
-    segment_clearance,
-    segments_clearance,
-)
+from geometry.planar import Circle, Polygon, distance_to_obstacle, segment_clearance, segments_clearance
+from guidance.homing import PotentialParams, Workspace, navigation_function, plan_home
 
 # Fig. 4 of the paper scaled to a 5.3 m vehicle with a ~20 m turning radius: 400 m x 300 m, 2 m cells.
 WS = Workspace(0.0, 400.0, 0.0, 300.0, 2.0)
@@ -310,7 +301,7 @@ def test_plan_from_pose_is_the_plain_plan_when_the_heading_already_fits():
 
 def test_mission_replans_homing_when_the_approach_point_moves_far_from_it_only():
     from autopilot.__main__ import mission_settings
-    from autopilot.mission import DockEstimate, Mission, Phase
+    from autopilot.homing_docking import DockEstimate, Mission, Phase
     from configs.autopilot import load_autopilot
     from configs.docking import load_docking
     from configs.homing import load_homing as _lh
@@ -357,7 +348,7 @@ def test_mission_keeps_its_plan_when_the_replan_cannot_be_turned_onto():
     near an obstacle is not taken: the vehicle keeps the plan it is flying (sweep seed 2 plant #18 switched
     sides of an obstacle 27 m from it, could not make the turn and touched it)."""
     from autopilot.__main__ import mission_settings
-    from autopilot.mission import DockEstimate, Mission, Phase
+    from autopilot.homing_docking import DockEstimate, Mission, Phase
     from configs.autopilot import load_autopilot
     from configs.docking import load_docking
     from configs.homing import load_homing as _lh
@@ -409,7 +400,7 @@ def test_mission_plans_homing_in_the_background_with_a_planner():
     vehicle holds its course until the plan is done, then flies the same plan the tick would have made; a
     result that comes after homing ended is dropped; a planner that fails fails the mission, not the loop."""
     from autopilot.__main__ import mission_settings
-    from autopilot.mission import DockEstimate, Mission, Phase
+    from autopilot.homing_docking import DockEstimate, Mission, Phase
     from configs.autopilot import load_autopilot
     from configs.docking import load_docking
     from configs.homing import load_homing as _lh

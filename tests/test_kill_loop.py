@@ -1,5 +1,5 @@
 """Real kills and a full disk against the parameter and mission stores (drivers.atomic_file.write_atomic under
-autopilot.gcs.params.ParamStore and autopilot.gcs.missions.MissionServer)."""
+autopilot.gcs.params.ParamStore and autopilot.gcs.mission_protocol.MissionServer)."""
 from __future__ import annotations
 
 import os

@@ -12,10 +12,12 @@ import sys
 import time
 from pathlib import Path
 
-import cantools
 import can
+import cantools
 import numpy as np
 import pytest
+
+pytestmark = [pytest.mark.slow, pytest.mark.e2e]  # the launcher's whole runs
 
 ROOT = Path(__file__).resolve().parents[1]
 PNGS = ("plan.png", "heading.png", "depth.png", "fins.png", "sliding.png", "lbl.png", "nav_error.png")

@@ -17,6 +17,7 @@ import pytest
 
 from drivers import mavlink_dialect as md
 from drivers import mavlink_link as ml
+from drivers import mavlink_rx
 
 XML = md.DEFAULT_XML
 
@@ -130,7 +131,7 @@ def test_load_dialect_idempotent_and_usable_by_mavutil():
     finally:
         link.close()
 
-
+@pytest.mark.slow
 def test_generation_into_temporary_cache(tmp_path, monkeypatch):
     import pymavlink
 
@@ -153,6 +154,7 @@ def test_generation_into_temporary_cache(tmp_path, monkeypatch):
     assert sorted(p.name for p in site.parent.iterdir()) == top
 
 
+@pytest.mark.slow
 def test_concurrent_first_load_in_two_processes(tmp_path):
     go = tmp_path / "go"
     script = textwrap.dedent(f"""
@@ -175,7 +177,7 @@ def test_concurrent_first_load_in_two_processes(tmp_path):
             if p.poll() is None:
                 p.kill()
                 p.wait()
-    for p, (out, err) in zip(procs, outs):
+    for p, (_out, err) in zip(procs, outs):
         assert p.returncode == 0, err
     files = {out.split()[0] for out, _ in outs}
     assert len(files) == 1 and all(out.split()[1] == "52103" for out, _ in outs)
@@ -217,7 +219,7 @@ def test_round_trip_every_dialect_message_over_udp(udp_pair, how):
         assert recv.get_msgId() == EXPECTED[recv.get_type()][0]
         assert recv.fieldunits_by_name == {k: v for k, v in EXPECTED[recv.get_type()][1].items()}
     assert [g.get_seq() for g in got] == list(range(len(msgs)))
-    assert rx.auv_bad_packets == 0 and rx.sysid_state[42].messages["AUV_DVL"].vx == 1.5  # bookkeeping ran
+    assert ml.link_state(rx).bad_packets == 0 and rx.sysid_state[42].messages["AUV_DVL"].vx == 1.5  # bookkeeping ran
     usbl = next(g for g in got if g.get_type() == "AUV_DOCK_USBL")
     assert (usbl.range_m, usbl.bearing_rad, usbl.elevation_rad) == (80.5, 0.75, -0.125)
     assert (usbl.dock_heading_rad, usbl.sigma_dock_heading_rad) == (-1.25, 0.0078125)  # the extension fields
@@ -254,16 +256,16 @@ def test_fast_pack_and_decode_equal_pymavlink_for_every_message(udp_pair):
             assert fast == ref, msg.get_type()
             assert tx.mav.seq == (seq + 1) % 256
             out: list = []
-            ml._parse_datagram(rx, fast, out, post=False)
+            mavlink_rx._parse_datagram(rx, fast, out, post=False)
             slow = rx.mav.decode(bytearray(ref))
-            assert len(out) == 1, (msg.get_type(), rx.auv_last_bad)
+            assert len(out) == 1, (msg.get_type(), ml.link_state(rx).last_bad)
             a = out[0]
             assert type(a) is type(slow) and a.to_dict() == slow.to_dict(), msg.get_type()
             assert a.get_msgbuf() == slow.get_msgbuf() and a.get_crc() == slow.get_crc()
             assert a.get_payload() == slow.get_payload()
             assert vars(a.get_header()) == vars(slow.get_header())
             checked += 1
-    assert checked > 400 and rx.auv_bad_packets == 0
+    assert checked > 400 and ml.link_state(rx).bad_packets == 0
 
 
 def test_send_callback_called_by_every_send_path(udp_pair):
@@ -300,14 +302,14 @@ def test_bad_packets_are_skipped_and_counted(udp_pair):
         got = recv_until(rx, 2)
         assert [g.get_type() for g in got] == ["AUV_DVL", "AUV_DOCK_BEACONS"]
         assert got[0].to_dict() == good[1].to_dict() and got[1].to_dict() == good[2].to_dict()
-        assert rx.auv_bad_packets >= 6 and rx.auv_recv_errors == 0
+        assert ml.link_state(rx).bad_packets >= 6 and ml.link_state(rx).recv_errors == 0
         # the slow path (a link that checks signatures) survives the same bytes
         rx.mav.signing.secret_key = b"\x01" * 32
-        before = rx.auv_bad_packets
+        before = ml.link_state(rx).bad_packets
         for b in (b"\x00junk\xfd", bytes(corrupt), bytes(pkt[:20]), bytes(pkt)):  # last one: unsigned
             sock.sendto(b, dest)
         time.sleep(0.05)
-        assert ml.drain(rx) == [] and rx.auv_bad_packets >= before + 4
+        assert ml.drain(rx) == [] and ml.link_state(rx).bad_packets >= before + 4
         rx.mav.signing.secret_key = None
         ml.send(tx, good[3])
         got = recv_until(rx, 1)
@@ -442,7 +444,7 @@ def test_drain_fields_gives_what_drain_and_feed_give(udp_pair):
         results = []
         for wire in (False, True):
             coll = InputCollector()
-            before = rx.auv_bad_packets
+            before = ml.link_state(rx).bad_packets
             for d in datagrams():
                 sock.sendto(d, dest)
             time.sleep(0.05)
@@ -457,7 +459,7 @@ def test_drain_fields_gives_what_drain_and_feed_give(udp_pair):
                     coll.feed_fields(name, m)
                 if coll.tick_ready:
                     snaps.append(coll.take())
-            results.append((snaps, others, rx.auv_bad_packets - before))
+            results.append((snaps, others, ml.link_state(rx).bad_packets - before))
         assert results[0] == results[1]
         snaps, others, bad = results[1]
         assert len(snaps) == 5 and others.count("HEARTBEAT") >= 5 and bad >= 2

@@ -17,8 +17,8 @@ from autopilot.gcs.mission_items import (
     to_plan,
     validate_item,
 )
-from autopilot.mission import Phase
-from autopilot.sequencer import Sequencer
+from autopilot.homing_docking import Phase
+from autopilot.uploaded_mission import Sequencer
 from guidance.los import LosParams, orbit_heading
 
 LIMITS = MissionLimits(36.8, -121.9, 50.0, 20000.0)
@@ -82,7 +82,7 @@ def test_the_sequencer_flies_a_speed_change_then_loiters_for_its_time_then_goes_
 
 def test_do_jump_unrolls_as_ardupilot_runs_it_and_the_server_follows_the_repeats(tmp_path):
     from autopilot.gcs.mission_items import CMD_JUMP, validate_mission
-    from autopilot.gcs.missions import MissionServer
+    from autopilot.gcs.mission_protocol import MissionServer
 
     items = [local(0, 16, 100.0, 0.0, 5.0), local(1, 16, 100.0, 100.0, 5.0),
              local(2, CMD_JUMP, p1=0.0, p2=2.0, frame=2), local(3, 21, frame=2)]

@@ -85,6 +85,8 @@ def test_fin_activity_total_variation_and_high_frequency_share():
     assert fin_activity(t[:2], slow[:2]) is None
 
 
+@pytest.mark.slow
+@pytest.mark.e2e
 def test_default_mission_fins_do_not_chatter():
     """The issue's in-flight figure: the default mission's commanded fins move at most 5 deg/s (total
     variation over the mission; 67.9 and 25.3 deg/s on raw samples)."""

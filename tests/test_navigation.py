@@ -21,8 +21,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from autopilot.nav import (DockEstimator, DockParams, EkfParams, LblEkf, body_to_ned, trilaterate,
-                           usbl_relative, water_speed_from_rpm)
+from autopilot.nav import (
+    DockEstimator,
+    DockParams,
+    EkfParams,
+    LblEkf,
+    body_to_ned,
+    trilaterate,
+    usbl_relative,
+    water_speed_from_rpm,
+)
 from configs.navigation import DEFAULT_NAVIGATION, load_navigation
 from configs.schema import CONFIG_DIR, ConfigError
 
@@ -155,7 +163,7 @@ def _in_network(rng: np.random.Generator, clearance_m: float = 0.0) -> np.ndarra
         if np.min(np.hypot(*(BEACONS[:, :2] - p).T)) >= clearance_m:
             return p
 
-
+@pytest.mark.slow
 def test_trilateration_clean_ranges_within_1p5_m():
     """0.5 m range noise, no outliers, anywhere in the network's triangle. A 3-range fit's error is a Gaussian
     tail of scale ~0.5 m (larger near a beacon, whose slant range is then mostly the beacon's depth): 95 % of
@@ -163,7 +171,7 @@ def test_trilateration_clean_ranges_within_1p5_m():
     follow the fit's a-priori covariance (mean NEES ~2: the solver reaches the Cramer-Rao bound)."""
     rng = np.random.default_rng(1)
     errs, errs2, covered, nees = [], [], [], []
-    for k in range(400):
+    for _ in range(400):
         p = _in_network(rng)
         depth = rng.uniform(0.0, 30.0)
         rho = _true_ranges(p, depth, BEACONS) + 0.5 * rng.standard_normal(3)
@@ -195,7 +203,7 @@ def test_trilateration_clean_ranges_within_1p5_m():
         res = trilaterate(_true_ranges(p, depth, BEACONS), BEACONS, depth, 0.5)
         assert res.ok and np.allclose(res.position, p, atol=1e-5), (p, res)
 
-
+@pytest.mark.slow
 def test_trilateration_is_robust_to_one_outlier():
     rng = np.random.default_rng(2)
     four = np.vstack([BEACONS, [[420.0, 250.0, 40.0]]])
@@ -684,7 +692,7 @@ def test_dock_filter_tracks_the_wander_better_than_the_latest_report():
     assert stats["filter"][0] < 0.5 and stats["filter"][1] < 1.5
     assert min(stats["filter"][2:]) > 0.95 and min(stats["latest"][2:]) > 0.95
 
-
+@pytest.mark.slow
 def test_dock_heading_multiple_model_stills_a_fixed_dock_and_follows_a_turning_one():
     """The dock's heading is an interacting multiple model (a wandering and a still dock): a seabed dock's
     heading averages the reports' noise down (the wandering model alone chases it with a rate), a turning
@@ -802,8 +810,8 @@ def test_navigation_config_defaults_and_errors(tmp_path, nav_cfg):
 
 
 def test_nav_is_pure():
-    """autopilot/nav imports numpy and itself only: no configs, no sitl, no I/O modules."""
-    allowed = {"__future__", "math", "collections", "dataclasses", "numpy", "autopilot", "typing"}
+    """autopilot/nav imports numpy, the shared geometry and itself only: no configs, no sitl, no I/O modules."""
+    allowed = {"__future__", "math", "collections", "dataclasses", "numpy", "geometry", "autopilot", "typing"}
     for path in (Path(__file__).resolve().parents[1] / "autopilot" / "nav").glob("*.py"):
         tree = ast.parse(path.read_text())
         for node in ast.walk(tree):
@@ -817,8 +825,7 @@ def test_nav_is_pure():
                 assert n.split(".")[0] in allowed, f"{path.name} imports {n}"
                 if n.startswith("autopilot"):
                     assert n.startswith("autopilot.nav"), f"{path.name} imports {n}"
-
-
+@pytest.mark.slow
 def test_eigvalsh2_max_is_numpys_bit_for_bit():
     """The EKF's closed form of the 2 x 2 largest eigenvalue (LAPACK's operations) against np.linalg.eigvalsh."""
     from autopilot.nav.ekf import _eigvalsh2_max
@@ -887,8 +894,7 @@ def test_ekf_predict_equals_the_block_formula():
     h = ekf.health(t)
     assert h.position_sigma_m == math.sqrt(float(np.linalg.eigvalsh(ekf.P[:2, :2])[-1]))
     assert h.current_sigma_m_s == math.sqrt(float(np.linalg.eigvalsh(ekf.P[2:, 2:])[-1]))
-
-
+@pytest.mark.slow
 def test_dock_pose_is_the_estimate():
     """DockEstimator.pose (guidance's every-tick view) gives the numbers of estimate(), in both modes, with the
     nodes ordered by id and the docking node last (bit for bit where numpy's 2x2 products are OpenBLAS's fused

@@ -210,8 +210,7 @@ def test_a_neutral_hull_that_breaches_falls_back_and_never_leaves_the_water(mode
     assert traj[:, 8].min() > 0.0  # the origin never leaves the water ...
     assert traj[:, 8].min() < h2 - 0.1  # ... though the hull breached
     assert traj[-1, 8] > h2 + 0.5  # and it sank back
-
-
+@pytest.mark.slow
 def test_a_positively_buoyant_hull_surfaces_and_floats_at_its_equilibrium_draught(vehicle):
     """B = 1.005 W (a typical reserve, and the sweep's +0.5 % bound): from 5 m at rest it rises and floats with
     the wet share W / B, i.e. at origin depth h W / B - h / 2; the Python and C paths agree."""

@@ -48,7 +48,7 @@ def _assert_same_law(fast, ref) -> None:
     for name in SOLVER_FIELDS:
         assert _same(getattr(fast.solver, name), getattr(ref.solver, name)), name
 
-
+@pytest.mark.slow
 @pytest.mark.parametrize("sub", SUBS)
 def test_compiled_step_equals_update(vehicle, control, sub):
     """update_floats (the kernel) and update on the same inputs: every output, the next state, the gain, the
@@ -197,7 +197,7 @@ def _run_side_by_side(fast: Steering, ref: _PythonSteering, steps: int, fin_max:
         saturated += abs(got.rudder_rad) == fin_max or abs(got.stern_rad) == fin_max
     return saturated
 
-
+@pytest.mark.slow
 def test_compiled_steering_equals_the_python_steering(vehicle, control):
     """Steering.step with the kernels' steer() (reference models in C too) against the Python algorithm."""
     fast = Steering(vehicle, control, "sdre_hosmc")

@@ -21,9 +21,9 @@ from configs.scenario import (
 )
 from configs.schema import CONFIG_DIR, ConfigError
 from configs.sweep import load_sweep
+from harness.variations import vary_scenario
 from sitl.dock import DockPlatform
 from sitl.lbl import LblNetwork
-from harness.variations import vary_scenario
 from sitl.vehicle.dynamics import SixDofModel, still_water
 from sitl.world import World
 
@@ -263,8 +263,7 @@ def test_the_start_rule_keeps_a_hard_turn_clear(base):
     psi = math.atan2(50.0 - 6.0, 60.0 - 31.8)
     assert not _turn_ok(base, 60.0 - 52.0 * math.cos(psi), 50.0 - 52.0 * math.sin(psi), psi, r)
     assert ob.distance((60.0 - 52.0 * math.cos(psi), 50.0 - 52.0 * math.sin(psi))) == pytest.approx(22.0)
-
-
+@pytest.mark.slow
 def test_worst_start_the_rule_allows_does_not_touch(base):
     """Nearest obstacle 0 the rule allows, heading straight for its centre at cruise speed, with only the
     position prior (no LBL fix yet): the vehicle turns away and no obstacle is touched in the first 90 s."""

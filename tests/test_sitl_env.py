@@ -14,12 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from configs.schema import ConfigError
 from configs.scenario import (
     DEFAULT_SCENARIO,
     AhrsConfig,
     BeaconConfig,
-    CircleObstacle,
     CurrentConfig,
     DepthSensorConfig,
     DockConfig,
@@ -27,12 +25,13 @@ from configs.scenario import (
     DvlConfig,
     JudgeConfig,
     LblConfig,
-    PolygonObstacle,
     UsblConfig,
     component_rng,
     load_scenario,
-    ned_to_dock,
 )
+from configs.schema import ConfigError
+from geometry.frames import ned_to_dock
+from geometry.planar import Circle, Polygon
 from sitl.dock import DockPlatform, DockPose
 from sitl.judge import DockingJudge, segment_box_distance
 from sitl.lbl import BeaconPositions, LblNetwork
@@ -74,8 +73,8 @@ def test_default_scenario_geometry(scenario):
     assert 250.0 <= dist <= 350.0
     assert sd[0] < 0 and math.degrees(math.atan2(abs(sd[1]), -sd[0])) <= 45.0
     # obstacles: circles and a polygon, 15-40 m
-    circles = [o for o in s.obstacles if isinstance(o, CircleObstacle)]
-    polys = [o for o in s.obstacles if isinstance(o, PolygonObstacle)]
+    circles = [o for o in s.obstacles if isinstance(o, Circle)]
+    polys = [o for o in s.obstacles if isinstance(o, Polygon)]
     assert len(s.obstacles) >= 3 and circles and polys
     assert all(15.0 <= c.radius_m <= 40.0 for c in circles)
     assert all(15.0 <= np.ptp(p.array, axis=0).max() <= 80.0 for p in polys)
@@ -86,11 +85,12 @@ def test_default_scenario_needs_and_has_a_free_corridor(scenario):
     """The obstacles block the straight line to the dock and to the valley; the homing planner with a 10 m
     safety radius finds a way to the valley (the first weight set's minimum), and the final approach from
     the valley to the dock is clear."""
-    from guidance.homing import Circle, Polygon, PotentialParams, Workspace, plan_home, segment_clearance
+    from geometry.planar import segment_clearance
+    from guidance.homing import PotentialParams, Workspace, plan_home
     from guidance.vector_field import field_minimum
 
     s = scenario
-    obs = [Circle(o.center, o.radius_m) if isinstance(o, CircleObstacle) else Polygon(o.vertices) for o in s.obstacles]
+    obs = list(s.obstacles)  # the chart's obstacles are the planner's (geometry.planar)
     start = s.vehicle.position_ned[:2]
     dock = s.dock.mean_position_ned[:2]
     nodes = np.array([p[:2] for p in s.dock.node_positions_ned().values()])
@@ -127,10 +127,12 @@ def _variant(tmp_path: Path, old: str, new: str) -> Path:
         (r"^docking_node_id = 3", "docking_node_id = 7", "dock.docking_node_id", "not one of"),
         (r"^center_m = \[60.0, 50.0\]", "center_m = [0.0, 0.0]", "obstacles[0]", "starts inside"),
         (r"^vertices_m = .*$", "vertices_m = [[110.0, 85.0], [148.0, 95.0]]", "obstacles[3].vertices_m", "at least 3"),
-        (r"^vertices_m = .*$", "vertices_m = [[0, 100], [30, 130], [30, 100], [0, 120]]", "obstacles[3].vertices_m", "not simple"),
+        (r"^vertices_m = .*$", "vertices_m = [[0, 100], [30, 130], [30, 100], [0, 120]]", "obstacles[3].vertices_m",
+         "not simple"),
         (r"^speed_max_m_s = 2.0", "speed_max_m_s = 0.2", "judge.speed_max_m_s", "larger than"),
         (r"^enabled = true", "enabled = 1", "dock.usbl.enabled", "true or false"),
-        (r"^position_m = \[-150.0, -259.8, 0.0\]", "position_m = [-150.0, -259.8]", "dock.nodes[0].position_m", "list of 3"),
+        (r"^position_m = \[-150.0, -259.8, 0.0\]", "position_m = [-150.0, -259.8]", "dock.nodes[0].position_m",
+         "list of 3"),
     ],
 )
 def test_bad_entries_name_key_and_file(tmp_path, old, new, key, problem):
@@ -152,7 +154,8 @@ def test_fixed_beacons_and_dock_heading_override(tmp_path):
     assert [(b.id, b.on_dock) for b in s.lbl.beacons] == [(1, True), (2, True), (3, True), (10, False)]
     p = _variant(tmp_path, r"^# axis_heading_deg = 20.0.*$", "axis_heading_deg = 45.0")
     assert load_scenario(p).dock.axis_heading_rad == pytest.approx(math.radians(45.0))
-    p = _variant(tmp_path, r"^max_range_m = 4000.0.*$", "max_range_m = 4000.0\n[[lbl.fixed]]\nid = 2\nposition_m = [0.0, 0.0, 0.0]")
+    p = _variant(tmp_path, r"^max_range_m = 4000.0.*$",
+                 "max_range_m = 4000.0\n[[lbl.fixed]]\nid = 2\nposition_m = [0.0, 0.0, 0.0]")
     with pytest.raises(ConfigError, match=r"lbl\.fixed\[0\]\.id"):
         load_scenario(p)
 
@@ -281,15 +284,17 @@ def test_lbl_twtt_for_a_moving_beacon_and_a_close_vehicle():
     assert len(ranges) == 15
     for r in ranges:
         tp = r.ping_time_s
-        t1 = brentq(lambda s: c * s - np.linalg.norm(b0 + u * (tp + s) - p0 - v * tp), 0.0, 2.0, xtol=1e-13)
+        t1 = brentq(lambda s, tp=tp: c * s - np.linalg.norm(b0 + u * (tp + s) - p0 - v * tp), 0.0, 2.0, xtol=1e-13)
         bb = b0 + u * (tp + t1)
-        t2 = brentq(lambda s: c * s - np.linalg.norm(p0 + v * (tp + t1 + s) - bb), 0.0, 2.0, xtol=1e-13)
+        t2 = brentq(lambda s, t0=tp + t1, bb=bb: c * s - np.linalg.norm(p0 + v * (t0 + s) - bb), 0.0, 2.0,
+                    xtol=1e-13)
         assert r.truth_twtt_s == pytest.approx(t1 + t2, abs=1e-9)
         assert 0.0 <= r.time_s - (tp + t1 + t2) < dt
     net = LblNetwork(replace(cfg, beacons=(BeaconConfig(1, (5.0, 0.0, 10.0), False),)), component_rng(5, "lbl"))
     ranges = _run_lbl(net, 10.0, dt)
     assert len(ranges) == 5
-    assert all(r.truth_range_m == pytest.approx(5.0, abs=1e-9) and r.time_s == pytest.approx(r.ping_time_s + dt) for r in ranges)
+    assert all(r.truth_range_m == pytest.approx(5.0, abs=1e-9) and r.time_s == pytest.approx(r.ping_time_s + dt)
+               for r in ranges)
 
 
 def test_lbl_beacons_move_and_publish():
@@ -369,8 +374,7 @@ def test_dock_wander_bounded_smooth_and_moving():
     fd = np.diff(np.c_[off, np.unwrap(yaw)], axis=0)
     np.testing.assert_allclose(fd, 0.5 * (vel[1:] + vel[:-1]), atol=2e-3)
     assert np.abs(vel[:, :2]).max() < 0.2 and np.abs(vel[:, 2]).max() < math.radians(3.0)
-
-
+@pytest.mark.slow
 def test_dock_nodes_translate_with_the_drift_but_keep_the_mean_heading():
     """The nodes are moored around the dock: they move with its drift (translation, within drift_m of
     their mean positions, at the drift's speed) but not with its yaw wander: their layout stays fixed in
@@ -433,7 +437,8 @@ def test_dock_reports_latency_and_noise():
     assert all(r.time_s == pytest.approx(r.measured_time_s + 0.5) for r in reps)
     assert [r.measured_time_s for r in reps[:3]] == [0.0, 1.0, 2.0]
     err_n = np.array([r.position_ned[0] - dock.pose(r.measured_time_s).north_m for r in reps])
-    err_h = np.array([(r.heading_rad - dock.pose(r.measured_time_s).heading_rad + math.pi) % (2 * math.pi) - math.pi for r in reps])
+    err_h = np.array([(r.heading_rad - dock.pose(r.measured_time_s).heading_rad + math.pi) % (2 * math.pi) - math.pi
+                      for r in reps])
     assert err_n.std() == pytest.approx(0.3, rel=0.10)
     assert err_h.std() == pytest.approx(math.radians(0.5), rel=0.10)
     r = reps[0]
@@ -449,7 +454,8 @@ def test_dock_reports_latency_and_noise():
 
 
 def test_usbl_rate_range_limit_and_noise():
-    cfg = _dock_config(drift_m=0.0, yaw_rad=0.0, usbl=UsblConfig(True, 50.0, 1.0, 0.1, math.radians(1.0), math.radians(1.0)))
+    usbl = UsblConfig(True, 50.0, 1.0, 0.1, math.radians(1.0), math.radians(1.0))
+    cfg = _dock_config(drift_m=0.0, yaw_rad=0.0, usbl=usbl)
     dock = DockPlatform(cfg, component_rng(10, "dock"), component_rng(10, "usbl"))
     rel = np.array([-30.0, 10.0, -2.0])  # 30 m behind, 10 m east, 2 m above
     vehicle = cfg.mean_position_ned + rel
@@ -533,7 +539,8 @@ def test_judge_entry_failures(bow0, vel, heading_deg, pitch_deg, reason):
 
 
 def test_judge_entry_speed_is_relative_to_the_dock():
-    moving = replace(POSE, north_rate_m_s=0.5 * math.cos(POSE.heading_rad), east_rate_m_s=0.5 * math.sin(POSE.heading_rad))
+    moving = replace(POSE, north_rate_m_s=0.5 * math.cos(POSE.heading_rad),
+                     east_rate_m_s=0.5 * math.sin(POSE.heading_rad))
     res = _fly(DockingJudge(JudgeConfig()), [-10.0, 0.0, 0.0], [2.2, 0.0, 0.0], pose=moving)
     assert res.docked and res.speed_m_s == pytest.approx(1.7)
 
@@ -541,13 +548,13 @@ def test_judge_entry_speed_is_relative_to_the_dock():
 def test_judge_obstacles_platform_and_time_limit():
     # an obstacle on the approach line (a circle, then a polygon), 100 m before the dock
     centre = POSE.to_ned([-100.0, 0.0, 0.0])
-    circ = CircleObstacle((float(centre[0]), float(centre[1])), 5.0)
+    circ = Circle((float(centre[0]), float(centre[1])), 5.0)
     res = _fly(DockingJudge(JudgeConfig(obstacles=(circ,))), [-150.0, 0.0, 0.0], [1.5, 0.0, 0.0], t_end=200.0)
     assert res.reason == "obstacle" and res.obstacle_index == 0 and not res.docked
     # the bow reaches the circle (x = -105) minus the hull radius
     assert res.time_s == pytest.approx((150.0 - 105.0 - 0.3) / 1.5, abs=0.03)
     sq = POSE.to_ned([[-110.0, -30.0, 0.0], [-100.0, -30.0, 0.0], [-100.0, 30.0, 0.0], [-110.0, 30.0, 0.0]])
-    poly = PolygonObstacle(tuple((float(p[0]), float(p[1])) for p in sq))
+    poly = Polygon(tuple((float(p[0]), float(p[1])) for p in sq))
     res = _fly(DockingJudge(JudgeConfig(obstacles=(circ, poly))), [-150.0, 20.0, 0.0], [1.5, 0.0, 0.0], t_end=200.0)
     assert res.reason == "obstacle" and res.obstacle_index == 1
     # a hull passing 0.35 m from the circle's edge is clear
@@ -625,7 +632,8 @@ def test_ahrs_noise_bias_and_wrap():
     np.testing.assert_allclose(rates.std(axis=0), [0.001, 0.002, 0.003], rtol=0.10)
     assert rates[:, 0].mean() == pytest.approx(0.0005, abs=4 * 0.001 / math.sqrt(5000))
     # a drifting bias: random walk of 0.01 rad/sqrt(s) on yaw -> after 100 s the bias has moved ~0.1 rad
-    walk = Ahrs(replace(cfg, angle_sigma_rad=(0.0, 0.0, 0.0), angle_bias_walk_rad_sqrt_s=(0.0, 0.0, 0.01)), component_rng(3, "ahrs"))
+    walk = Ahrs(replace(cfg, angle_sigma_rad=(0.0, 0.0, 0.0), angle_bias_walk_rad_sqrt_s=(0.0, 0.0, 0.01)),
+                component_rng(3, "ahrs"))
     yaw = [walk.update(k * 0.02, _truth(0.0) * 0.0).yaw_rad for k in range(5000)]
     assert np.std(np.diff(yaw)) == pytest.approx(0.01 * math.sqrt(0.02), rel=0.10)
 
@@ -712,8 +720,7 @@ def test_beacon_positions_mapping_and_lazy_hand_over():
         net.set_beacon_positions(BeaconPositions((0.0, 0.0, 0.0), ((99, 0.0, 0.0, 0.0),)))
     with pytest.raises(ValueError):
         net.set_beacon_positions({1: [math.nan, 0.0, 0.0]})
-
-
+@pytest.mark.slow
 def test_environment_benchmark_runs_and_the_judge_sees_the_docking():
     from benchmarks.sitl_env import COMPONENTS, measure, trajectory
 
@@ -733,7 +740,7 @@ def test_environment_benchmark_runs_and_the_judge_sees_the_docking():
             break
     assert res is not None and res.docked, res
 
-
+@pytest.mark.slow
 def test_judge_obstacle_early_outs_miss_no_contact(scenario):
     """Random wandering runs among the default obstacles: the judge (bounding circles, clear disc) reports
     the obstacle at the first step where the brute-force capsule test finds contact, and never before."""
@@ -741,7 +748,7 @@ def test_judge_obstacle_early_outs_miss_no_contact(scenario):
     far_dock = DockPose(0.0, 5000.0, 5000.0, 10.0, 0.0)
     rng = np.random.default_rng(11)
     hits = 0
-    centres = [np.array(o.center) if isinstance(o, CircleObstacle) else o.array.mean(axis=0) for o in obs]
+    centres = [np.array(o.center) if isinstance(o, Circle) else o.array.mean(axis=0) for o in obs]
     for run in range(20):
         judge = DockingJudge(JudgeConfig(obstacles=obs))
         pos = np.array([rng.uniform(0.0, 200.0), rng.uniform(0.0, 220.0), 10.0])

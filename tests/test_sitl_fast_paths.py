@@ -30,9 +30,9 @@ from drivers.fin_codec import (
     FinCommand,
     FinStatus,
 )
+from harness.scripted_peer import hil_sensor_counter
 from sitl.dock import DockReport, UsblFix
 from sitl.fin_node import FinNode
-from harness.scripted_peer import hil_sensor_counter
 from sitl.sim_link import step_messages, step_packets, usec
 from sitl.world import World, truth_row
 

@@ -3,7 +3,6 @@ and a python-can bus on the loopback CAN profile (real sockets, loopback only, f
 from __future__ import annotations
 
 import json
-import math
 import os
 import select
 import subprocess
@@ -21,6 +20,8 @@ from drivers.can_bus import open_bus
 from drivers.can_loopback import free_port as free_can_port
 from drivers.fin_codec import FIN_HEARTBEAT_ID, FIN_STATUS_ID, FinCodec, FinCommand, next_counter
 from drivers.mavlink_link import drain, free_udp_port, open_link
+
+pytestmark = pytest.mark.slow  # the simulator process over real sockets
 
 ROOT = Path(__file__).resolve().parents[1]
 

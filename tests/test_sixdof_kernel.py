@@ -125,8 +125,7 @@ def autopilot(x: np.ndarray, t: float) -> np.ndarray:
     rpm = 1300.0 if t < 25.0 else (0.0 if t < 32.0 else (-600.0 if t < 40.0 else 1800.0))
     return np.array([-1.5 * e_psi + 0.5 * x[5], -0.2 * e_z + 1.0 * x[10], 0.1 * math.sin(0.7 * t),
                      -0.1 * math.sin(0.7 * t), rpm])
-
-
+@pytest.mark.slow
 def test_closed_trajectory_60s(model):
     """3000 steps of 0.02 s, each loop closed on its own state, with a current and a disturbance: the C and
     Python trajectories stay within 1e-9 (per component, scaled by max(1, |x|))."""

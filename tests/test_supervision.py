@@ -64,7 +64,8 @@ def test_failsafes_name_the_new_faults():
 
 
 def test_fault_injector_hooks():
-    inj = FaultInjector((parse_fault("fin_jam@10:fin=0,angle_deg=15"), parse_fault("prop_degraded@10:thrust_factor=0.25"),
+    inj = FaultInjector((parse_fault("fin_jam@10:fin=0,angle_deg=15"),
+                         parse_fault("prop_degraded@10:thrust_factor=0.25"),
                          parse_fault("fin_offset@10+5:fin=1,offset_deg=2")), hpa_per_m=100.55)
     cmd = np.array([0.1, 0.0, 0.0, 0.0, 1000.0])
     assert inj.water_command(5.0, cmd) is cmd

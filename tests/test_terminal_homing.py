@@ -1,10 +1,11 @@
 """Terminal homing pieces: the relative-fix filter (autopilot.nav.dock_estimator.RelativeFixFilter) and the
-mission's terminal heading law (autopilot.mission.Mission.terminal_heading)."""
+mission's terminal heading law (autopilot.homing_docking.Mission.terminal_heading)."""
 from __future__ import annotations
 
 import math
 
 import numpy as np
+import pytest
 
 from autopilot.nav.dock_estimator import RelativeFixFilter, RelativeFixParams
 
@@ -54,7 +55,7 @@ def test_filter_gates_a_gross_fix_and_goes_stale():
 
 def _mission(obstacles=()):
     from autopilot.__main__ import mission_settings
-    from autopilot.mission import Mission
+    from autopilot.homing_docking import Mission
     from configs.autopilot import load_autopilot
     from configs.docking import load_docking
     from configs.homing import load_homing
@@ -65,7 +66,7 @@ def _mission(obstacles=()):
 
 
 def test_terminal_heading_steers_the_nose_onto_the_axis_and_crabs_against_the_flow():
-    from autopilot.mission import DockEstimate
+    from autopilot.homing_docking import DockEstimate
 
     m = _mission()
     dock = DockEstimate((0.0, 0.0, 10.0), 0.0, np.zeros((3, 2)), 2, 0.0)
@@ -95,7 +96,7 @@ def test_terminal_heading_ends_in_pure_pursuit_so_the_axis_heading_error_drops_o
     """Within terminal_pursuit_margin_m + lookahead of the entrance the nose aims at the point that margin beyond
     the entrance: an error of the estimated axis heading then moves the aim point by margin x error, not by the
     distance to go x error, and the lateral miss no longer depends on it."""
-    from autopilot.mission import DockEstimate
+    from autopilot.homing_docking import DockEstimate
 
     m = _mission()
     c = m.s.mission.terminal_pursuit_margin_m
@@ -119,7 +120,7 @@ def test_terminal_heading_ends_in_pure_pursuit_so_the_axis_heading_error_drops_o
 def test_terminal_heading_crabs_against_the_relative_fix_velocity_bias_within_the_crab_limit():
     from dataclasses import replace
 
-    from autopilot.mission import DockEstimate
+    from autopilot.homing_docking import DockEstimate
 
     m = _mission()
     m.s = replace(m.s, mission=replace(m.s.mission, terminal_bias_gain=1.0))
@@ -145,7 +146,7 @@ def test_an_approach_outside_the_funnel_is_aborted_backed_off_and_homed_again():
     backoff_lateral_m off it, then homes again; the last approach is flown whatever it predicts."""
     from dataclasses import replace
 
-    from autopilot.mission import DockEstimate, Phase
+    from autopilot.homing_docking import DockEstimate, Phase
 
     m = _mission()
     assert m.s.mission.max_approaches == 3 and m.s.mission.abort_commit_distance_m >= 24.0  # a 90 deg turn: 23.7 m
@@ -186,7 +187,7 @@ def test_an_approach_the_largest_intercept_cannot_bring_onto_the_axis_is_aborted
     """With the configuration's open funnel, the nose between the check and the commit distance farther off the
     axis than terminal_max_intercept_deg brings onto it abort_align_m before the entrance aborts; an offset
     that intercept can take does not."""
-    from autopilot.mission import DockEstimate, Phase
+    from autopilot.homing_docking import DockEstimate, Phase
 
     m = _mission()
     mc = m.s.mission
@@ -204,6 +205,8 @@ def test_an_approach_the_largest_intercept_cannot_bring_onto_the_axis_is_aborted
     assert reach + 1.0 > mc.backoff_lateral_m and out.phase is Phase.HOMING and m.approach == 2
 
 
+@pytest.mark.slow
+@pytest.mark.e2e
 def test_a_failed_first_approach_is_retried_and_docks():
     """Sweep seed 2, variation 18 (a tuning seed): homing ends 45 m off the dock's axis, where the vector field
     has no docking path (the approach point moved with the dock's yaw after the last allowed homing replan).
@@ -223,12 +226,12 @@ def test_a_docking_path_through_a_charted_obstacle_is_not_flown():
     homing safety radius is refused like one that does not reach the dock (sweep seed 13 variation 37 looped
     into obstacle 3 to turn round)."""
     from autopilot.__main__ import mission_settings
-    from autopilot.mission import DockEstimate, Mission
+    from autopilot.homing_docking import DockEstimate, Mission
     from configs.autopilot import load_autopilot
     from configs.docking import load_docking
     from configs.homing import load_homing
     from configs.los import load_los
-    from configs.scenario import CircleObstacle
+    from geometry.planar import Circle as CircleObstacle
 
     objs = {"autopilot": load_autopilot(), "homing": load_homing(), "docking": load_docking(), "los": load_los()}
     nodes = np.array([[-150.0, -259.8], [-150.0, 259.8], [0.0, 0.0]])
@@ -250,8 +253,8 @@ def test_a_docking_path_through_a_charted_obstacle_is_not_flown():
 def test_waiting_for_the_dock_slows_down_and_turns_away_from_a_charted_obstacle():
     """No dock report yet (the first ones lost): docking speed, the heading held while the course ahead keeps the
     safety radius from the chart, else a turn away to the clearer side, kept until the course is clear."""
-    from autopilot.mission import Phase
-    from guidance.homing import Circle
+    from autopilot.homing_docking import Phase
+    from geometry.planar import Circle
 
     ob = Circle((30.0, 6.0), 5.0)  # 30 m ahead of a vehicle heading north, a little to starboard
     m = _mission([ob])
@@ -275,8 +278,8 @@ def test_the_last_approach_without_a_clear_docking_path_holds_instead_of_arrivin
     """On the last approach with the docking path refused (it passes a charted obstacle), the path in hand is
     homing's: its end is not the dock. The mission holds clear of the chart at docking speed (never ARRIVED),
     plans again every replan period, and flies the docking path once one is clear."""
-    from autopilot.mission import DockEstimate, Phase
-    from configs.scenario import CircleObstacle
+    from autopilot.homing_docking import DockEstimate, Phase
+    from geometry.planar import Circle as CircleObstacle
 
     nodes = np.array([[-150.0, -259.8], [-150.0, 259.8], [0.0, 0.0]])
     dock = DockEstimate((0.0, 0.0, 10.0), 0.0, nodes, 2, 0.0)
@@ -302,6 +305,8 @@ def test_the_last_approach_without_a_clear_docking_path_holds_instead_of_arrivin
     assert m.plans == plans + 1 and m._docking_path and out.phase is Phase.DOCKING and not m._holding
 
 
+@pytest.mark.slow
+@pytest.mark.e2e
 def test_the_last_approach_after_refused_docking_paths_holds_and_docks_clear_of_the_chart():
     """Sweep seed 23 variation 9 (nominal): homing ended where the vector field had no docking path, and the
     re-home reached the approach point heading away from the dock, twice, where the field's turn-round loop
@@ -318,6 +323,8 @@ def test_the_last_approach_after_refused_docking_paths_holds_and_docks_clear_of_
     assert not any("end of the path reached" in e and t < 400.0 for t, e in res["events"])
 
 
+@pytest.mark.slow
+@pytest.mark.e2e
 def test_a_refused_docking_path_at_the_approach_point_costs_no_approach():
     """Sweep seed 29 variation 10 (nominal): homing ended at the approach point square to the axis, where the
     vector field had no path; each re-home ended at once, the three approaches went in 40 ms, and the last one

@@ -7,9 +7,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from configs.scenario import load_scenario, ned_to_dock
+from configs.scenario import load_scenario
 from configs.schema import ConfigError
 from configs.sweep import DEFAULT_SWEEP, load_sweep
+from geometry.frames import ned_to_dock
 from harness.variations import vary_scenario
 
 

@@ -10,6 +10,7 @@ import pytest
 
 from configs.docking import DEFAULT_DOCKING, load_docking
 from configs.schema import ConfigError
+from geometry.angles import wrap_pi
 from guidance.vector_field import (
     WeightSchedule,
     constant_schedule,
@@ -22,7 +23,6 @@ from guidance.vector_field import (
     transform_nodes,
     weights_at,
     weiszfeld,
-    wrap_angle,
 )
 
 # Project geometry: x north, y east (m); the docking node N3 is third; angle N1-N3-N2 = 120 deg.
@@ -140,7 +140,9 @@ def test_docking_weights_put_the_minimum_on_the_dock_and_the_first_set_in_the_va
         c = NODES.mean(axis=0)
         for i in range(3):
             a, b = NODES[i], NODES[(i + 1) % 3]
-            cross = lambda p: (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])
+            def cross(p, a=a, b=b):
+                return (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])
+
             assert cross(valley) * cross(c) > 0
     # the symmetric first set puts the valley on the axis: 1.6 x / sqrt(x^2 + 86.6^2) = 0.5
     x = 86.6 * 0.3125 / math.sqrt(1 - 0.3125**2)
@@ -209,7 +211,7 @@ def check_path(p, final_heading=FINAL_HEADING, dock=NODES[DOCK]):
     assert p.final_dist_m <= ARRIVE
     assert np.linalg.norm(p.points[-1] - dock) == pytest.approx(p.final_dist_m)
     assert abs(p.final_heading_err_rad) <= math.radians(5.0)
-    assert p.final_heading_err_rad == pytest.approx(wrap_angle(p.headings[-1] - final_heading))
+    assert p.final_heading_err_rad == pytest.approx(wrap_pi(p.headings[-1] - final_heading))
     # bounded curvature: heading increments <= ds / turn radius
     dpsi = np.abs((np.diff(p.headings) + math.pi) % (2 * math.pi) - math.pi)
     assert np.max(dpsi) <= ds / TURN_R + 1e-12
@@ -238,9 +240,9 @@ def test_path_follows_the_scheduled_field_with_the_turn_rate_limit():
     for k in range(len(p.points) - 1):
         rho = weights_at(SCHEDULE, None if k < k_sw else (k - k_sw) * STEP)
         f = field(p.points[k], NODES, rho)
-        e = wrap_angle(math.atan2(f[1], f[0]) - p.headings[k])
+        e = wrap_pi(math.atan2(f[1], f[0]) - p.headings[k])
         expected = p.headings[k] + max(-dmax, min(dmax, e))
-        assert abs(wrap_angle(p.headings[k + 1] - expected)) < 1e-9, k
+        assert abs(wrap_pi(p.headings[k + 1] - expected)) < 1e-9, k
 
 
 @pytest.mark.parametrize("start, heading", STARTS[:3])
@@ -261,7 +263,7 @@ def test_replanned_path_reaches_the_moved_dock():
         k = len(first.points) // 3  # a third of the way along, the dock has drifted and yawed: replan
         p = plan(first.points[k], first.headings[k], nodes=moved, final_heading=FINAL_HEADING + dyaw)
         check_path(p, final_heading=FINAL_HEADING + dyaw, dock=moved[DOCK])
-        assert abs(wrap_angle(p.headings[-1] - dyaw)) <= math.radians(5.0)
+        assert abs(wrap_pi(p.headings[-1] - dyaw)) <= math.radians(5.0)
     # a replan after the switch continues the blend rather than restarting it
     q = plan(first.points[-40], first.headings[-40], t_since_switch_s=1e3)
     assert q.switch_index == 0 and q.reached
@@ -346,6 +348,6 @@ def test_final_docking_orientation_is_a_requirement_not_a_coincidence():
                                  capture_radius_m=80.0)
     assert capt.reached and capt.final_dist_m <= 1.0
     assert abs(math.degrees(capt.final_heading_err_rad)) <= 5.0
-    assert abs(math.degrees(wrap_angle(free.headings[-1] - want))) > 10.0  # without the capture it misses
+    assert abs(math.degrees(wrap_pi(free.headings[-1] - want))) > 10.0  # without the capture it misses
     steps = np.abs(np.diff(np.unwrap(capt.headings)))
     assert steps.max() <= 1.6 * 0.5 / 35.0 + 1e-9  # still a flyable path

@@ -3,10 +3,9 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from autopilot.control.design_model import DesignModel, Subsystem
 from configs.control import LAWS, ControlConfig
 from configs.vehicle import VehicleConfig
-
-from autopilot.control.design_model import DesignModel, Subsystem
 
 if TYPE_CHECKING:
     from autopilot.control.hosmc import SuperTwistingControl
@@ -15,7 +14,7 @@ if TYPE_CHECKING:
 
 
 def make_law(name: str, subsystem: Subsystem | str, vehicle: VehicleConfig,
-             control: ControlConfig) -> "SlidingModeControl | SuperTwistingControl | SdreHosmc":
+             control: ControlConfig) -> SlidingModeControl | SuperTwistingControl | SdreHosmc:
     """Build one control law for one subsystem from the vehicle and control files."""
     from autopilot.control.hosmc import SuperTwistingControl
     from autopilot.control.sdre_hosmc import SdreHosmc

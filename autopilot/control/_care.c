@@ -68,6 +68,11 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 
+/* setup.py passes the SHA-256 of this file; configs.kernels refuses a build whose hash is not the file's */
+#ifndef SOURCE_SHA256
+#define SOURCE_SHA256 "none"
+#endif
+
 #include <float.h>
 #include <math.h>
 #include <string.h>
@@ -1054,6 +1059,10 @@ PyMODINIT_FUNC PyInit__care(void)
     PyObject *mod = PyModule_Create(&care_module);
     if (mod == NULL)
         return NULL;
+    if (PyModule_AddStringConstant(mod, "SOURCE_SHA256", SOURCE_SHA256) < 0) {
+        Py_DECREF(mod);
+        return NULL;
+    }
     if (PyModule_AddIntConstant(mod, "MAX_N", NK_MAX_N) || PyModule_AddIntConstant(mod, "MAX_M", NK_MAX_M) ||
         PyModule_AddIntConstant(mod, "OK", NK_OK) ||
         PyModule_AddIntConstant(mod, "NOT_STABILISING", NK_NOT_STABILISING) ||

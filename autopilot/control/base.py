@@ -1,13 +1,14 @@
 """What every heading or depth control law shares: its explicit state, its output, the error vector."""
 from __future__ import annotations
 
-import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Generic, TypeVar
+from typing import Generic, TypeVar
 
 import numpy as np
 
 from autopilot.control.design_model import DesignModel, Subsystem
+from geometry.angles import wrap_pi
 
 
 @dataclass(frozen=True)
@@ -30,9 +31,9 @@ class LawOutput:
 
 def tracking_error(subsystem: Subsystem, x: np.ndarray, x_d: np.ndarray) -> np.ndarray:
     """x - x_d, with the heading error wrapped to [-pi, pi)."""
-    e = np.asarray(x, dtype=float) - np.asarray(x_d, dtype=float)
+    e: np.ndarray = np.asarray(x, dtype=float) - np.asarray(x_d, dtype=float)
     if subsystem is Subsystem.HEADING:
-        e[2] = (e[2] + math.pi) % (2.0 * math.pi) - math.pi
+        e[2] = wrap_pi(e[2])
     return e
 
 

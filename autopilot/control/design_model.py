@@ -34,10 +34,10 @@ class _Coefficients:
     fin: np.ndarray  # (2,) fin coefficients (multiply by u^2)
     quad: np.ndarray  # (2,) quadratic cross-flow drag coefficients (multiply by |x_i|)
     # the same numbers as Python floats (nested lists), for DesignModel.sdc_rows
-    lin_rows: list = field(init=False, repr=False, compare=False)
-    const_rows: list = field(init=False, repr=False, compare=False)
-    fin_vals: list = field(init=False, repr=False, compare=False)
-    quad_vals: list = field(init=False, repr=False, compare=False)
+    lin_rows: list[list[float]] = field(init=False, repr=False, compare=False)
+    const_rows: list[list[float]] = field(init=False, repr=False, compare=False)
+    fin_vals: list[float] = field(init=False, repr=False, compare=False)
+    quad_vals: list[float] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name, attr in (("lin", "lin_rows"), ("const", "const_rows"),

@@ -14,10 +14,11 @@ not kick the fins at a step. Pure: state in, state out.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from geometry.angles import wrap_pi
 
 
 @dataclass(frozen=True)
@@ -28,8 +29,6 @@ class RefState:
     y_dddot: float = 0.0
 
 
-def wrap_pi(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def reference_step(s: RefState, target: float, dt: float, omega: float, rate_max: float,

@@ -32,14 +32,16 @@ from __future__ import annotations
 
 import math
 import os
+from typing import Any
 
 import numpy as np
 import scipy.linalg
 
-try:  # optional compiled kernel, built by setup.py (python setup.py build_ext --inplace)
-    from autopilot.control import _care as _ckernel
-except ImportError:  # pragma: no cover - depends on the build
-    _ckernel = None
+from configs.kernels import load_kernel
+
+# optional compiled kernel, built by setup.py (python setup.py build_ext --inplace); a build of another version
+# of the C file is refused (configs.kernels)
+_ckernel: Any = load_kernel("autopilot.control._care", "autopilot/control/_care.c", "AUV_CARE_NO_KERNEL")
 
 __all__ = [
     "STATUS_OK",
@@ -69,8 +71,9 @@ def kernel_available() -> bool:
 
 def solve_care_scipy(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
     """Stabilising solution P of the CARE (18) by SciPy's Schur method, symmetrised."""
-    p = scipy.linalg.solve_continuous_are(a, b, q, r)
-    return 0.5 * (p + p.T)
+    p: np.ndarray = scipy.linalg.solve_continuous_are(a, b, q, r)
+    sym: np.ndarray = 0.5 * (p + p.T)
+    return sym
 
 
 def is_stabilising(a: np.ndarray, b: np.ndarray, k: np.ndarray) -> bool:

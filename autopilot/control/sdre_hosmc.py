@@ -25,6 +25,7 @@ import functools
 import math
 from fractions import Fraction
 from operator import mul as _mul
+from typing import Any
 
 import numpy as np
 
@@ -32,6 +33,7 @@ from autopilot.control.base import LawOutput, LawState, elapsed
 from autopilot.control.design_model import DesignModel, Subsystem, _sinc
 from autopilot.control.hosmc import _anti_windup, super_twisting_step
 from autopilot.control.riccati import CareSolver, _ckernel, solve_care_scipy
+from geometry.angles import wrap_pi
 
 
 def _fma(x: float, y: float, z: float) -> float:
@@ -89,12 +91,13 @@ class SdreHosmc:
         self._a[n, model.output] = 1.0
         self._a[2, 1] = 1.0  # psi_dot = r, theta_dot = q (the rest of A_a that does not depend on x: zero)
         self._b = np.zeros((n + 1, 1))
-        self._kernel = self._make_kernel()
+        self._kernel: Any = self._make_kernel()
+        self._gain_steps = 0
         self.last_gain = np.zeros(n + 1)
         self.held_solves = 0  # steps whose CARE had no certified solution: the last one held (_held_solution)
         self._design: tuple[np.ndarray, np.ndarray] | None = None  # the min-speed linear design, made if needed
 
-    def _make_kernel(self) -> object | None:
+    def _make_kernel(self) -> Any:
         """The compiled step (autopilot.control._care.SdreKernel) if the CARE solver uses the C kernel (so not
         with AUV_CARE_NO_KERNEL) and the built module has it. It copies the model, weights and gains and works
         on this law's solver object (see the C file): do not replace self.solver or change the gains later."""
@@ -115,7 +118,7 @@ class SdreHosmc:
         return self._kernel is not None
 
     @property
-    def kernel(self) -> object | None:
+    def kernel(self) -> Any:
         """The compiled kernel (SdreKernel) or None."""
         return self._kernel
 
@@ -180,7 +183,7 @@ class SdreHosmc:
         xds = np.asarray(x_d, dtype=float).tolist()
         e = [xs[i] - xds[i] for i in range(n)]
         if model.subsystem is Subsystem.HEADING:
-            e[2] = (e[2] + math.pi) % (2.0 * math.pi) - math.pi
+            e[2] = wrap_pi(e[2])
         xa = e + [state.e_int]
         a, b, a_dyn, b_dyn = self._augmented(xs, max(speed_m_s, self.min_speed))
         try:
@@ -220,7 +223,8 @@ class SdreHosmc:
         when the kernel's warm-started solve is not certified (the kernel then changes nothing; update()
         repeats the attempt and falls back to SciPy, with the solver's usual bookkeeping)."""
         if self._kernel is not None:
-            r = self._kernel.step(t_s, t_prev, nu, e_int, speed_m_s, *xs)
+            r: tuple[float, float, float, float, float, float] | None = self._kernel.step(
+                t_s, t_prev, nu, e_int, speed_m_s, *xs)
             if r is not None:
                 return r
         n = self.model.n

@@ -11,7 +11,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal
 
 from autopilot.control.base import LawState, SpeedScheduled
 from autopilot.control.design_model import DesignModel
@@ -26,10 +25,12 @@ class Surface:
 
 def design_surface(a: np.ndarray, b: np.ndarray, poles: tuple[float, ...], output: int) -> Surface:
     """Pole placement with one closed-loop pole at 0 and the surface normal from the left null vector."""
-    poles = np.asarray(poles, dtype=float)
-    if np.count_nonzero(poles == 0.0) != 1:
+    pole_array = np.asarray(poles, dtype=float)
+    if np.count_nonzero(pole_array == 0.0) != 1:
         raise ValueError("exactly one of the poles must be 0 (the sliding direction)")
-    k = scipy.signal.place_poles(a, b, poles).gain_matrix[0]
+    import scipy.signal  # here: importing it costs about a second, and only the design needs it
+
+    k = scipy.signal.place_poles(a, b, pole_array).gain_matrix[0]
     ac = a - b @ k[None, :]
     w, vl = np.linalg.eig(ac.T)
     h = np.real(vl[:, np.argmin(np.abs(w))])

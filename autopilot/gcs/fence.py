@@ -1,6 +1,6 @@
 """The geofence as MAVLink carries it (mission_type FENCE), and the chart it is: exclusion circles and polygons are
 the obstacles the homing planner plans around, an inclusion polygon or circle is the operating area. Pure: no
-I/O (the mission protocol and its store are autopilot.gcs.missions).
+I/O (the mission protocol and its store are autopilot.gcs.mission_protocol).
 
 Items (https://mavlink.io/en/services/geofence.html), in a global frame (GLOBAL 0, GLOBAL_INT 5, and the
 relative-altitude 3, 6: the altitude is not used) with x, y in degE7, or LOCAL_NED (1) with x north, y east in
@@ -8,7 +8,7 @@ m * 1e4 about the navigation origin:
 
 | command | params |
 |---|---|
-| NAV_FENCE_POLYGON_VERTEX_INCLUSION 5001 | param1 the polygon's vertex count (>= 3), the same on each of its consecutive items |
+| NAV_FENCE_POLYGON_VERTEX_INCLUSION 5001 | param1 the polygon's vertex count (>= 3), the same on each of its items |
 | NAV_FENCE_POLYGON_VERTEX_EXCLUSION 5002 | as above |
 | NAV_FENCE_CIRCLE_INCLUSION 5003 | param1 the radius (m) |
 | NAV_FENCE_CIRCLE_EXCLUSION 5004 | param1 the radius (m) |
@@ -35,8 +35,8 @@ from autopilot.gcs.mission_items import (
     ned_to_geodetic,
 )
 from configs.geofence import chart_rows, local_xy
+from geometry.planar import Circle, Obstacle, Polygon
 from guidance.fence import Fence
-from guidance.homing import Circle, Obstacle, Polygon
 
 RETURN_POINT = mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT  # 5000
 POLY_INCLUSION = mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION  # 5001

@@ -7,9 +7,9 @@ Accepted items (mission_type MAV_MISSION_TYPE_MISSION only):
 | NAV_WAYPOINT 16 | GLOBAL 0, GLOBAL_RELATIVE_ALT 3, GLOBAL_INT 5, GLOBAL_RELATIVE_ALT_INT 6, LOCAL_NED 1 | `Waypoint` |
 | NAV_RETURN_TO_LAUNCH 20 | MISSION 2, 0, 3, 5, 6 (position ignored) | `Homing` |
 | NAV_LAND 21 | MISSION 2, 0, 3, 5, 6 (position ignored: the dock is where its estimate says) | `Docking` |
-| NAV_LOITER_TIME 19 | as NAV_WAYPOINT | `Loiter`: go to the point, then circle it for param1 s at radius param3 (0: the default) |
-| DO_CHANGE_SPEED 178 | MISSION 2, 0, 3, 5, 6 | `ChangeSpeed`: param2 the speed through the water for the legs after it (-1: the cruise speed) |
-| DO_JUMP 177 | MISSION 2 | no step of its own: the plan repeats the items from param1 up to it param2 more times (unrolled) |
+| NAV_LOITER_TIME 19 | as NAV_WAYPOINT | `Loiter`: to the point, then circle it param1 s at radius param3 (0: default) |
+| DO_CHANGE_SPEED 178 | MISSION 2, 0, 3, 5, 6 | `ChangeSpeed`: param2 the water speed of later legs (-1: cruise) |
+| DO_JUMP 177 | MISSION 2 | no step of its own: the items from param1 up to it repeat param2 more times (unrolled) |
 
 Encoding (MISSION_ITEM_INT, as on the wire): global frames carry x = latitude, y = longitude in degE7 (also the
 non-INT global frames 0 and 3: MAVProxy and QGC send them so); the altitude z is negative below the surface and
@@ -34,9 +34,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields
-from typing import Any, NamedTuple, Union
+from typing import Any, NamedTuple
 
 from pymavlink.dialects.v20 import common as mavlink
+
+from geometry.angles import wrap_180
 
 WGS84_A_M = 6378137.0
 WGS84_F = 1.0 / 298.257223563
@@ -185,7 +187,7 @@ class Docking:
     """Dock on the platform (vector-field docking, terminal homing)."""
 
 
-Action = Union[Waypoint, Loiter, ChangeSpeed, Homing, Docking]
+Action = Waypoint | Loiter | ChangeSpeed | Homing | Docking
 
 
 class PlanStep(NamedTuple):
@@ -202,15 +204,13 @@ def earth_radii(lat_deg: float) -> tuple[float, float]:
     return WGS84_A_M * (1.0 - WGS84_E2) / d ** 1.5, WGS84_A_M / math.sqrt(d)
 
 
-def _wrap_deg(a: float) -> float:
-    return (a + 180.0) % 360.0 - 180.0
 
 
 def geodetic_to_ned(lat_deg: float, lon_deg: float, lat0_deg: float, lon0_deg: float) -> tuple[float, float]:
     """(north, east) in m of a point from the origin, flat earth on the WGS-84 radii at the origin."""
     r_n, r_e = earth_radii(lat0_deg)
     north = math.radians(lat_deg - lat0_deg) * r_n
-    east = math.radians(_wrap_deg(lon_deg - lon0_deg)) * r_e * math.cos(math.radians(lat0_deg))
+    east = math.radians(wrap_180(lon_deg - lon0_deg)) * r_e * math.cos(math.radians(lat0_deg))
     return north, east
 
 
@@ -220,7 +220,7 @@ def ned_to_geodetic(north_m: float, east_m: float, lat0_deg: float, lon0_deg: fl
     lat = lat0_deg + math.degrees(north_m / r_n)
     lon = lon0_deg + math.degrees(east_m / (r_e * math.cos(math.radians(lat0_deg))))
     if not -180.0 <= lon <= 180.0:
-        lon = _wrap_deg(lon)
+        lon = wrap_180(lon)
     return lat, lon
 
 

@@ -8,8 +8,9 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
+from configs.param_metadata import Loader  # (path, parsed document) -> config object; raises ConfigError
 from configs.parameters import CHOICE, REBOOT_REQUIRED, SOURCES, ParamSpec, build_specs
 from configs.schema import ConfigError, read_toml
 from drivers.atomic_file import remove_stale_temporaries, write_atomic
@@ -17,7 +18,6 @@ from drivers.atomic_file import remove_stale_temporaries, write_atomic
 MAV_PARAM_TYPE_INT32 = 6
 MAV_PARAM_TYPE_REAL32 = 9
 
-Loader = Callable[[Path, dict], Any]  # (path, parsed document) -> config object; raises ConfigError
 
 
 @dataclass(frozen=True)
@@ -126,6 +126,7 @@ class ParamStore:
         return SetResult(True, f"{name} = {value:g}{note}", spec.source)
 
     def _save(self) -> None:
+        assert self.store_path is not None  # only called when there is a store
         body = {"format": "auv-autopilot parameters", "version": 1, "parameters": self.overrides}
         write_atomic(self.store_path, (json.dumps(body, indent=1, sort_keys=True) + "\n").encode())
 

@@ -4,11 +4,13 @@ daemon's loop: `poll()` before a tick handles everything that arrived, `publish(
 Nothing here blocks: a slow or absent ground station costs one non-blocking receive per link and tick."""
 from __future__ import annotations
 
+import functools
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from autopilot.core import Autopilot, Mode
 from autopilot.gcs import standard_modes
@@ -116,6 +118,7 @@ class GcsServer:
         self.apply_param = apply_param
         self.build = Builders(ap, origin, fin_max_rad, rpm_max)
         self.log = log
+        self.tlog: Any = None  # the links' tlog writer (drivers.tlog), closed by the daemon at exit
         self.clock = clock
         self.period_s = 1.0 / rate_hz
         self.counters = Counters()
@@ -188,7 +191,7 @@ class GcsServer:
             send = self._mission_peer.link.send  # a transfer belongs to the link it started on
             for server in (self.missions, self.fence):
                 if server is not None:
-                    self._guard(lambda s=server: s.poll(now, send))
+                    self._guard(functools.partial(server.poll, now, send))
         self._gcs_failsafe(now)
         self._pilot_timeout(now)
 
@@ -325,10 +328,11 @@ class GcsServer:
     def _command_with_numbers(self, peer: Peer, msg: Any, cmd: int, p: list[float]) -> None:
         """The commands whose parameters carry integers (modes, items, message ids): a parameter that is not a
         finite whole number in range (NaN, inf, 2.5, 1e30) is DENIED before anything is done with it."""
-        n0 = _whole(p[0])
-        if cmd not in (520, 410) and n0 is None:
+        whole0 = _whole(p[0])
+        if cmd not in (520, 410) and whole0 is None:
             self._ack(peer, msg, cmd, DENIED)
             return
+        n0 = -1 if whole0 is None else whole0  # -1 only for 520 and 410, which take no parameter
         if cmd == 176:  # DO_SET_MODE
             n1 = _whole(p[1])
             if n1 is None or not n0 & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
@@ -541,8 +545,8 @@ class GcsServer:
                 list(i.uid2)))
             return True
         if name == "CURRENT_MODE":
-            args = standard_modes.current_mode(custom_mode(self.ap.mode), custom_mode(self._intended_mode))
-            peer.link.send(peer.link.mav.current_mode_encode(*args))
+            mode_args = standard_modes.current_mode(custom_mode(self.ap.mode), custom_mode(self._intended_mode))
+            peer.link.send(peer.link.mav.current_mode_encode(*mode_args))
             return True
         if name == "AVAILABLE_MODES_MONITOR":
             peer.link.send(peer.link.mav.available_modes_monitor_encode(standard_modes.MODES_SEQ))
@@ -562,8 +566,8 @@ class GcsServer:
             peer.link.send(self.missions.mission_current_msg())
             return True
         if name == "NAMED_VALUE_FLOAT":
-            for args in b.named_values():
-                peer.link.send(peer.link.mav.named_value_float_encode(*args))
+            for nv in b.named_values():
+                peer.link.send(peer.link.mav.named_value_float_encode(*nv))
             return True
         args = self._fields(name)
         if args is None:

@@ -11,6 +11,7 @@ import numpy as np
 from autopilot.gcs.mission_items import ned_to_geodetic
 from autopilot.gcs.modes import base_mode, custom_mode
 from configs.autopilot import MAX_STREAM_HZ
+from geometry.angles import wrap_2pi
 from guidance.los import leg_geometry
 
 # stream groups of REQUEST_DATA_STREAM (MAV_DATA_STREAM ids) and the messages in each (ArduPilot's grouping)
@@ -104,8 +105,6 @@ def _ms(t: float | None) -> int:
     return 0 if t is None else int(max(0.0, t) * 1000.0) & 0xFFFFFFFF
 
 
-def _wrap_2pi(a: float) -> float:
-    return a % (2.0 * math.pi)
 
 
 class Builders:
@@ -185,7 +184,7 @@ class Builders:
             return None
         lat, lon = ned_to_geodetic(float(pos[0]), float(pos[1]), self.origin.lat_deg, self.origin.lon_deg)
         alt_mm = int(round(-self.ap.last_depth_m * 1000.0))
-        hdg = int(round(math.degrees(_wrap_2pi(self.ap.last_att.yaw_rad)) * 100.0)) % 36000
+        hdg = int(round(math.degrees(wrap_2pi(self.ap.last_att.yaw_rad)) * 100.0)) % 36000
         return (_ms(self.ap.last_t), int(round(lat * 1e7)), int(round(lon * 1e7)), alt_mm, alt_mm,
                 int(round(v[0] * 100)), int(round(v[1] * 100)), 0, hdg)
 
@@ -195,7 +194,7 @@ class Builders:
             return None
         _pos, v = self._nav()
         u = ap.u_water if ap.u_water is not None else 0.0
-        hdg = int(round(math.degrees(_wrap_2pi(ap.last_att.yaw_rad)))) % 360
+        hdg = int(round(math.degrees(wrap_2pi(ap.last_att.yaw_rad)))) % 360
         thr = int(round(100.0 * abs(ap.last_command[4]) / self.rpm_max))
         depth = ap.last_depth_m if ap.last_depth_m is not None else 0.0
         return (float(u), float(np.hypot(*v)), hdg, min(thr, 100), -float(depth), 0.0)

@@ -37,22 +37,21 @@ free of the dock's position error).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, fields
 from typing import NamedTuple
 
 import numpy as np
 
+from geometry.angles import wrap_pi
+from geometry.frames import dock_point_to_ned, ned_point_to_dock
+
 __all__ = ["DockParams", "DockEstimate", "UsblPosition", "DockEstimator", "RelativeFixParams", "RelativeFixFilter",
            "usbl_relative", "wrap_pi"]
 
 _PI = math.pi
-_TWO_PI = 2.0 * math.pi
 
 
-def wrap_pi(a: float) -> float:
-    """Wrap an angle to [-pi, pi)."""
-    return (a + _PI) % _TWO_PI - _PI
 
 
 @dataclass(frozen=True)
@@ -111,14 +110,10 @@ class DockEstimate:
 
     def to_dock(self, ned: Sequence[float]) -> np.ndarray:
         """A NED point in the dock frame (x along the axis, y starboard, z down, origin at the entrance)."""
-        d = np.asarray(ned, dtype=float).reshape(3) - self.position_ned
-        c, s = math.cos(self.heading_rad), math.sin(self.heading_rad)
-        return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]])
+        return ned_point_to_dock(np.asarray(ned, dtype=float).reshape(3) - self.position_ned, self.heading_rad)
 
     def to_ned(self, dock_xyz: Sequence[float]) -> np.ndarray:
-        p = np.asarray(dock_xyz, dtype=float).reshape(3)
-        c, s = math.cos(self.heading_rad), math.sin(self.heading_rad)
-        return self.position_ned + np.array([c * p[0] - s * p[1], s * p[0] + c * p[1], p[2]])
+        return self.position_ned + dock_point_to_ned(np.asarray(dock_xyz, dtype=float).reshape(3), self.heading_rad)
 
 
 @dataclass(frozen=True)
@@ -329,7 +324,7 @@ class DockEstimator:
         heading_rad: float,
         position_sigma_m: float | None = None,
         heading_sigma_rad: float | None = None,
-        nodes: Iterable[tuple[int, Sequence[float]]] | dict[int, Sequence[float]] | None = None,
+        nodes: Iterable[tuple[int, Sequence[float]]] | Mapping[int, Sequence[float]] | None = None,
         docking_node_id: int | None = None,
     ) -> bool:
         """One dock report, valid at measured_time_s (the dock's time of validity, not the reception time).
@@ -341,7 +336,7 @@ class DockEstimator:
             h = float(heading_rad)
             sp = float(position_sigma_m) if position_sigma_m is not None else math.nan
             sh = float(heading_sigma_rad) if heading_sigma_rad is not None else math.nan
-            items = nodes.items() if isinstance(nodes, dict) else (nodes or ())
+            items = nodes.items() if isinstance(nodes, Mapping) else (nodes or ())
             node_map = {int(i): np.asarray(v, dtype=float).reshape(3) for i, v in items}
         except (TypeError, ValueError):
             self.rejected += 1
@@ -505,7 +500,7 @@ class RelativeFixFilter:
     def reset(self) -> None:
         self.t = self.t_fix = None
 
-    def predict(self, t: float, v_rel_ne: Sequence[float] | None = None) -> None:
+    def predict(self, t: float, v_rel_ne: Sequence[float] | np.ndarray | None = None) -> None:
         """Carry the estimate to time t on v_rel_ne (the last velocity given when None); a time going back is
         ignored."""
         if v_rel_ne is not None:

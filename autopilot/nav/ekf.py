@@ -68,6 +68,7 @@ import math
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 
@@ -130,7 +131,7 @@ def rpm_for_water_speed(speed_m_s: float, advance_k_m: float) -> float:
     return float(speed_m_s) / float(advance_k_m) * 60.0 / _TWO_PI
 
 
-def body_to_ned(v_body: Sequence[float], roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
+def body_to_ned(v_body: Sequence[float] | np.ndarray, roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
     """Rotate a body-frame vector (x forward, y starboard, z down) into NED with the ZYX Euler angles: use it
     to turn the DVL's body velocity over ground into the NED ground velocity that `update_dvl` takes."""
     cf, sf = math.cos(roll_rad), math.sin(roll_rad)
@@ -246,7 +247,7 @@ class LblEkf:
     """The navigation EKF. Call `predict` every tick (it also advances the filter's time), then the updates
     for the measurements that arrived in the tick."""
 
-    def __init__(self, params: EkfParams | None = None, **overrides: float) -> None:
+    def __init__(self, params: EkfParams | None = None, **overrides: Any) -> None:
         if params is None:
             params = EkfParams(**overrides)
         elif overrides:
@@ -491,7 +492,7 @@ class LblEkf:
         self._log_gate(tr, True)
         return RangeResult(True, "ok", y, d2)
 
-    def update_dvl(self, velocity_ned: Sequence[float], sigma_m_s: float | None = None) -> bool:
+    def update_dvl(self, velocity_ned: Sequence[float] | np.ndarray, sigma_m_s: float | None = None) -> bool:
         """A valid DVL ground velocity in NED (north, east[, down]) m/s, e.g. body_to_ned(DVL body velocity,
         AHRS attitude): it measures the water velocity plus the current, so it observes the current.
         sigma_m_s: the DVL's figure of merit (default dvl_sigma_m_s). NaN or implausible values (> 10 m/s)
@@ -530,7 +531,7 @@ class LblEkf:
         self._dvl_consecutive_rejected = 0
         return True
 
-    def update_position(self, ned: Sequence[float], cov: Sequence[Sequence[float]] | np.ndarray,
+    def update_position(self, ned: Sequence[float] | np.ndarray, cov: Sequence[Sequence[float]] | np.ndarray,
                         time_s: float | None = None) -> bool:
         """A position fix (e.g. from the USBL via DockEstimator.vehicle_from_usbl): ned (2 or 3 entries; the
         horizontal part is used) with its covariance (2x2 or 3x3), valid at time_s (default: the filter's
@@ -594,10 +595,12 @@ class LblEkf:
         """Trilaterate the buffered ranges for the position now. For the start: the ranges of init_window_s
         not yet used; for a re-initialisation: every range of reinit_window_s but an earlier fit's outliers."""
         p = self.params
+        t_now = self.t
+        assert t_now is not None  # ranges are buffered by update_range, which sets the filter's time
         if reinit:
-            entries = [e for e in self._buffer if e.t_mid >= self.t - p.reinit_window_s and not e.outlier]
+            entries = [e for e in self._buffer if e.t_mid >= t_now - p.reinit_window_s and not e.outlier]
         else:
-            entries = [e for e in self._buffer if e.t_mid >= self.t - p.init_window_s and not e.used]
+            entries = [e for e in self._buffer if e.t_mid >= t_now - p.init_window_s and not e.used]
         if len({e.key for e in entries}) < 3:
             return None, entries, 0.0
         now = self.x[:2] - self._corr
@@ -609,7 +612,7 @@ class LblEkf:
         sigmas = np.sqrt(np.array([e.sigma_m for e in entries]) ** 2 + p.beacon_position_sigma_m ** 2)
         fit = trilaterate([e.range_m for e in entries], beacons, depth, sigmas, beacon_ids=[e.key for e in entries],
                           w_max=p.init_w_max, max_outliers=p.reinit_max_outliers if reinit else p.init_max_outliers)
-        span = self.t - min(e.t_mid for e in entries)
+        span = t_now - min(e.t_mid for e in entries)
         return fit, entries, span
 
     def _fit_covariance(self, fit: TrilaterationResult, span: float) -> np.ndarray:

@@ -33,8 +33,7 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-_PI = math.pi
-_TWO_PI = 2.0 * math.pi
+from geometry.angles import wrap_pi
 
 
 @dataclass(frozen=True)
@@ -89,8 +88,8 @@ class MotionFilter:
         psi = self._psi + dt * psi_dot
         theta = self._theta + dt * theta_dot
         z = self._depth + dt * z_dot
-        e_psi = (yaw - psi + _PI) % _TWO_PI - _PI
-        self._psi = (psi + dt * p.heading_gain_1_s * e_psi + _PI) % _TWO_PI - _PI
+        e_psi = wrap_pi(yaw - psi)
+        self._psi = wrap_pi(psi + dt * p.heading_gain_1_s * e_psi)
         self._theta = theta + dt * p.pitch_gain_1_s * (pitch - theta)
         self._depth = z + dt * p.depth_gain_1_s * (depth_m - z)
         a = dt / (p.velocity_tau_s + dt) if p.velocity_tau_s > 0.0 else 1.0

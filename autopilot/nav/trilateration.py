@@ -123,7 +123,7 @@ def _fit(rho: np.ndarray, bh: np.ndarray, dz2: np.ndarray, sig: np.ndarray, max_
 
     r, jac, cost = evaluate(p)
     iters = 0
-    for iters in range(1, max_iter + 1):
+    for iters in range(1, max_iter + 1):  # noqa: B007 (the count after the loop is the result)
         a = jac * wts[:, None]
         try:
             step = np.linalg.lstsq(a, r * wts, rcond=None)[0]

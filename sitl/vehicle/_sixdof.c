@@ -50,6 +50,11 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 
+/* setup.py passes the SHA-256 of this file; configs.kernels refuses a build whose hash is not the file's */
+#ifndef SOURCE_SHA256
+#define SOURCE_SHA256 "none"
+#endif
+
 #include <math.h>
 #include <string.h>
 
@@ -721,6 +726,10 @@ PyMODINIT_FUNC PyInit__sixdof(void)
     Py_INCREF(&ModelType);
     if (PyModule_AddObject(mod, "Model", (PyObject *)&ModelType) < 0) {
         Py_DECREF(&ModelType);
+        Py_DECREF(mod);
+        return NULL;
+    }
+    if (PyModule_AddStringConstant(mod, "SOURCE_SHA256", SOURCE_SHA256) < 0) {
         Py_DECREF(mod);
         return NULL;
     }

@@ -34,18 +34,19 @@ import math
 import os
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from configs.kernels import load_kernel
 from configs.vehicle import VehicleConfig
 from sitl.vehicle.actuators import ActuatorModel
 from sitl.vehicle.integrator import rk4_step
 from sitl.vehicle.kinematics import euler_rate_matrix, rotation_body_to_ned
 
-try:  # optional compiled kernel, built by setup.py (python setup.py build_ext --inplace)
-    from sitl.vehicle import _sixdof as _ckernel
-except ImportError:  # pragma: no cover - depends on the build
-    _ckernel = None
+# optional compiled kernel, built by setup.py (python setup.py build_ext --inplace); a build of another version
+# of the C file is refused (configs.kernels)
+_ckernel: Any = load_kernel("sitl.vehicle._sixdof", "sitl/vehicle/_sixdof.c", "AUV_SIXDOF_NO_KERNEL")
 
 # State vector layout: nu (6), eta (6), actuators (5).
 NU = slice(0, 6)
@@ -148,7 +149,8 @@ class SixDofModel:
         try:
             return _ckernel.Model(**self.kernel_params())
         except (TypeError, ValueError) as exc:
-            warnings.warn(f"sitl.vehicle._sixdof rejected the model ({exc}); using the Python RK4", RuntimeWarning)
+            warnings.warn(f"sitl.vehicle._sixdof rejected the model ({exc}); using the Python RK4", RuntimeWarning,
+                          stacklevel=2)
             return None
 
     @property

@@ -1,7 +1,7 @@
 """Fixed-step classical Runge-Kutta integration."""
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 

@@ -1,7 +1,8 @@
 """The vehicle's hard turn, flown on the 6-DOF model: the track of a full-rudder turn from a straight run at
 a given speed (after a reaction time flown straight), and the classic turning-circle figures (advance and
-transfer when the course has turned 90 deg, tactical diameter at 180 deg of heading). Used by the sweep's start rule (harness.variations): a start
-is drawn only where such a turn, to one side or the other, keeps a margin from every obstacle.
+transfer when the course has turned 90 deg, tactical diameter at 180 deg of heading). Used by the sweep's start
+rule (harness.variations): a start is drawn only where such a turn, to one side or the other, keeps a margin
+from every obstacle.
 
 For the NPS AUV at 1.5 m/s and 20 deg of rudder (tests/test_sea.py checks it): advance 23.7 m and transfer
 16.9 m at 90 deg of course, tactical diameter 32.5 m, 42.8 s to turn 180 deg (the speed falls to 1.1 m/s).

@@ -30,14 +30,25 @@ from __future__ import annotations
 import inspect
 import json
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.gcs.mission_items import (ItemError, MissionItem, MissionLimits, PlanStep, is_home_item,
-                                         item_from_message, result_name, to_plan, validate_item, validate_mission)
+from autopilot.gcs.mission_items import (
+    ItemError,
+    MissionItem,
+    MissionLimits,
+    PlanStep,
+    is_home_item,
+    item_from_message,
+    result_name,
+    to_plan,
+    validate_item,
+    validate_mission,
+)
 from drivers.atomic_file import remove_stale_temporaries, write_atomic
 
 Send = Callable[[Any], None]
@@ -219,16 +230,9 @@ class MissionServer:
                 self.current_seq, self.finished = seqs[k + 1], False
             else:
                 self.current_seq, self.finished = seq, True
-            out = send if send is not None else self.broadcast
-            if out is not None:
-                out(self.mav.mission_item_reached_encode(seq))
-                out(self.mission_current_msg())
-            self._changed("current")
-            return True
+            return self._announce(send, self.mav.mission_item_reached_encode(seq), self.mission_current_msg())
         except Exception as exc:
-            self.counters["bad_messages"] += 1
-            self._say(mavlink.MAV_SEVERITY_ERROR, f"mission: set_reached failed: {type(exc).__name__}")
-            return False
+            return self._failed("set_reached", exc)
 
     def set_current(self, seq: int, send: Send | None = None) -> bool:
         """Make a flyable item current and send MISSION_CURRENT (MISSION_SET_CURRENT, and the lead's
@@ -244,15 +248,23 @@ class MissionServer:
                 return False
             self.current_seq, self.finished = seq, False
             self.current_index = seqs.index(seq)  # its first place in the plan
-            out = send if send is not None else self.broadcast
-            if out is not None:
-                out(self.mission_current_msg())
-            self._changed("current")
-            return True
+            return self._announce(send, self.mission_current_msg())
         except Exception as exc:
-            self.counters["bad_messages"] += 1
-            self._say(mavlink.MAV_SEVERITY_ERROR, f"mission: set_current failed: {type(exc).__name__}")
-            return False
+            return self._failed("set_current", exc)
+
+    def _announce(self, send: Send | None, *msgs: Any) -> bool:
+        """A changed current item: the messages to `send` (or broadcast), and the change recorded."""
+        out = send if send is not None else self.broadcast
+        if out is not None:
+            for m in msgs:
+                out(m)
+        self._changed("current")
+        return True
+
+    def _failed(self, what: str, exc: Exception) -> bool:
+        self.counters["bad_messages"] += 1
+        self._say(mavlink.MAV_SEVERITY_ERROR, f"mission: {what} failed: {type(exc).__name__}")
+        return False
 
     # ------------------------------------------------------------ handlers
 

@@ -1,6 +1,6 @@
 """The uploaded mission in AUTO (pure): waypoints with depth flown one after another by Line-of-Sight from
 where each leg starts (eq. 24), then the homing item hands over to the homing-and-docking mission
-(autopilot.mission.Mission), whose phases mark the homing and docking items reached. A loiter item is flown to
+(autopilot.homing_docking.Mission), whose phases mark the homing and docking items reached. A loiter item is flown to
 like a waypoint, then circled for its time (guidance.los.orbit_heading); a change of speed holds for the legs
 after it. With no uploaded mission AUTO is homing then docking, as before."""
 from __future__ import annotations
@@ -17,7 +17,7 @@ from autopilot.gcs.mission_items import (
     PlanStep,
     Waypoint,
 )
-from autopilot.mission import Phase
+from autopilot.homing_docking import Phase
 from guidance.los import LosParams, LosState, los_step, orbit_heading
 
 

@@ -14,9 +14,11 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from autopilot.nav.dock_estimator import RelativeFixFilter, RelativeFixParams, wrap_pi
+from autopilot.nav.dock_estimator import RelativeFixFilter, RelativeFixParams
 from configs.autopilot import MissionConfig
-from guidance.homing import Circle, Polygon, PotentialParams, Workspace, plan_home_from_pose, segments_clearance
+from geometry.angles import wrap_pi
+from geometry.planar import Circle, Obstacle, segments_clearance
+from guidance.homing import PotentialParams, Workspace, plan_home_from_pose
 from guidance.los import LosParams, LosState, los_repeat, los_step
 from guidance.vector_field import WeightSchedule, decimate, generate_docking_path
 
@@ -82,8 +84,7 @@ class Mission:
 
     def __init__(self, settings: MissionSettings, obstacles: tuple, planner: Any = None) -> None:
         self.s = settings
-        self.obstacles = tuple(
-            Circle(o.center, o.radius_m) if hasattr(o, "radius_m") else Polygon(tuple(o.vertices)) for o in obstacles)
+        self.obstacles: tuple[Obstacle, ...] = tuple(obstacles)  # geometry.planar's, from the chart or the fence
         self.phase = Phase.WAIT_DOCK
         self.path: np.ndarray | None = None
         self.los_state = LosState()

@@ -1,0 +1,27 @@
+"""Angle wrapping: the one formula, used everywhere, so that every package wraps an angle to the same bits."""
+from __future__ import annotations
+
+import math
+from typing import TypeVar
+
+import numpy as np
+
+PI = math.pi
+TWO_PI = 2.0 * math.pi
+
+A = TypeVar("A", float, np.ndarray)
+
+
+def wrap_pi(a: A) -> A:
+    """An angle (rad; a float or an array) wrapped to [-pi, pi)."""
+    return (a + PI) % TWO_PI - PI
+
+
+def wrap_2pi(a: float) -> float:
+    """An angle (rad) wrapped to [0, 2 pi): a compass heading."""
+    return a % TWO_PI
+
+
+def wrap_180(a_deg: float) -> float:
+    """An angle in degrees wrapped to [-180, 180): longitudes and headings at the user boundary."""
+    return (a_deg + 180.0) % 360.0 - 180.0
