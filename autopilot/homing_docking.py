@@ -381,16 +381,8 @@ class Mission:
         navigation origin (the point steered into the dock)."""
         s = self.s
         events: list[str] = []
-        if current_ne is not None:  # the filter's current moves with the hull's sideslip in turns: low-pass it
-            c = np.asarray(current_ne, dtype=float)[:2]
-            if self.current_lp is None or self._t_current is None:
-                self.current_lp = c.copy()
-            else:
-                a = min(1.0, max(0.0, t - self._t_current) / s.mission.terminal_current_filter_s)
-                (c0, c1), (l0, l1) = c.tolist(), self.current_lp.tolist()
-                self.current_lp = np.array((l0 + a * (c0 - l0), l1 + a * (c1 - l1)))
-            self._t_current = t
-            current_ne = self.current_lp
+        if current_ne is not None:
+            current_ne = self._filter_current(t, current_ne)
         if rel_velocity_ne is not None:
             filtered = self._relative_fix(t, usbl_fixes, rel_velocity_ne)
             if filtered is not None:
@@ -429,54 +421,13 @@ class Mission:
         dist_dock = float(np.hypot(px - dock.position_ned[0], py - dock.position_ned[1]))
         homing_out = None
         if self.phase is Phase.HOMING:
-            goal = self.approach_point(dock)
-            shift = s.mission.homing_replan_shift_m
-            # the dock has yawed: its approach point moved; replanned while still farther from it than the
-            # approach distance (closer, chasing a moving point would make the vehicle loop)
-            gx, gy = goal.tolist()
-            if (shift > 0.0 and self.homing_goal is not None and self._homing_job is None
-                    and float(np.hypot(gx - self.homing_goal[0], gy - self.homing_goal[1])) >= shift
-                    and t - self.homing_plan_t >= s.mission.replan_period_s
-                    and float(np.hypot(px - gx, py - gy)) > s.mission.approach_distance_m):
-                self._plan_homing(t, pos_ne, psi, dock, events)
-            near = float(np.hypot(px - gx, py - gy)) <= s.mission.approach_radius_m
-            out, self.los_state = los_step(s.los, self.path, self.los_state, t, pos_ne)
-            if near or out.done:
-                self.phase = Phase.DOCKING
-                events.append("mode DOCKING")
-                if (not self._plan_docking(t, pos_ne, psi, speed, dock, events) and not near
-                        and self.approach < s.mission.max_approaches):
-                    # no field path from where homing ended (the approach point moved since the plan): home
-                    # again to where it is now instead of entering along the axis from far off it. At the
-                    # approach point itself homing again would end at once: it holds and plans again instead
-                    # (below), keeping its approaches (sweep seed 29 #10 spent all three in 40 ms there, and on
-                    # the last one, which is flown whatever it predicts, ran into the platform's side)
-                    events.append(f"docking abort (approach {self.approach} of {s.mission.max_approaches}): "
-                                  "no docking path from here -> homing again to the approach point")
-                    self.approach += 1
-                    self.phase = Phase.HOMING
-                    self._plan_homing(t, pos_ne, psi, dock, events)
-                    return MissionOutput(psi, depth_d, rpm, self.phase, events=events)
-            else:
-                homing_out = out  # the step below is this one again (los_repeat)
+            homing_out, early = self._homing(t, pos_ne, psi, speed, dock, events)
+            if early is not None:
+                return early
         if self.phase is Phase.DOCKING and not self._docking_path:
-            # no docking path clear of the chart from here (the last approach, or at the approach point itself):
-            # the path in hand is homing's,
-            # whose end says nothing about the dock (seed 23 #9 declared arrival 100 m out and touched an obstacle
-            # on its way in). Hold clear of the chart at docking speed, and plan again every replan period
-            if t - self.last_plan_t >= s.mission.replan_period_s:
-                self._plan_docking(t, pos_ne, psi, speed, dock, events)
-            if not self._docking_path:
-                if not self._holding:
-                    events.append("docking: no docking path clear of the chart from here; holding clear of it and "
-                                  "planning again")
-                self._holding = True
-                # the platform is not on the chart: a keep-out of the homing safety radius round the dock, so
-                # that a hold at the approach point square to the axis (seed 29 #10) never runs into its side
-                platform = Circle((float(dock.position_ned[0]), float(dock.position_ned[1])), s.safety_radius_m)
-                return MissionOutput(self.clear_course(pos_ne, psi, (platform,)), depth_d, s.mission.docking_rpm,
-                                     self.phase, events=events, heading_rate_max_rad_s=self._homing_rate_max())
-            self._holding = False
+            hold = self._hold_without_path(t, pos_ne, psi, speed, dock, events)
+            if hold is not None:
+                return hold
         elif (self.phase is Phase.DOCKING and dock.time_s > self.plan_dock_time
               and t - self.last_plan_t >= s.mission.replan_period_s):
             self._plan_docking(t, pos_ne, psi, speed, dock, events)  # the nodes moved: replan from here
@@ -499,3 +450,78 @@ class Mission:
             events.append("docking: end of the path reached")
         return MissionOutput(psi_d, depth_d, rpm, self.phase, xte, dist_dock, events, terminal,
                              self._homing_rate_max() if self.phase is Phase.HOMING else None)
+
+    def _filter_current(self, t: float, current_ne: np.ndarray) -> np.ndarray:
+        """The filter's current moves with the hull's sideslip in turns: a first-order low-pass of it."""
+        c = np.asarray(current_ne, dtype=float)[:2]
+        if self.current_lp is None or self._t_current is None:
+            self.current_lp = c.copy()
+        else:
+            a = min(1.0, max(0.0, t - self._t_current) / self.s.mission.terminal_current_filter_s)
+            (c0, c1), (l0, l1) = c.tolist(), self.current_lp.tolist()
+            self.current_lp = np.array((l0 + a * (c0 - l0), l1 + a * (c1 - l1)))
+        self._t_current = t
+        return self.current_lp
+
+    def _homing(self, t: float, pos_ne: np.ndarray, psi: float, speed: float, dock: DockEstimate,
+                events: list[str]) -> tuple[Any, MissionOutput | None]:
+        """HOMING's step: replanned when the dock's approach point has moved, DOCKING at the approach point or
+        the plan's end (home again when no docking path starts there). (The LoS step to repeat below, or None;
+        the tick's output when it ends here.)"""
+        s = self.s
+        px, py = float(pos_ne[0]), float(pos_ne[1])
+        goal = self.approach_point(dock)
+        shift = s.mission.homing_replan_shift_m
+        # the dock has yawed: its approach point moved; replanned while still farther from it than the
+        # approach distance (closer, chasing a moving point would make the vehicle loop)
+        gx, gy = goal.tolist()
+        if (shift > 0.0 and self.homing_goal is not None and self._homing_job is None
+                and float(np.hypot(gx - self.homing_goal[0], gy - self.homing_goal[1])) >= shift
+                and t - self.homing_plan_t >= s.mission.replan_period_s
+                and float(np.hypot(px - gx, py - gy)) > s.mission.approach_distance_m):
+            self._plan_homing(t, pos_ne, psi, dock, events)
+        near = float(np.hypot(px - gx, py - gy)) <= s.mission.approach_radius_m
+        assert self.path is not None  # step() returns before this without a path
+        out, self.los_state = los_step(s.los, self.path, self.los_state, t, pos_ne)
+        if near or out.done:
+            self.phase = Phase.DOCKING
+            events.append("mode DOCKING")
+            if (not self._plan_docking(t, pos_ne, psi, speed, dock, events) and not near
+                    and self.approach < s.mission.max_approaches):
+                # no field path from where homing ended (the approach point moved since the plan): home
+                # again to where it is now instead of entering along the axis from far off it. At the
+                # approach point itself homing again would end at once: it holds and plans again instead
+                # (below), keeping its approaches (sweep seed 29 #10 spent all three in 40 ms there, and on
+                # the last one, which is flown whatever it predicts, ran into the platform's side)
+                events.append(f"docking abort (approach {self.approach} of {s.mission.max_approaches}): "
+                              "no docking path from here -> homing again to the approach point")
+                self.approach += 1
+                self.phase = Phase.HOMING
+                self._plan_homing(t, pos_ne, psi, dock, events)
+                return None, MissionOutput(psi, s.mission.cruise_depth_m, s.mission.cruise_rpm, self.phase,
+                                           events=events)
+            return None, None
+        return out, None  # the step below is this one again (los_repeat)
+
+    def _hold_without_path(self, t: float, pos_ne: np.ndarray, psi: float, speed: float, dock: DockEstimate,
+                           events: list[str]) -> MissionOutput | None:
+        """DOCKING without a docking path clear of the chart from here (the last approach, or at the approach
+        point itself): the path in hand is homing's, whose end says nothing about the dock (seed 23 #9 declared
+        arrival 100 m out and touched an obstacle on its way in). Hold clear of the chart at docking speed and
+        plan again every replan period; None once there is a path."""
+        s = self.s
+        if t - self.last_plan_t >= s.mission.replan_period_s:
+            self._plan_docking(t, pos_ne, psi, speed, dock, events)
+        if not self._docking_path:
+            if not self._holding:
+                events.append("docking: no docking path clear of the chart from here; holding clear of it and "
+                              "planning again")
+            self._holding = True
+            # the platform is not on the chart: a keep-out of the homing safety radius round the dock, so
+            # that a hold at the approach point square to the axis (seed 29 #10) never runs into its side
+            platform = Circle((float(dock.position_ned[0]), float(dock.position_ned[1])), s.safety_radius_m)
+            return MissionOutput(self.clear_course(pos_ne, psi, (platform,)), s.mission.cruise_depth_m,
+                                 s.mission.docking_rpm, self.phase, events=events,
+                                 heading_rate_max_rad_s=self._homing_rate_max())
+        self._holding = False
+        return None
