@@ -166,11 +166,8 @@ def _gcs(t: Table) -> GcsConfig:
     return cfg
 
 
-def load_autopilot(path: Path | str = DEFAULT_AUTOPILOT, data: dict[str, Any] | None = None) -> AutopilotConfig:
-
-    path = Path(path)
-    root = Table(read_toml(path) if data is None else data, path)
-    lp, ln, sn, ms, fs = (root.table(k) for k in ("loop", "links", "sensors", "mission", "failsafe"))
+def _mission(ms: Table, path: Path) -> MissionConfig:
+    """[mission]: speeds, the approach, terminal homing, aborts and retries."""
     mission = MissionConfig(
         cruise_rpm=ms.number("cruise_rpm", 100.0, 1500.0),
         docking_rpm=ms.number("docking_rpm", 100.0, 1500.0),
@@ -215,7 +212,12 @@ def load_autopilot(path: Path | str = DEFAULT_AUTOPILOT, data: dict[str, Any] | 
         raise ConfigError(path, "mission.abort_commit_distance_m", "must be <= abort_check_distance_m")
     if mission.terminal_lookahead_max_m < mission.terminal_lookahead_min_m:
         raise ConfigError(path, "mission.terminal_lookahead_max_m", "must be >= terminal_lookahead_min_m")
-    failsafe = FailsafeConfig(
+    return mission
+
+
+def _failsafe(fs: Table) -> FailsafeConfig:
+    """[failsafe]: the triggers and their actions."""
+    return FailsafeConfig(
         nav_silence_s=fs.number("nav_silence_s", 1.0, 3600.0),
         nav_sigma_m=fs.number("nav_sigma_m", 0.1, 10000.0),
         fin_status_timeout_s=fs.number("fin_status_timeout_s", 0.02, 60.0),
@@ -238,7 +240,10 @@ def load_autopilot(path: Path | str = DEFAULT_AUTOPILOT, data: dict[str, Any] | 
         pilot_timeout_s=fs.number("pilot_timeout_s", 0.1, 60.0),
         action_fence=fs.string("action_fence", ACTIONS),
     )
-    gd = root.table("guided")
+
+
+def _guided(gd: Table, path: Path) -> GuidedConfig:
+    """[guided]: GUIDED's go-to and hold."""
     guided = GuidedConfig(gain_1_s=gd.number("gain_1_s", 0.001, 1.0),
                           decel_m_s2=gd.number("decel_m_s2", 0.001, 1.0),
                           max_speed_m_s=gd.number("max_speed_m_s", 0.1, 3.0),
@@ -256,6 +261,19 @@ def load_autopilot(path: Path | str = DEFAULT_AUTOPILOT, data: dict[str, Any] | 
         raise ConfigError(path, "guided.hold_radius_m", "must be >= accept_radius_m")
     if guided.min_speed_m_s >= guided.max_speed_m_s:
         raise ConfigError(path, "guided.min_speed_m_s", "must be below max_speed_m_s")
+    return guided
+
+
+def load_autopilot(path: Path | str = DEFAULT_AUTOPILOT, data: dict[str, Any] | None = None) -> AutopilotConfig:
+    """Read and validate the autopilot file; a missing, misspelt or out-of-range key raises ConfigError naming
+    the key and the file."""
+    path = Path(path)
+    root = Table(read_toml(path) if data is None else data, path)
+    lp, ln, sn, ms, fs = (root.table(k) for k in ("loop", "links", "sensors", "mission", "failsafe"))
+    mission = _mission(ms, path)
+    failsafe = _failsafe(fs)
+    gd = root.table("guided")
+    guided = _guided(gd, path)
     gcs = _gcs(root.table("gcs"))
     cfg = AutopilotConfig(
         path=str(path),
