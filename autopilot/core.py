@@ -67,7 +67,6 @@ class _Nav(NamedTuple):
     ok: bool
     since_range_s: float
     sigma_m: float
-    pos: np.ndarray | None  # the filter's position, None while it is not usable (ok False)
 
 
 class _Setpoints(NamedTuple):
@@ -275,7 +274,6 @@ class Autopilot:
         events: list[str] = []
         if self.started_s is None:
             self.started_s = t
-        started = self.started_s
         sensed = self._sense(t, snap)
         if sensed is None:  # no AHRS or depth yet: nothing can be steered
             return self._out(self._neutral(), events)
@@ -285,7 +283,7 @@ class Autopilot:
             return self._out(self._neutral() if not self.armed else self.last_command, events)
         c1 = clock()
         self.stage_ns[0] = c1 - c0
-        early = self._supervise(t, started, nav, depth, events)
+        early = self._supervise(t, nav, depth, events)
         if early is not None:
             return self._out(early, events)
         guided = self._guidance(t, snap, att, depth, nav, events)
@@ -297,7 +295,8 @@ class Autopilot:
         self.stage_ns[2] = clock() - c2
         o = self._out(cmd, events)
         o.psi_d_rad, o.depth_d_m = guided.psi_d, guided.depth_d
-        o.nav_ne = tuple(nav.pos) if nav.pos is not None else o.nav_ne
+        pos = self.ekf.position if nav.ok else None
+        o.nav_ne = tuple(pos) if pos is not None else o.nav_ne
         return o
 
     def _sense(self, t: float, snap: Snapshot) -> tuple[Attitude, float] | None:
@@ -346,7 +345,7 @@ class Autopilot:
                                   beacon_id=rg.beacon_id)
         self._update_dock(snap)
         nav_ok, since_range_s, nav_sigma_m = self.ekf.failsafe_inputs(t)
-        return _Nav(u_w, dt, nav_ok, since_range_s, nav_sigma_m, self.ekf.position if nav_ok else None)
+        return _Nav(u_w, dt, nav_ok, since_range_s, nav_sigma_m)
 
     def _update_dock(self, snap: Snapshot) -> None:
         """The dock estimate from the dock's reports and the terminal-homing (USBL) fixes; a fix also updates
@@ -365,16 +364,17 @@ class Autopilot:
                 if self.ekf.initialised:
                     self.ekf.update_position(fix.position_ned[:2], fix.covariance[:2, :2])
 
-    def _supervise(self, t: float, started: float, nav: _Nav, depth: float, events: list[str]) -> Command | None:
+    def _supervise(self, t: float, nav: _Nav, depth: float, events: list[str]) -> Command | None:
         """Failsafes, the fence and the modes without guidance: the command when the tick ends here (disarmed:
         neutral; MANUAL: the pilot's sticks, neutral without them), else None."""
+        started = self.started_s if self.started_s is not None else t  # set by tick before this
         fin_fault = self.fins.check(t, started) if self.armed else None
         for name, action, reason in self.failsafes.evaluate(
                 nav_initialised=nav.ok, since_range_s=nav.since_range_s, nav_sigma_m=nav.sigma_m, depth_m=depth,
                 fin_fault=fin_fault, depth_fault=self.sensors.depth_fault, prop_fault=self.sensors.prop_fault):
             events.extend(self.failsafe_action(name, action, reason))
         if self.armed:
-            self._check_fence(t, nav.pos, events)
+            self._check_fence(t, self.ekf.position if nav.ok else None, events)
         if not self.armed:
             return self._neutral()
         if self.mode is Mode.MANUAL:
@@ -386,7 +386,7 @@ class Autopilot:
         """The mode's set-points (heading, depth, propeller speed), or the command itself for a mode that does
         not steer this tick (at the surface, braking or drifting in GUIDED, a crash stop)."""
         u_w = nav.u_w
-        pos = nav.pos
+        pos = self.ekf.position if nav.ok else None
         rpm = self.cfg.mission.cruise_rpm
         self.steering.heading_ref_omega = self.steering.heading_ref_rate_max = None  # terminal homing sets them
         if self.mode is Mode.SURFACE:

@@ -18,7 +18,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-__all__ = ["KernelStatus", "env_flag", "kernel_report", "load_kernel", "source_sha256"]
+__all__ = ["KernelStatus", "kernel_report", "load_kernel", "source_sha256"]
 
 ROOT = Path(__file__).resolve().parents[1]
 REBUILD = "python setup.py build_ext --inplace"
@@ -28,11 +28,6 @@ REBUILD = "python setup.py build_ext --inplace"
 KernelStatus = str
 _STATUS: dict[str, KernelStatus] = {}
 _DISABLE_ENV: dict[str, str] = {}
-
-
-def env_flag(name: str) -> bool:
-    """True when the environment variable is set to anything but empty or "0" (the kernels' off switches)."""
-    return os.environ.get(name, "").strip() not in ("", "0")
 
 
 def source_sha256(path: Path) -> str:
@@ -56,11 +51,10 @@ def load_kernel(module: str, source: str, disable_env: str | None = None) -> Any
         _STATUS[module] = "c, source not shipped"
         return mod
     built = getattr(mod, "SOURCE_SHA256", "none")
-    digest = source_sha256(src)
-    if built != digest:
+    if built != source_sha256(src):
         _STATUS[module] = "stale"
         warnings.warn(f"{module} was built from another version of {source} (built {built[:12]}, source "
-                      f"{digest[:12]}): refused, the Python path runs. Rebuild it with `{REBUILD}`.",
+                      f"{source_sha256(src)[:12]}): refused, the Python path runs. Rebuild it with `{REBUILD}`.",
                       RuntimeWarning, stacklevel=2)
         return None
     _STATUS[module] = "c"
@@ -73,6 +67,6 @@ def kernel_report() -> dict[str, KernelStatus]:
     out = {}
     for module, status in sorted(_STATUS.items()):
         env = _DISABLE_ENV.get(module)
-        off = env is not None and env_flag(env)
+        off = env is not None and os.environ.get(env, "").strip() not in ("", "0")
         out[module] = f"disabled by {env}" if off and status.startswith("c") else status
     return out

@@ -31,12 +31,13 @@ This module does no I/O.
 from __future__ import annotations
 
 import math
+import os
 from typing import Any
 
 import numpy as np
 import scipy.linalg
 
-from configs.kernels import env_flag, load_kernel
+from configs.kernels import load_kernel
 
 # optional compiled kernel, built by setup.py (python setup.py build_ext --inplace); a build of another version
 # of the C file is refused (configs.kernels)
@@ -234,7 +235,7 @@ class CareSolver:
         q_max = max(1.0, float(np.max(np.abs(self._q))))
         self._res_limit = min(self.residual_tol, 0.5 * lam_min_q / (n * q_max))
 
-        no_kernel = env_flag("AUV_CARE_NO_KERNEL")
+        no_kernel = os.environ.get("AUV_CARE_NO_KERNEL", "").strip() not in ("", "0")
         self._use_c = bool(use_kernel) and not no_kernel and _ckernel is not None and n <= _C_MAX_N and m <= _C_MAX_M
         self._nk = _ckernel.nk_solve if self._use_c else nk_solve_numpy
 

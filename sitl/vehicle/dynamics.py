@@ -31,13 +31,14 @@ relative, see tests/test_sixdof_kernel.py) when it is built; otherwise, or with 
 from __future__ import annotations
 
 import math
+import os
 import warnings
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from configs.kernels import env_flag, load_kernel
+from configs.kernels import load_kernel
 from configs.vehicle import VehicleConfig
 from sitl.vehicle.actuators import ActuatorModel
 from sitl.vehicle.integrator import rk4_step
@@ -76,7 +77,7 @@ def kernel_available() -> bool:
 
 
 def _kernel_disabled() -> bool:
-    return env_flag("AUV_SIXDOF_NO_KERNEL")
+    return os.environ.get("AUV_SIXDOF_NO_KERNEL", "").strip() not in ("", "0")
 
 
 class SixDofModel:
