@@ -5,6 +5,7 @@ import argparse
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 from configs.autopilot import DEFAULT_AUTOPILOT, load_autopilot
 from configs.can import load_can_profile
@@ -280,6 +281,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from autopilot.daemon import run
     from drivers.can_bus import open_bus
+    from drivers.stop_signals import StopSignals
 
     logs = log_dir(args)
     if logs is not None:
@@ -295,18 +297,25 @@ def main(argv: list[str] | None = None) -> int:
         flight_log = FlightLog()
     start_unix_s = time.time()
     bus = open_bus(profile)
-    try:
-        run(ap, sim_url=args.sim_url or cfg.sim_url, can_bus=bus, lockstep=lockstep, rate_hz=rate, out_dir=args.out,
-            idle_timeout_s=args.idle_timeout, log=log, gcs=gcs, flight_log=flight_log, session=session,
-            start_events=start_events)
-        session.record(ap.armed, ap.mode.value, clean=True)  # an exception or a SIGKILL never gets here
-    finally:
-        bus.shutdown()
-        if gcs is not None and getattr(gcs, "tlog", None) is not None:
-            gcs.tlog.close()
-        if flight_log is not None:
-            save_flight_logs(flight_log, args, logs, ap, start_unix_s)
+    with StopSignals() as stop:  # a stop signal from here on only asks: the logs below are saved
+        try:
+            run(ap, sim_url=args.sim_url or cfg.sim_url, can_bus=bus, lockstep=lockstep, rate_hz=rate,
+                out_dir=args.out, idle_timeout_s=args.idle_timeout, log=log, gcs=gcs, flight_log=flight_log,
+                session=session, start_events=start_events, stop=stop)
+            session.record(ap.armed, ap.mode.value, clean=True)  # an exception or a SIGKILL never gets here
+        finally:
+            _close(bus, gcs, flight_log, args, logs, ap, start_unix_s)
     return 0
+
+
+def _close(bus: Any, gcs: Any, flight_log: Any, args: argparse.Namespace, logs: Path | None, ap: Any,
+           start_unix_s: float) -> None:
+    """On the way out, also after an exception: the bus, the telemetry log, the flight logs."""
+    bus.shutdown()
+    if gcs is not None and getattr(gcs, "tlog", None) is not None:
+        gcs.tlog.close()
+    if flight_log is not None:
+        save_flight_logs(flight_log, args, logs, ap, start_unix_s)
 
 
 if __name__ == "__main__":

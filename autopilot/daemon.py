@@ -9,11 +9,11 @@ polls for LOCKSTEP_SPIN_S before it sleeps, since the sensors follow the command
 from __future__ import annotations
 
 import collections
+import contextlib
 import json
 import multiprocessing
 import os
 import select
-import signal
 import time
 import traceback
 from collections.abc import Callable, Sequence
@@ -29,6 +29,7 @@ from autopilot.inputs import FIELDS, InputCollector
 from configs.kernels import kernel_report
 from drivers.fin_codec import FIN_CMD_ID, FIN_STATUS_ID, FinCodec, FinCommand, FrameError, next_counter
 from drivers.mavlink_link import FieldReader, drain_fields, open_link
+from drivers.stop_signals import StopSignals
 
 LOCKSTEP_SPIN_S = 0.0003  # lockstep: poll this long for the next sensors before sleeping (see wait_input)
 SLOW_TICK_NS = 10_000_000  # a tick (with its ground-station service) longer than 10 ms is recorded, stage by stage
@@ -63,41 +64,46 @@ class LoopStats:
 
 def run(ap: Autopilot, *, sim_url: str, can_bus: Any, lockstep: bool, rate_hz: float, idle_timeout_s: float = 10.0,
         out_dir: Path | None = None, log: Callable[[str], None] = print, max_ticks: int | None = None,
-        gcs: Any = None, flight_log: Any = None, session: Any = None, start_events: Sequence[str] = ()) -> LoopStats:
+        gcs: Any = None, flight_log: Any = None, session: Any = None, start_events: Sequence[str] = (),
+        stop: StopSignals | None = None) -> LoopStats:
     """gcs: an autopilot.gcs.server.GcsServer (served before and after every tick, and while waiting for the
     simulator); flight_log: an autopilot.flight_log.FlightLog recording every tick; session: an
     autopilot.session.SessionStore told the armed state and mode after every tick (it writes on a change) and
-    of a clean stop at the end."""
+    of a clean stop at the end; stop: the stop signals, when the caller holds them (else run does, until its
+    summary is written)."""
     loop = _Loop(ap, sim_url, can_bus, log, gcs, flight_log, session)
     stats = loop.stats
     for e in start_events:  # what the start decided (a recovery after a crash)
         loop.event(0.0, e)
         if gcs is not None:
             gcs.text(2, e)  # MAV_SEVERITY_CRITICAL
-    stop: dict[str, int | None] = {"sig": None}
+    with contextlib.ExitStack() as held:
+        if stop is None:  # the caller (the process main) holds them until its own outputs are written
+            stop = held.enter_context(StopSignals())
+        _run_loop(loop, ap, stop, lockstep, rate_hz, idle_timeout_s, max_ticks)
+        if out_dir is not None:
+            _write_summary(out_dir, ap, stats, gcs)
+    return stats
 
-    def on_signal(signum: int, _frame: Any) -> None:
-        stop["sig"] = signum
 
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+def _run_loop(loop: _Loop, ap: Autopilot, stop: StopSignals, lockstep: bool, rate_hz: float,
+              idle_timeout_s: float, max_ticks: int | None) -> None:
+    stats = loop.stats
+
+    def go_on() -> bool:
+        return not stop.requested and (max_ticks is None or stats.ticks < max_ticks)
+
     planner = None if lockstep else _start_planner(ap)
     try:
         if lockstep:
-            loop.run_lockstep(lambda: stop["sig"] is None and (max_ticks is None or stats.ticks < max_ticks),
-                              idle_timeout_s)
+            loop.run_lockstep(go_on, idle_timeout_s)
         else:
-            loop.run_realtime(lambda: stop["sig"] is None and (max_ticks is None or stats.ticks < max_ticks),
-                              1.0 / rate_hz)
+            loop.run_realtime(go_on, 1.0 / rate_hz)
     finally:
-        for s, h in old.items():
-            signal.signal(s, h)
         if planner is not None:
             ap.set_planner(None)
             planner.shutdown(wait=False, cancel_futures=True)
         loop.close()
-    if out_dir is not None:
-        _write_summary(out_dir, ap, stats, gcs)
-    return stats
 
 
 def _start_planner(ap: Autopilot) -> ProcessPoolExecutor:

@@ -109,7 +109,8 @@ class CurrentConfig:
 
     @property
     def mean_ned(self) -> np.ndarray:
-        return self.speed_m_s * np.array([math.cos(self.direction_rad), math.sin(self.direction_rad), 0.0])
+        u = self.speed_m_s
+        return np.array([u * math.cos(self.direction_rad), u * math.sin(self.direction_rad), 0.0])
 
 
 @dataclass(frozen=True)

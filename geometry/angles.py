@@ -2,17 +2,23 @@
 from __future__ import annotations
 
 import math
-from typing import TypeVar
+from typing import overload
 
 import numpy as np
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi
 
-A = TypeVar("A", float, np.ndarray)
+
+@overload
+def wrap_pi(a: float) -> float: ...
 
 
-def wrap_pi(a: A) -> A:
+@overload
+def wrap_pi(a: np.ndarray) -> np.ndarray: ...
+
+
+def wrap_pi(a: float | np.ndarray) -> float | np.ndarray:
     """An angle (rad; a float or an array) wrapped to [-pi, pi)."""
     return (a + PI) % TWO_PI - PI
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 import gc
 import json
 import os
-import signal
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -26,6 +25,7 @@ from configs.scenario import Scenario
 from drivers.can_bus import open_bus
 from drivers.fin_codec import FIN_STATUS_ID, FinCodec
 from drivers.mavlink_link import drain, link_state, open_link, send_many, write
+from drivers.stop_signals import StopSignals
 from sitl.fin_node import FinNode
 from sitl.sim_link import prepare as prepare_packets
 from sitl.sim_link import step_messages, usec
@@ -63,31 +63,24 @@ def run(scenario: Scenario, opts: SitlOptions) -> dict[str, Any]:
     log = TruthLog()
     link = open_link(opts.sim_url, source_system=SIM_SYSTEM_ID, source_component=SIM_COMPONENT_ID)
     bus = open_bus(opts.can_profile)
-    stopping: dict[str, int | None] = {"signal": None}
-
-    def on_signal(signum: int, _frame: Any) -> None:
-        stopping["signal"] = signum
-
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    steps = _Steps(scenario, world, node, log, link, bus, opts, stopping)
-    try:
-        steps.connect()
-        steps.loop()
-    finally:
-        if steps.frozen:
-            gc.unfreeze()
-        for s, h in old.items():
-            signal.signal(s, h)
-        wall = time.monotonic() - steps.wall0
-        bus.shutdown()
-        link.close()
-    result = _result(scenario, world, node, link, log, steps, wall, opts.lockstep)
-    if opts.out_dir is not None:
-        out = Path(opts.out_dir)
-        log.write(out / "truth.npz")
-        tmp = out / "sitl_result.json.tmp"
-        tmp.write_text(json.dumps(result, indent=2, allow_nan=False, default=float))
-        tmp.replace(out / "sitl_result.json")
+    with StopSignals() as stopping:  # until the outputs are written: a SIGTERM at the end cannot lose them
+        steps = _Steps(scenario, world, node, log, link, bus, opts, stopping)
+        try:
+            steps.connect()
+            steps.loop()
+        finally:
+            if steps.frozen:
+                gc.unfreeze()
+            wall = time.monotonic() - steps.wall0
+            bus.shutdown()
+            link.close()
+        result = _result(scenario, world, node, link, log, steps, wall, opts.lockstep)
+        if opts.out_dir is not None:
+            out = Path(opts.out_dir)
+            log.write(out / "truth.npz")
+            tmp = out / "sitl_result.json.tmp"
+            tmp.write_text(json.dumps(result, indent=2, allow_nan=False, default=float))
+            tmp.replace(out / "sitl_result.json")
     return result
 
 
@@ -96,7 +89,7 @@ class _Steps:
     awaited (lockstep) or the step paced (real time) on CAN, the world advanced, the fin node's answer out."""
 
     def __init__(self, scenario: Scenario, world: World, node: FinNode, log: TruthLog, link: Any, bus: Any,
-                 opts: SitlOptions, stopping: dict[str, int | None]) -> None:
+                 opts: SitlOptions, stopping: StopSignals) -> None:
         self.scenario, self.world, self.node, self.log = scenario, world, node, log
         self.link, self.bus, self.opts, self.stopping = link, bus, opts, stopping
         self.late = 0
@@ -123,7 +116,7 @@ class _Steps:
         self.silent_since: float | None = None  # lockstep: wall time of the first of the late commands in a row
         self.pace0 = self.wall0  # real time: step k ends at pace0 + k dt / speedup (a stall moves it on)
         stalls = sorted((f for f in self.scenario.faults if f.kind == "sim_stall"), key=lambda f: f.start_s)
-        while world.result is None and self.stopping["signal"] is None:
+        while world.result is None and not self.stopping.requested:
             t = world.t_s
             while stalls and stalls[0].start_s <= t:  # fault injection: the whole simulator stops (wall time),
                 stall_s = stalls.pop(0).param("stall_s")  # then goes on at its pace (no catching up)
@@ -208,7 +201,7 @@ def _result(scenario: Scenario, world: World, node: FinNode, link: Any, log: Tru
     return {
         "docked": bool(r.docked) if r is not None else False,
         "reason": (r.reason if r is not None else steps.silence_reason if steps.silence_reason is not None
-                   else f"stopped by signal {steps.stopping['signal']}"),
+                   else f"stopped by signal {steps.stopping.signal}"),
         "time_s": r.time_s if r is not None else world.t_s,
         "entrance": None if r is None else {
             "lateral_err_m": r.lateral_err_m, "vertical_err_m": r.vertical_err_m,
@@ -230,11 +223,11 @@ def _result(scenario: Scenario, world: World, node: FinNode, link: Any, log: Tru
     }
 
 
-def _wait_for_peer(link, timeout_s: float, stopping: dict) -> None:
+def _wait_for_peer(link, timeout_s: float, stopping: StopSignals) -> None:
     """Block until the autopilot has sent anything on the sim link (udpin then replies to its address)."""
     deadline = time.monotonic() + timeout_s
     while not drain(link):
-        if stopping["signal"] is not None:
+        if stopping.requested:
             raise Stop("stopped before the autopilot appeared")
         if time.monotonic() > deadline:
             raise TimeoutError(f"no MAVLink traffic from the autopilot within {timeout_s} s")

@@ -184,7 +184,7 @@ def trilaterate(
     if b_all.shape[0] != n_all:
         raise ValueError(f"{n_all} ranges but {b_all.shape[0]} beacon positions")
     sig_all = np.broadcast_to(np.asarray(sigma_m, dtype=float), (n_all,)).astype(float)
-    ids = list(beacon_ids) if beacon_ids is not None else [tuple(np.round(b, 3)) for b in b_all]
+    ids = list(beacon_ids) if beacon_ids is not None else [tuple(b) for b in np.round(b_all, 3).tolist()]
     if len(ids) != n_all:
         raise ValueError(f"{n_all} ranges but {len(ids)} beacon ids")
     depth = float(depth_m)
