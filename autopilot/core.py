@@ -24,8 +24,11 @@ from autopilot.uploaded_mission import Sequencer
 from configs.autopilot import AutopilotConfig
 from configs.control import ControlConfig
 from configs.vehicle import VehicleConfig
+from geometry.planar import Circle
 from guidance.fence import Fence, breach
 from guidance.goto import GotoSettings, goto, rpm_for_speed, speed_profile
+from guidance.hold import HoldCircle, hold_circle
+from guidance.los import orbit_heading
 
 _USBL_MAX_AGE_S = 2.5  # a terminal-homing fix older than this is not used for terminal guidance
 
@@ -85,7 +88,7 @@ class Autopilot:
         self.mission = Mission(mission, obstacles)
         self.fence = Fence(self.mission.obstacles)  # the chart until a fence is uploaded (set_fence)
         self._fence_checked_s = -math.inf
-        self.sequencer = Sequencer(mission.los, mission.los.acceptance_radius_m)
+        self.sequencer = Sequencer(mission.los, mission.los.acceptance_radius_m, cfg.mission.loiter_radius_m)
         self.ekf = LblEkf(ekf_params)
         self.dock = DockEstimator(dock_params)
         # what the laws are given of the motion (configs/navigation.toml [motion]); None: the raw samples
@@ -104,6 +107,7 @@ class Autopilot:
         self.last_command = (0.0, 0.0, 0.0, 0.0, 0.0)
         self.hold_psi: float | None = None
         self.hold_depth: float | None = None
+        self.hold_circle: HoldCircle | None = None  # HOLD with a position: the circle it flies, once clear
         # MANUAL: the pilot's latest sticks, None when there are none or they are older than FS_PILOT_TIMEOUT (the
         # ground-station server keeps this on the wall clock, where the pilot lives)
         self.pilot: PilotInput | None = None
@@ -142,7 +146,7 @@ class Autopilot:
 
     def set_mode(self, mode: Mode) -> str:
         self.mode = Mode(mode)
-        self.hold_psi = self.hold_depth = None
+        self.hold_psi = self.hold_depth = self.hold_circle = None
         self.surfaced = False
         if self.mode is not Mode.GUIDED:
             self.guided_target = None
@@ -234,6 +238,7 @@ class Autopilot:
         self.cfg = cfg
         self.mission.s = mission
         self.sequencer.los, self.sequencer.default_accept_m = mission.los, mission.los.acceptance_radius_m
+        self.sequencer.default_loiter_radius_m = cfg.mission.loiter_radius_m
         f = cfg.failsafe
         self.fins.status_timeout_s, self.fins.mismatch_rad, self.fins.mismatch_s = (
             f.fin_status_timeout_s, f.fin_mismatch_rad, f.fin_mismatch_s)
@@ -397,6 +402,8 @@ class Autopilot:
             psi_d, depth_d, rpm = self._hold(att.yaw_rad, 0.0)[0], 0.0, self.cfg.failsafe.surface_rpm
             if pos is not None:  # rising, it keeps clear of the chart as a vehicle waiting for the dock does
                 psi_d = self.mission.clear_course(pos, psi_d)
+        elif self.mode is Mode.HOLD and pos is not None:
+            psi_d, depth_d = self._circle(t, pos, att.yaw_rad, depth, events)
         elif self.mode is Mode.HOLD or pos is None:
             hold_depth = depth if self.mode is Mode.HOLD else self.cfg.mission.cruise_depth_m
             psi_d, depth_d = self._hold(att.yaw_rad, hold_depth)
@@ -544,6 +551,34 @@ class Autopilot:
         if self.hold_psi is None or self.hold_depth is None:  # both or neither: they are set together
             self.hold_psi, self.hold_depth = psi, depth
         return self.hold_psi, self.hold_depth
+
+    def _circle(self, t: float, pos: np.ndarray, psi: float, depth: float, events: list[str]) -> tuple[float, float]:
+        """HOLD with a position: circle at the depth where the hold began, MIS_LOITER_R in radius, through the
+        vehicle's position and along its heading, on the side the chart leaves clearer (guidance.hold); while
+        neither side is clear, the course held then turned away from the chart (Mission.clear_course) until one
+        is. A hull steered by its fins cannot stop and keep its depth; HOLD's straight course ran a mission
+        that ended in HOLD into obstacle 0 50 s later (tests/test_gcs_raw.py). The platform, when there is a dock
+        estimate, is a keep-out of the homing safety radius, as for a docking hold (Mission._hold_without_path)."""
+        if self.hold_psi is None or self.hold_depth is None:
+            self.hold_psi, self.hold_depth = psi, depth
+        # turned as homing turns (MIS_HOME_RATE): at control.toml's 3 deg/s a hold taken 34 m from obstacle 0,
+        # heading for it, turned away 2.4 m from it (tests/test_hold.py)
+        self.steering.heading_ref_rate_max = self.mission.homing_rate_max()
+        if self.hold_circle is None:
+            safety = self.mission.s.safety_radius_m
+            dp = self.dock.pose(t)
+            platform = () if dp is None else (Circle((float(dp.position_ned[0]), float(dp.position_ned[1])), safety),)
+            radius = self.cfg.mission.loiter_radius_m
+            # the disc clear by the homing safety radius and the ring's tracking error (a 40 m loiter ring was
+            # flown 32-48 m out in the 0.2 m/s current: the lookahead's quarter of the radius)
+            self.hold_circle = hold_circle(pos, psi, radius, (*self.mission.obstacles, *platform),
+                                           safety + 0.25 * radius)
+            if self.hold_circle is None:
+                return self.mission.clear_course(pos, self.hold_psi, platform), self.hold_depth
+            events.append(f"hold: circling {radius:.0f} m to {'starboard' if self.hold_circle.clockwise else 'port'}")
+        c = self.hold_circle
+        look = min(self.sequencer.los.lookahead_m, 0.25 * c.radius_m)  # the loiter item's lookahead
+        return orbit_heading(pos, c.center_ne, c.radius_m, look, c.clockwise), self.hold_depth
 
     def _neutral(self) -> tuple[float, float, float, float, float]:
         return (0.0, 0.0, 0.0, 0.0, 0.0)

@@ -135,7 +135,7 @@ class Mission:
         ax = np.array([math.cos(dock.heading_rad), math.sin(dock.heading_rad)])
         return np.array(dock.position_ned[:2]) - self.s.mission.approach_distance_m * ax
 
-    def _homing_rate_max(self) -> float | None:
+    def homing_rate_max(self) -> float | None:
         """The heading reference's turn-rate limit of the phases that turn like homing (homing, back-off, waiting
         for the dock); None: control.toml's."""
         rate = self.s.mission.homing_heading_ref_rate_max_rad_s
@@ -310,7 +310,7 @@ class Mission:
         if abs(across) < m.backoff_lateral_m:
             away = dock.heading_rad + self._backoff_side * 0.5 * math.pi
             return MissionOutput(wrap_pi(away), dock.position_ned[2], m.docking_rpm, self.phase, events=events,
-                                 heading_rate_max_rad_s=self._homing_rate_max())
+                                 heading_rate_max_rad_s=self.homing_rate_max())
         self.phase = Phase.HOMING
         events.append(f"approach {self.approach}: homing again to the approach point")
         self._plan_homing(t, pos_ne, psi, dock, events)
@@ -393,7 +393,7 @@ class Mission:
         if self.phase is Phase.WAIT_DOCK:
             if dock is None:  # no dock report yet (lost ones): slow down and keep clear of the chart
                 return MissionOutput(self.clear_course(pos_ne, psi), depth_d, s.mission.docking_rpm, self.phase,
-                                     events=events, heading_rate_max_rad_s=self._homing_rate_max())
+                                     events=events, heading_rate_max_rad_s=self.homing_rate_max())
             self.phase = Phase.HOMING
             events.append("mode HOMING")
             self._plan_homing(t, pos_ne, psi, dock, events)
@@ -416,7 +416,7 @@ class Mission:
             return MissionOutput(psi, depth_d, rpm, self.phase, events=events)
         if dock is None:  # no estimate of the dock (it is only ever None before the first report): keep clear
             return MissionOutput(self.clear_course(pos_ne, psi), depth_d, s.mission.docking_rpm, self.phase,
-                                 events=events, heading_rate_max_rad_s=self._homing_rate_max())
+                                 events=events, heading_rate_max_rad_s=self.homing_rate_max())
         px, py = float(pos_ne[0]), float(pos_ne[1])
         dist_dock = float(np.hypot(px - dock.position_ned[0], py - dock.position_ned[1]))
         homing_out = None
@@ -449,7 +449,7 @@ class Mission:
             self.phase = Phase.ARRIVED
             events.append("docking: end of the path reached")
         return MissionOutput(psi_d, depth_d, rpm, self.phase, xte, dist_dock, events, terminal,
-                             self._homing_rate_max() if self.phase is Phase.HOMING else None)
+                             self.homing_rate_max() if self.phase is Phase.HOMING else None)
 
     def _filter_current(self, t: float, current_ne: np.ndarray) -> np.ndarray:
         """The filter's current moves with the hull's sideslip in turns: a first-order low-pass of it."""
@@ -522,6 +522,6 @@ class Mission:
             platform = Circle((float(dock.position_ned[0]), float(dock.position_ned[1])), s.safety_radius_m)
             return MissionOutput(self.clear_course(pos_ne, psi, (platform,)), s.mission.cruise_depth_m,
                                  s.mission.docking_rpm, self.phase, events=events,
-                                 heading_rate_max_rad_s=self._homing_rate_max())
+                                 heading_rate_max_rad_s=self.homing_rate_max())
         self._holding = False
         return None

@@ -33,7 +33,7 @@ class WaypointCommand:
 class Sequencer:
     los: LosParams
     default_accept_m: float
-    default_loiter_radius_m: float = 40.0  # a hard turn needs ~20 m (sitl/vehicle/turning.py): twice that
+    default_loiter_radius_m: float  # [mission] loiter_radius_m
     steps: list[PlanStep] = field(default_factory=list)
     speed_m_s: float | None = None  # the last DO_CHANGE_SPEED's (None: cruise)
     reached: list[int] = field(default_factory=list)  # seqs reached since the caller last emptied it

@@ -140,12 +140,14 @@ def los_repeat(params: LosParams, out: LosOutput, state: LosState) -> tuple[LosO
             LosState(out.leg, y_int, state.t_s, done))
 
 
-def orbit_heading(pos_ne: np.ndarray, center_ne: np.ndarray, radius_m: float, lookahead_m: float) -> float:
-    """Heading (rad) that circles `center_ne` clockwise seen from above at `radius_m`: the circle's tangent
-    (the bearing from the centre plus 90 deg), turned in by the Line-of-Sight angle atan(e / lookahead) of
-    the radial error e = d - radius (eq. 24's law on a circle instead of a line)."""
+def orbit_heading(pos_ne: np.ndarray, center_ne: np.ndarray, radius_m: float, lookahead_m: float,
+                  clockwise: bool = True) -> float:
+    """Heading (rad) that circles `center_ne` at `radius_m`, clockwise seen from above (or anticlockwise):
+    the circle's tangent (the bearing from the centre plus or minus 90 deg), turned in by the Line-of-Sight
+    angle atan(e / lookahead) of the radial error e = d - radius (eq. 24's law on a circle instead of a line)."""
     d = np.asarray(pos_ne, dtype=float) - np.asarray(center_ne, dtype=float)
     dist = float(np.hypot(d[0], d[1]))
     radial = math.atan2(d[1], d[0]) if dist > 1e-9 else 0.0
-    psi = radial + 0.5 * math.pi + math.atan2(dist - radius_m, lookahead_m)
+    turn_in = math.atan2(dist - radius_m, lookahead_m)
+    psi = radial + 0.5 * math.pi + turn_in if clockwise else radial - 0.5 * math.pi - turn_in
     return wrap_pi(psi)

@@ -93,7 +93,7 @@ def _fly(seq: Sequencer, pos: np.ndarray, steps: int, phase=Phase.WAIT_DOCK):
 def test_sequencer_flies_waypoints_in_order_then_hands_over_to_homing():
     los = LosParams(lookahead_m=20.0, acceptance_radius_m=5.0, switching="circle", integral_gain=0.0,
                     integral_limit_m=10.0)
-    seq = Sequencer(los, 5.0)
+    seq = Sequencer(los, 5.0, 40.0)
     seq.load([PlanStep(1, Waypoint(100.0, 0.0, 8.0, 0.0)), PlanStep(2, Waypoint(100.0, 100.0, 12.0, 3.0)),
               PlanStep(3, Homing()), PlanStep(4, Docking())])
     pos, depths, _k = _fly(seq, np.zeros(2), 1000)

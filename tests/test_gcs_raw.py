@@ -436,6 +436,9 @@ def test_a_mission_with_speed_jump_and_loiter_is_flown_paused_and_resumed(tmp_pa
     assert reached == [0, 1, 2, 1, 2, 4], (reached, texts[-5:])  # the jump's repeat, then the loiter
     assert resumed is not None and resumed == ([0, 1], 2)  # paused on item 2, nothing reached meanwhile
     assert 2 in modes and "mission complete" in texts
+    # ended by the stop above, with its outputs written: the HOLD that follows the mission circles clear of the
+    # chart (its old straight course met obstacle 0 some 50 s on, and the judge ended the run)
+    assert json.loads((tmp_path / "sitl_result.json").read_text())["reason"] == "stopped by signal 15"
     z = np.load(tmp_path / "truth.npz")
     cols = list(z["truth_columns"])
     tr = z["truth"]

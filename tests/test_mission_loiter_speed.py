@@ -58,7 +58,7 @@ def test_the_sequencer_flies_a_speed_change_then_loiters_for_its_time_then_goes_
     plan = to_plan(items, LIMITS)
     assert [type(s.action) for s in plan] == [ChangeSpeed, Loiter, Waypoint]
     assert plan[1].action == Loiter(200.0, 0.0, 6.0, 120.0, 20.0)
-    seq = Sequencer(LosParams(lookahead_m=10.0, acceptance_radius_m=5.0), 5.0)
+    seq = Sequencer(LosParams(lookahead_m=10.0, acceptance_radius_m=5.0), 5.0, 40.0)
     seq.load(plan)
     pos, t, dt = np.zeros(2), 0.0, 0.5
     log = []
