@@ -105,6 +105,7 @@ class Mission:
         self._holding = False  # no clear docking path (the last approach, or at the approach point): holding clear
         self.approach = 1  # the approach to the entrance now flown (1 + aborted ones)
         self._backoff_side = 1.0  # +1: turning away to the axis' starboard side, -1: to port
+        self._give_up: str | None = None  # the last approach aborted (no terminal-homing fix): why, for the end
 
     def _fix_params(self) -> RelativeFixParams:
         m = self.s.mission
@@ -290,9 +291,30 @@ class Mission:
             return f"heading {math.degrees(err):+.1f} deg off the axis {-along:.1f} m out"
         return None
 
+    def _blind_reason(self, t: float, along: float) -> str | None:
+        """At the commit point (the funnel window's last metre), an approach without a fresh terminal-homing
+        fix (none accepted for terminal_fix_max_age_s): why it is given up, or None. On the LBL and the dock's
+        reports alone the entrance is missed (USBL off: lateral -0.64 m against the 0.5 m window, docs/faults.md),
+        and a miss is the hull in the funnel's rim; so it is never flown blind, the last approach neither.
+        With 1 Hz fixes within 50 m, five lost in a row at a 30 % dropout rate: 0.2 % of approaches."""
+        m = self.s.mission
+        if not -m.abort_commit_distance_m - 1.0 <= along <= -m.abort_commit_distance_m:
+            return None
+        t_fix = self.rel_fix.t_fix  # the filter starts afresh with each approach (_abort)
+        if t_fix is None:
+            return "no terminal-homing fix in this approach"
+        if t - t_fix > m.terminal_fix_max_age_s:
+            return f"no terminal-homing fix for {t - t_fix:.0f} s"
+        return None
+
     def _abort(self, why: str, across: float, events: list[str]) -> None:
-        """Give up this approach: turn away from the axis on the side the vehicle is on, then home again."""
-        events.append(f"docking abort (approach {self.approach} of {self.s.mission.max_approaches}): {why} -> back off")
+        """Give up this approach: turn away from the axis on the side the vehicle is on, then home again (or,
+        after the last approach, end the docking: _backoff)."""
+        last = self.approach >= self.s.mission.max_approaches
+        events.append(f"docking abort (approach {self.approach} of {self.s.mission.max_approaches}): {why} -> back off"
+                      + (", then give up" if last else ""))
+        if last:
+            self._give_up = why
         self.approach += 1
         self._backoff_side = 1.0 if across >= 0.0 else -1.0
         self.phase = Phase.BACKOFF
@@ -311,6 +333,10 @@ class Mission:
             away = dock.heading_rad + self._backoff_side * 0.5 * math.pi
             return MissionOutput(wrap_pi(away), dock.position_ned[2], m.docking_rpm, self.phase, events=events,
                                  heading_rate_max_rad_s=self.homing_rate_max())
+        if self._give_up is not None:  # clear of the axis: the docking ends here (the mission fails: SURFACE)
+            events.append(f"docking given up after {self.approach - 1} approaches: {self._give_up}")
+            self.phase = Phase.FAILED
+            return MissionOutput(psi, dock.position_ned[2], m.docking_rpm, self.phase, events=events)
         self.phase = Phase.HOMING
         events.append(f"approach {self.approach}: homing again to the approach point")
         self._plan_homing(t, pos_ne, psi, dock, events)
@@ -401,7 +427,8 @@ class Mission:
                 self.phase is Phase.DOCKING and math.hypot(float(pos_ne[0]) - dock.position_ned[0], float(pos_ne[1])
                                                            - dock.position_ned[1]) <= s.mission.terminal_distance_m)):
             along, across = self._relative_nose(pos_ne, psi, dock, rel_dock_ne, nose_offset_m)
-            why = self._abort_reason(along, across, psi, dock)
+            blind = self._blind_reason(t, along)
+            why = self._abort_reason(along, across, psi, dock) if blind is None else blind
             if why is not None:  # this approach would miss: back off (below), or already clear, home again
                 self._abort(why, across, events)
         if self.phase is Phase.BACKOFF and dock is not None:

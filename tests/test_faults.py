@@ -77,6 +77,29 @@ def test_a_lost_propeller_is_found_from_the_speed(tmp_path):
     assert t_fs is not None and 30.0 + 20.0 <= t_fs <= 30.0 + 100.0, ap["events"]
 
 
+def test_without_the_usbl_no_approach_is_flown_blind_and_the_docking_is_given_up(tmp_path):
+    """USBL off for good: each approach is aborted at the commit point (30 m out) for want of a terminal-homing
+    fix, the last one too, and after its back-off the docking ends in SURFACE; the entrance is never crossed
+    (before: flown on the LBL and the dock's reports, it missed by 0.64 m)."""
+    res, ap = fly(tmp_path, "usbl_off@0", time_limit=1150.0)
+    aborts = [(t, e) for t, e in ap["events"] if e.startswith("docking abort")]
+    assert len(aborts) == 3 and all("no terminal-homing fix in this approach" in e for _, e in aborts), aborts
+    assert 240.0 < aborts[0][0] < 270.0 and aborts[-1][1].endswith("then give up")  # the first commit point
+    t_end = first(ap, "docking given up after 3 approaches")
+    t_up = first(ap, "surfaced at")
+    assert t_end is not None and t_up is not None and t_end < t_up, ap["events"]
+    assert res["reason"] == "time_limit" and ap["final_mode"] == "SURFACE"  # no contact, no crossing
+
+
+def test_a_usbl_outage_costs_one_approach_and_the_next_docks(tmp_path):
+    """USBL off for the first 300 s: the first approach is aborted at its commit point, and the second, with
+    the USBL back, docks."""
+    res, ap = fly(tmp_path, "usbl_off@0+300", time_limit=900.0)
+    aborts = [e for _, e in ap["events"] if e.startswith("docking abort")]
+    assert aborts == ["docking abort (approach 1 of 3): no terminal-homing fix in this approach -> back off"]
+    assert res["docked"], (res["reason"], res["detail"])
+
+
 @pytest.mark.parametrize("fault", ["prop_degraded@30:thrust_factor=0.5", "beacon_dead@0:beacon=1", "dvl_lost@60+60",
                                    "fin_offset@0:fin=0,offset_deg=1.5", "fin_loss@60:fin=1",
                                    "depth_bias@0:bias_m=0.3"])
