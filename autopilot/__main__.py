@@ -118,15 +118,25 @@ def log_dir(args: argparse.Namespace) -> Path | None:
 
 def write_param_metadata(folder: Path, params) -> list[Path]:
     """The parameter metadata files (configs.param_metadata) into the log folder, atomically."""
-    from configs.param_metadata import build, to_apm_pdef_xml, to_json
+    from configs.param_metadata import (
+        GENERAL_FILE,
+        PARAMETER_FILE,
+        build,
+        component_general,
+        to_apm_pdef_xml,
+        to_json,
+    )
     from drivers.atomic_file import write_atomic
 
     files = {s: read_toml(p) for s, p in params.paths.items()}  # the files' values are the defaults
     meta = build(params.specs, params.paths, LOADERS, files)
     folder.mkdir(parents=True, exist_ok=True)
-    out = [folder / "param_metadata.json", folder / "param_metadata.xml"]
-    write_atomic(out[0], to_json(meta).encode())
+    out = [folder / PARAMETER_FILE, folder / "param_metadata.xml", folder / GENERAL_FILE]
+    data = to_json(meta).encode()
+    write_atomic(out[0], data)
     write_atomic(out[1], to_apm_pdef_xml(meta).encode())
+    # the general file last: it names the parameters' file by its CRC (COMPONENT_METADATA points at it)
+    write_atomic(out[2], component_general(data, f"mftp://[;comp=1]/{PARAMETER_FILE}").encode())
     return out
 
 

@@ -14,6 +14,7 @@ import json
 import math
 import re
 import xml.etree.ElementTree as ET
+import zlib
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -122,6 +123,25 @@ def build(specs: tuple[ParamSpec, ...], paths: dict[str, Path], loaders: dict[st
 
 def to_json(meta: list[dict[str, Any]]) -> str:
     return json.dumps({"version": 1, "scope": "Firmware", "parameters": meta}, indent=1) + "\n"
+
+
+COMP_METADATA_TYPE_PARAMETER = 1  # MAVLink's COMP_METADATA_TYPE
+GENERAL_FILE = "component_general.json"  # COMPONENT_METADATA's file, in the FTP folder beside the parameters'
+PARAMETER_FILE = "param_metadata.json"
+
+
+def mavlink_crc32(data: bytes, crc: int = 0) -> int:
+    """MAVLink's CRC32 of the component metadata files: the reflected IEEE polynomial from 0, without zlib's
+    inversions before and after (PX4's generator of component_general.json computes it so):
+    raw(data, c) = ~zlib.crc32(data, ~c)."""
+    return zlib.crc32(data, crc ^ 0xFFFFFFFF) ^ 0xFFFFFFFF
+
+
+def component_general(parameters_json: bytes, parameters_uri: str) -> str:
+    """The general metadata file (COMP_METADATA_TYPE_GENERAL) that COMPONENT_METADATA points at: the
+    parameter metadata's URI and CRC32."""
+    types = [{"type": COMP_METADATA_TYPE_PARAMETER, "uri": parameters_uri, "fileCrc": mavlink_crc32(parameters_json)}]
+    return json.dumps({"version": 1, "metadataTypes": types}, indent=1, sort_keys=True) + "\n"
 
 
 def to_apm_pdef_xml(meta: list[dict[str, Any]], vehicle: str = "AUV") -> str:

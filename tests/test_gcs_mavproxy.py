@@ -142,6 +142,7 @@ def session(tmp_path_factory):
         say("log download 1 got.tlog", 5)
         say("ftp list", 2)
         say("ftp get param_metadata.json meta.json", 4)
+        say("ftp get component_general.json general.json", 3)
         say("param set_xml_filepath logs/param_metadata.xml", 1)
         say("param help MIS_CRUISE_RPM", 2)
         say("disarm", 2)
@@ -235,6 +236,8 @@ def test_logs_ftp_and_parameter_metadata_with_mavproxy(session):
     # ftp list shows the folder; ftp get fetches the metadata file whole
     assert "param_metadata.json" in text and "param_metadata.xml" in text
     assert (out / "meta.json").read_bytes() == (out / "logs" / "param_metadata.json").read_bytes()
+    # and the general metadata file COMPONENT_METADATA points at (tests/test_gcs_raw.py asks for the message)
+    assert (out / "general.json").read_bytes() == (out / "logs" / "component_general.json").read_bytes()
     meta = {p["name"]: p for p in json.loads((out / "meta.json").read_text())["parameters"]}
     assert meta["MIS_CRUISE_RPM"]["units"] == "rpm" and (meta["MIS_CRUISE_RPM"]["min"],
                                                          meta["MIS_CRUISE_RPM"]["max"]) == (100.0, 1500.0)

@@ -315,8 +315,10 @@ def test_a_signing_key_open_to_others_is_refused_naming_the_file(tmp_path):
 
 
 def test_identity_time_standard_modes_and_the_chart_as_fence(tmp_path):
-    """What a station asks a vehicle it has just met: AUTOPILOT_VERSION (version, uid), SYSTEM_TIME, TIMESYNC,
-    the modes by the standard-modes protocol, a mode by its standard meaning, and the fence (the chart)."""
+    """What a station asks a vehicle it has just met: AUTOPILOT_VERSION (version, uid), SYSTEM_TIME,
+    COMPONENT_METADATA, TIMESYNC, the modes by the standard-modes protocol, a mode by its standard meaning, and
+    the fence (the chart)."""
+    from configs.param_metadata import mavlink_crc32
     from drivers.mavlink_dialect import load_dialect
 
     auv = load_dialect()  # AVAILABLE_MODES / CURRENT_MODE are in development.xml, which the project dialect has
@@ -341,6 +343,17 @@ def test_identity_time_standard_modes_and_the_chart_as_fence(tmp_path):
         assert ver.uid != 0 and any(ver.uid2) and ver.capabilities & 256 and ver.capabilities & 128
         (st,) = ask(2, kind="SYSTEM_TIME")
         assert abs(st.time_unix_usec / 1e6 - time.time()) < 5.0 and st.time_boot_ms > 0
+        # the parameter metadata the standard way: COMPONENT_METADATA names the general file in the FTP folder
+        # (the log folder, beside the parameter store), which names the parameters' file, each by MAVLink's CRC32
+        (cm,) = ask(397, kind="COMPONENT_METADATA")
+        logs = tmp_path / "logs"
+        general = (logs / "component_general.json").read_bytes()
+        assert cm.uri == "mftp://[;comp=1]/component_general.json" and cm.file_crc == mavlink_crc32(general)
+        (entry,) = json.loads(general)["metadataTypes"]
+        params_json = (logs / "param_metadata.json").read_bytes()
+        assert entry == {"type": 1, "uri": "mftp://[;comp=1]/param_metadata.json",
+                         "fileCrc": mavlink_crc32(params_json)}
+        assert len(json.loads(params_json)["parameters"]) > 100
         c.mav.timesync_send(0, 123456789)
         ts = c.recv_match(type="TIMESYNC", blocking=True, timeout=3)
         assert ts is not None and ts.ts1 == 123456789 and ts.tc1 > 0

@@ -37,6 +37,8 @@ EXPECTED = {
     "AUV_SIM_STATUS": (52104, {"time_usec": "us"}),
     "AUV_POSITION_FIX": (52105, {"time_usec": "us", "north": "m", "east": "m", "sigma_m": "m"}),
 }
+# standard messages (common.xml) pymavlink 2.4.50 lacks: name -> (id, CRC extra of the standard definition)
+BACKPORTS = {"COMPONENT_METADATA": (397, 182)}
 
 
 def sample_messages(mav) -> list:
@@ -94,7 +96,14 @@ def test_ids_in_range_and_no_collision_with_all_xml():
 
     root = ET.parse(XML).getroot()
     xml_ids = {m.attrib["name"]: int(m.attrib["id"]) for m in root.iter("message")}
+    backports = {k: xml_ids.pop(k) for k in list(xml_ids) if k in BACKPORTS}
     assert {k: v[0] for k, v in EXPECTED.items()} == xml_ids
+    # standard messages newer than pymavlink's dialects: their standard id and CRC extra (wire-compatible with
+    # a station that knows them), and not in pymavlink's all.xml (else mavgen would have two definitions)
+    assert backports == {k: v[0] for k, v in BACKPORTS.items()}
+    for name, (mid, crc_extra) in BACKPORTS.items():
+        assert mod.mavlink_map[mid].msgname == name and mod.mavlink_map[mid].crc_extra == crc_extra
+        assert mid not in mav_all.mavlink_map
     for name, mid in xml_ids.items():
         assert 52100 <= mid <= 52199
         assert getattr(mod, f"MAVLINK_MSG_ID_{name}") == mid
@@ -108,6 +117,8 @@ def test_ids_in_range_and_no_collision_with_all_xml():
         for f in msg.iter("field"):
             assert (f.text or "").strip(), f"{msg.attrib['name']}.{f.attrib['name']} has no description"
         units = {f.attrib["name"]: f.attrib["units"] for f in msg.iter("field") if "units" in f.attrib}
+        if msg.attrib["name"] in BACKPORTS:
+            continue
         assert units == EXPECTED[msg.attrib["name"]][1]
         assert mod.mavlink_map[xml_ids[msg.attrib["name"]]].fieldunits_by_name == units
     # the outlier bit is not defined: flags is reserved

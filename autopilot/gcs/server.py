@@ -40,6 +40,7 @@ from autopilot.gcs.telemetry import (
     Origin,
 )
 from autopilot.pilot import PilotInput
+from configs.param_metadata import GENERAL_FILE, mavlink_crc32
 from drivers.gcs_link import GcsLink
 from drivers.mavlink_signing import REASONS
 
@@ -536,6 +537,21 @@ class GcsServer:
         self.events.append(text)
         self.text(severity, text)
 
+    def _send_component_metadata(self, peer: Peer) -> bool:
+        """COMPONENT_METADATA: the general metadata file in the FTP folder (written at start beside the
+        parameters' metadata, configs.param_metadata.component_general), its URI and CRC32; False (the request
+        DENIED) without a log folder or the file."""
+        if self.ftp is None:
+            return False
+        try:
+            data = (self.ftp.root / GENERAL_FILE).read_bytes()
+        except OSError:
+            return False
+        boot_ms = self.identity.system_time(self.clock())[1]
+        peer.link.send(peer.link.mav.component_metadata_encode(boot_ms, mavlink_crc32(data),
+                                                               f"mftp://[;comp=1]/{GENERAL_FILE}".encode()))
+        return True
+
     def _send_one(self, peer: Peer, name: str) -> bool:
         b = self.build
         if name == "AUTOPILOT_VERSION":
@@ -551,6 +567,8 @@ class GcsServer:
         if name == "AVAILABLE_MODES_MONITOR":
             peer.link.send(peer.link.mav.available_modes_monitor_encode(standard_modes.MODES_SEQ))
             return True
+        if name == "COMPONENT_METADATA":
+            return self._send_component_metadata(peer)
         if name == "SYSTEM_TIME":
             peer.link.send(peer.link.mav.system_time_encode(*self.identity.system_time(self.clock())))
             return True

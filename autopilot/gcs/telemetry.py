@@ -29,10 +29,10 @@ MSG_GROUP = {m: name for name, (_sid, msgs) in GROUPS.items() for m in msgs}
 MSG_IDS = {"HEARTBEAT": 0, "SYS_STATUS": 1, "ATTITUDE": 30, "LOCAL_POSITION_NED": 32, "GLOBAL_POSITION_INT": 33,
            "SERVO_OUTPUT_RAW": 36, "MISSION_CURRENT": 42, "NAV_CONTROLLER_OUTPUT": 62, "VFR_HUD": 74,
            "NAMED_VALUE_FLOAT": 251, "AUTOPILOT_VERSION": 148, "HOME_POSITION": 242, "SYSTEM_TIME": 2,
-           "CURRENT_MODE": 436, "AVAILABLE_MODES_MONITOR": 437}
+           "CURRENT_MODE": 436, "AVAILABLE_MODES_MONITOR": 437, "COMPONENT_METADATA": 397}
 # sent on request and on their own schedule only (SET_MESSAGE_INTERVAL refuses them)
 NOT_STREAMABLE = frozenset({"AUTOPILOT_VERSION", "HOME_POSITION", "HEARTBEAT", "CURRENT_MODE",
-                            "AVAILABLE_MODES_MONITOR"})
+                            "AVAILABLE_MODES_MONITOR", "COMPONENT_METADATA"})
 MSG_NAMES = {v: k for k, v in MSG_IDS.items()}
 STREAMED = tuple(MSG_GROUP)
 

@@ -1,7 +1,8 @@
 <?xml version="1.0"?>
 <mavlink>
   <!-- Project dialect of auv-autopilot / auv-sitl.
-       Message id range: 52100 - 52199 (unallocated in pymavlink's all.xml; the tests check it).
+       Message id range: 52100 - 52199 (unallocated in pymavlink's all.xml; the tests check it), and the standard
+       messages pymavlink 2.4.50 lacks, at their standard ids (the last ones below).
        Loaded at run time by drivers/mavlink_dialect.py: generated with mavgen into a per-user cache, never
        into site-packages. Routers and loggers that do not know this dialect still pass the messages on as
        UNKNOWN_<id>.
@@ -104,6 +105,16 @@
       <field type="float" name="east" units="m">East coordinate in the local NED frame.</field>
       <field type="float" name="sigma_m" units="m">Standard deviation (1 sigma) of each horizontal coordinate.</field>
       <field type="uint8_t" name="source">0: surface satellite fix carried down; 1: another navigator's estimate. Informative only.</field>
+    </message>
+    <!-- A standard message newer than pymavlink 2.4.50's dialects (common.xml has it since 2022; the pin is in
+         pyproject.toml), defined here with its standard id, fields and so CRC extra (182, checked by the tests),
+         so that the vehicle can announce its metadata the standard way. Remove it when the pymavlink pin moves
+         to a version whose common.xml has it: mavgen refuses a message defined twice. -->
+    <message id="397" name="COMPONENT_METADATA">
+      <description>Component metadata message, which may be requested using MAV_CMD_REQUEST_MESSAGE: the MAVLink FTP URI and CRC32 of the component's general metadata file (COMP_METADATA_TYPE_GENERAL), which lists the other metadata files (parameters) and where they are.</description>
+      <field type="uint32_t" name="time_boot_ms" units="ms">Timestamp (time since system boot).</field>
+      <field type="uint32_t" name="file_crc">CRC32 of the general metadata file.</field>
+      <field type="char[100]" name="uri">MAVLink FTP URI for the general metadata file (COMP_METADATA_TYPE_GENERAL), which may be compressed with xz. Zero terminated.</field>
     </message>
   </messages>
 </mavlink>
