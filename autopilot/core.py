@@ -94,7 +94,10 @@ class Autopilot:
         # what the laws are given of the motion (configs/navigation.toml [motion]); None: the raw samples
         self.motion = MotionFilter(motion) if motion is not None else None
         f = cfg.failsafe
-        self.fins = FinSupervisor(f.fin_status_timeout_s, f.fin_mismatch_rad, f.fin_mismatch_s)
+        self.fins = FinSupervisor(f.fin_status_timeout_s, f.fin_mismatch_rad, f.fin_mismatch_s,
+                                  steer_check_s=f.steer_check_s, steer_min_turn_rad=f.steer_min_turn_rad,
+                                  rudder_sign=math.copysign(1.0, vehicle.hydro["Ndr"].value),
+                                  fin_max_rad=vehicle.fin_max_rad)
         self.failsafes = Failsafes(f.nav_silence_s, f.nav_sigma_m, f.max_depth_m, _actions(f))
         self.sensors = SensorSupervisor(f.depth_stuck_samples, f.prop_loss_ratio, f.prop_loss_s)
         self._dz_since_change = 0.0  # DVL-integrated depth change since the pressure reading last moved
@@ -242,6 +245,7 @@ class Autopilot:
         f = cfg.failsafe
         self.fins.status_timeout_s, self.fins.mismatch_rad, self.fins.mismatch_s = (
             f.fin_status_timeout_s, f.fin_mismatch_rad, f.fin_mismatch_s)
+        self.fins.steer_check_s, self.fins.steer_min_turn_rad = f.steer_check_s, f.steer_min_turn_rad
         fs = self.failsafes
         fs.nav_silence_s, fs.nav_sigma_m, fs.max_depth_m = f.nav_silence_s, f.nav_sigma_m, f.max_depth_m
         fs.actions.update(_actions(f))
@@ -288,6 +292,8 @@ class Autopilot:
             return self._out(self._neutral() if not self.armed else self.last_command, events)
         c1 = clock()
         self.stage_ns[0] = c1 - c0
+        if self.armed:  # the last tick's rudder, and how the heading answered it
+            self.fins.on_steering(t, self.last_command[0], att.yaw_rad, nav.u_w)
         early = self._supervise(t, nav, depth, events)
         if early is not None:
             return self._out(early, events)

@@ -1,8 +1,11 @@
 """Fin supervision and failsafes, pure: the loop feeds status frames and health figures, these decide."""
 from __future__ import annotations
 
+import collections
 import math
 from dataclasses import dataclass, field
+
+from geometry.angles import wrap_pi
 
 
 @dataclass
@@ -18,6 +21,18 @@ class FinSupervisor:
     mismatch_since: float | None = None
     fault: str | None = None
     actuator_fault_bit: int = 1 << 3  # configs/fins.dbc FIN_STATUS fault_actuator
+    # the rudder's effect (on_steering): full rudder of one sign for steer_check_s through the water at steerage
+    # way must turn the heading steer_min_turn_rad its way (0 s: off)
+    steer_check_s: float = 0.0
+    steer_min_turn_rad: float = 0.0
+    rudder_sign: float = 1.0  # sign of Ndr: a positive rudder's yaw moment
+    fin_max_rad: float = math.inf
+    steer_min_speed_m_s: float = 0.7
+    _steer_since: float | None = None
+    _steer_trace: collections.deque[tuple[float, float]] = field(default_factory=collections.deque)
+    _steer_side: float = 0.0
+    _steer_turned: float = 0.0
+    _steer_yaw: float = 0.0
 
     def on_status(self, t_s: float, measured: tuple[float, float, float, float], commanded: tuple[float, ...],
                   node_faults: int) -> None:
@@ -32,6 +47,38 @@ class FinSupervisor:
                 self.fault = f"fin position mismatch {math.degrees(worst):.1f} deg for {self.mismatch_s:.1f} s"
         else:
             self.mismatch_since = None
+
+    def on_steering(self, t_s: float, rudder_cmd_rad: float, yaw_rad: float, water_speed_m_s: float) -> None:
+        """A rudder that does nothing: a lost fin (free, broken off) or a servo that turns with no blade on it
+        still reports the commanded angle, so the mismatch check cannot see it; its effect is missing instead.
+        Full rudder of one sign held for steer_check_s at steerage way must have turned the heading
+        steer_min_turn_rad its way over the last half of that time (the first half lets a turn the other way
+        reverse: the yaw rate takes ~5 s to change sign). In the default mission the rudder stays saturated
+        at most 6.6 s, turning the vehicle 3.4 deg/s its way, and 60 s in the loiter mission of
+        tests/test_gcs_raw.py at 0.55-0.9 m/s turning 2.7-3.2 deg/s; with the rudder lost (`fin_loss` fin 0) it
+        stayed saturated 537 s, turning it 0.6 deg/s at most."""
+        if self.steer_check_s <= 0.0:
+            return
+        side = math.copysign(1.0, rudder_cmd_rad)
+        if abs(rudder_cmd_rad) < 0.9 * self.fin_max_rad or water_speed_m_s < self.steer_min_speed_m_s:
+            self._steer_since = None
+            return
+        if self._steer_since is None or side != self._steer_side:
+            self._steer_since, self._steer_side, self._steer_turned = t_s, side, 0.0
+            self._steer_trace.clear()
+        else:  # along the way the rudder pushes (the sign of its yaw moment)
+            self._steer_turned += wrap_pi(yaw_rad - self._steer_yaw) * side * self.rudder_sign
+        self._steer_yaw = yaw_rad
+        trace = self._steer_trace
+        trace.append((t_s, self._steer_turned))
+        half = 0.5 * self.steer_check_s
+        while len(trace) > 1 and trace[1][0] <= t_s - half:
+            trace.popleft()
+        held = t_s - self._steer_since
+        turned = self._steer_turned - trace[0][1]  # over the last half of the check time
+        if held >= self.steer_check_s and turned < self.steer_min_turn_rad and self.fault is None:
+            self.fault = (f"rudder without effect: full rudder for {held:.0f} s, the heading turned "
+                          f"{math.degrees(turned):+.1f} deg its way in the last {half:.0f} s")
 
     def check(self, t_s: float, started_s: float) -> str | None:
         if self.fault is None:

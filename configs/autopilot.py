@@ -81,6 +81,8 @@ class FailsafeConfig:
     action_gcs: str
     pilot_timeout_s: float = 1.0
     action_fence: str = "surface"
+    steer_check_s: float = 0.0  # 0: the rudder's effect is not checked
+    steer_min_turn_rad: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -241,6 +243,8 @@ def _failsafe(fs: Table) -> FailsafeConfig:
         action_gcs=fs.string("action_gcs", ACTIONS),
         pilot_timeout_s=fs.number("pilot_timeout_s", 0.1, 60.0),
         action_fence=fs.string("action_fence", ACTIONS),
+        steer_check_s=fs.number("steer_check_s", 0.0, 600.0),
+        steer_min_turn_rad=math.radians(fs.number("steer_min_turn_deg", 0.0, 180.0)),
     )
 
 

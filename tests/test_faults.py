@@ -52,6 +52,20 @@ def test_a_fin_fault_stops_the_vehicle(tmp_path, fault, t0, lo, hi):
     assert np.all(rpm[t > t_stop + 0.1] == 0.0) and abs(u[-1]) < 0.25  # ... then stopped
 
 
+def test_a_lost_rudder_is_found_from_the_heading_and_the_vehicle_stops(tmp_path):
+    """The rudder lost at 60 s (free, no force): the servo still reports the commanded angle, so only its effect
+    is missing. At the next turn the rudder saturates and the heading does not follow: after FS_STEER_S (10 s) of
+    full rudder the fin failsafe stops the vehicle (full astern, then the propeller stopped), clear of everything
+    (before: undetected, it circled on to the time limit)."""
+    res, ap = fly(tmp_path, "fin_loss@60:fin=0", time_limit=160.0)
+    t_fs = first(ap, "FAILSAFE fin")
+    assert t_fs is not None and 60.0 + 10.0 <= t_fs <= 60.0 + 30.0, ap["events"]
+    assert "rudder without effect" in next(e for _, e in ap["events"] if e.startswith("FAILSAFE fin"))
+    t_stop = first(ap, "stopped without steering")
+    assert t_stop is not None and t_stop > t_fs and ap["final_mode"] == "SURFACE"
+    assert res["reason"] == "time_limit"  # no contact
+
+
 def test_all_acoustics_lost_trips_navigation_and_surfaces(tmp_path):
     res, ap = fly(tmp_path, "acoustics_lost@30", time_limit=130.0)
     t_fs = first(ap, "FAILSAFE nav")

@@ -27,6 +27,36 @@ def test_fin_supervisor_mismatch_and_actuator_bit():
     assert g.fault == "the fin node reports an actuator fault"
 
 
+def _full_rudder(yaw_rate_deg_s, seconds: float, *, speed: float = 1.3, rudder_deg: float = 20.0,
+                 wrap_from_deg: float = 170.0) -> tuple[FinSupervisor, float | None]:
+    """Full rudder (positive: a port turn for the NPS AUV's Ndr < 0) held while the heading turns at the rate
+    given (deg/s, or a function of time; crossing +-180 deg on the way); the fault and when it came."""
+    f = FinSupervisor(0.5, math.radians(5.0), 2.0, steer_check_s=10.0, steer_min_turn_rad=math.radians(5.0),
+                      rudder_sign=-1.0, fin_max_rad=math.radians(20.0))
+    rate = yaw_rate_deg_s if callable(yaw_rate_deg_s) else (lambda _t: yaw_rate_deg_s)
+    yaw = math.radians(wrap_from_deg)
+    for k in range(int(seconds / 0.02)):
+        t = 0.02 * k
+        yaw += math.radians(rate(t)) * 0.02
+        f.on_steering(t, math.radians(rudder_deg), math.atan2(math.sin(yaw), math.cos(yaw)), speed)
+        if f.fault:
+            return f, t
+    return f, None
+
+
+def test_a_rudder_without_effect_is_found_after_the_check_time_and_a_working_one_never():
+    assert _full_rudder(-3.4, 30.0)[1] is None  # a working rudder: 3.4 deg/s its way (to port), even across 180
+    assert _full_rudder(-1.2, 30.0)[1] is None  # slow: 6 deg in each 5 s
+    # a turn the other way reversed: +3.4 deg/s at first, the rudder's way after 5 s (-8.5 deg net at 10 s)
+    assert _full_rudder(lambda t: 3.4 - 1.36 * t if t < 5.0 else -3.4, 30.0)[1] is None
+    f, t = _full_rudder(0.02, 30.0)  # lost: the heading stands
+    assert t == pytest.approx(10.0) and f.fault.startswith("rudder without effect: full rudder for 10 s")
+    assert _full_rudder(-0.6, 30.0)[1] == pytest.approx(10.0)  # 3 deg in 5 s: the lost rudder's drift
+    assert _full_rudder(+3.4, 30.0)[1] == pytest.approx(10.0)  # turning the wrong way is no effect either
+    assert _full_rudder(0.0, 30.0, speed=0.5)[1] is None  # below steerage way a rudder cannot turn anything
+    assert _full_rudder(0.0, 30.0, rudder_deg=17.0)[1] is None  # not saturated: the heading loop is in charge
+
+
 def test_stuck_depth_sensor_is_found_after_n_identical_samples_not_before():
     s = SensorSupervisor(stuck_samples=20, prop_ratio=0.4, prop_s=20.0)
     rng = np.random.default_rng(1)
