@@ -148,6 +148,8 @@ class Autopilot:
         return "armed" if armed else "disarmed"
 
     def set_mode(self, mode: Mode) -> str:
+        if Mode(mode) is Mode.AUTO and self.mode is not Mode.AUTO:
+            self.sequencer.resume()
         self.mode = Mode(mode)
         self.hold_psi = self.hold_depth = self.hold_circle = None
         self.surfaced = False

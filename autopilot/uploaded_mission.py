@@ -111,6 +111,13 @@ class Sequencer:
             return self.step(t, pos_ne, phase)
         return WaypointCommand(out.psi_d_rad, wp.depth_m, cur.seq, self.speed_m_s)
 
+    def resume(self) -> None:
+        """AUTO again after a pause (HOLD, GUIDED, a cleared failsafe): the current item's leg starts afresh from
+        where the vehicle is, as ArduPilot resumes a mission; the old leg's start lies wherever the pause began
+        (HOLD circles, so up to 80 m from it), and its line of sight would fly the vehicle back onto that line
+        first. A loiter in progress keeps its end time."""
+        self._leg = None
+
     def active_leg(self) -> tuple[np.ndarray, LosState] | None:
         """The waypoint leg being flown (start, waypoint) and its LoS state, or None."""
         return None if self._leg is None else (self._leg, self._los)

@@ -417,7 +417,8 @@ def test_a_mission_with_speed_jump_and_loiter_is_flown_paused_and_resumed(tmp_pa
         assert arm_accepted(c)
         c.mav.command_long_send(1, 1, 176, 0, 1, 3, 0, 0, 0, 0, 0)  # AUTO
         assert wait_ack(c, 176).result == 0
-        sitl = _sitl(tmp_path, sim_port, can_port, 900.0)
+        # the pause lasts 0.5-1.5 s of wall time (a heartbeat in HOLD, then AUTO): 40-120 s of lockstep time
+        sitl = _sitl(tmp_path, sim_port, can_port, 1500.0)
         paused = resumed = None
         end = time.time() + 120
         while time.time() < end:
@@ -458,7 +459,10 @@ def test_a_mission_with_speed_jump_and_loiter_is_flown_paused_and_resumed(tmp_pa
     rpm, n, e = tr[:, cols.index("x16")], tr[:, cols.index("x6")], tr[:, cols.index("x7")]
     t = tr[:, 0]
     d = np.hypot(n - 60.0, e + 60.0)
-    t_arrive = t[np.argmax(d <= 5.5)]  # the loiter point reached (LOS_ACCEPT_R): its 240 s start
+    # the loiter's 240 s end with the mission (the path there may pass the loiter point before: the pause's circle)
+    t_end = next(te for te, ev in json.loads((tmp_path / "autopilot.json").read_text())["events"]
+                 if ev == "mission complete")
+    t_arrive = t_end - 240.0
     loitering = (t > t_arrive + 10.0) & (t < t_arrive + 230.0)  # AUTO for certain (the pause came before)
     assert np.median(rpm[loitering]) == pytest.approx(1.0 / (0.012 * 2 * np.pi / 60.0), abs=15.0)  # 1 m/s
     ring = d[(t > t_arrive + 150.0) & (t < t_arrive + 240.0)]  # settled on the circle, before the loiter ends
