@@ -96,6 +96,7 @@ class Autopilot:
         f = cfg.failsafe
         self.fins = FinSupervisor(f.fin_status_timeout_s, f.fin_mismatch_rad, f.fin_mismatch_s,
                                   steer_check_s=f.steer_check_s, steer_min_turn_rad=f.steer_min_turn_rad,
+                                  steer_min_speed_m_s=f.steer_min_speed_m_s,
                                   rudder_sign=math.copysign(1.0, vehicle.hydro["Ndr"].value),
                                   fin_max_rad=vehicle.fin_max_rad)
         self.failsafes = Failsafes(f.nav_silence_s, f.nav_sigma_m, f.max_depth_m, _actions(f))
@@ -247,7 +248,8 @@ class Autopilot:
         f = cfg.failsafe
         self.fins.status_timeout_s, self.fins.mismatch_rad, self.fins.mismatch_s = (
             f.fin_status_timeout_s, f.fin_mismatch_rad, f.fin_mismatch_s)
-        self.fins.steer_check_s, self.fins.steer_min_turn_rad = f.steer_check_s, f.steer_min_turn_rad
+        self.fins.steer_check_s, self.fins.steer_min_turn_rad, self.fins.steer_min_speed_m_s = (
+            f.steer_check_s, f.steer_min_turn_rad, f.steer_min_speed_m_s)
         fs = self.failsafes
         fs.nav_silence_s, fs.nav_sigma_m, fs.max_depth_m = f.nav_silence_s, f.nav_sigma_m, f.max_depth_m
         fs.actions.update(_actions(f))

@@ -21,8 +21,8 @@ class FinSupervisor:
     mismatch_since: float | None = None
     fault: str | None = None
     actuator_fault_bit: int = 1 << 3  # configs/fins.dbc FIN_STATUS fault_actuator
-    # the rudder's effect (on_steering): full rudder of one sign for steer_check_s through the water at steerage
-    # way must turn the heading steer_min_turn_rad its way (0 s: off)
+    # the rudder's effect (on_steering): full rudder of one sign for steer_check_s at steerage way (at least
+    # steer_min_speed_m_s through the water) must turn the heading steer_min_turn_rad its way (0 s: off)
     steer_check_s: float = 0.0
     steer_min_turn_rad: float = 0.0
     rudder_sign: float = 1.0  # sign of Ndr: a positive rudder's yaw moment

@@ -83,6 +83,7 @@ class FailsafeConfig:
     action_fence: str = "surface"
     steer_check_s: float = 0.0  # 0: the rudder's effect is not checked
     steer_min_turn_rad: float = 0.0
+    steer_min_speed_m_s: float = 0.7
 
 
 @dataclass(frozen=True)
@@ -245,6 +246,7 @@ def _failsafe(fs: Table) -> FailsafeConfig:
         action_fence=fs.string("action_fence", ACTIONS),
         steer_check_s=fs.number("steer_check_s", 0.0, 600.0),
         steer_min_turn_rad=math.radians(fs.number("steer_min_turn_deg", 0.0, 180.0)),
+        steer_min_speed_m_s=fs.number("steer_min_speed_m_s", 0.1, 5.0),
     )
 
 

@@ -91,6 +91,7 @@ _TABLE: tuple[tuple[str, str, str], ...] = (
     ("FS_FIN_MISM_S", "autopilot", "failsafe.fin_mismatch_s"),
     ("FS_STEER_S", "autopilot", "failsafe.steer_check_s"),
     ("FS_STEER_DEG", "autopilot", "failsafe.steer_min_turn_deg"),
+    ("FS_STEER_SPEED", "autopilot", "failsafe.steer_min_speed_m_s"),
     ("FS_MAX_DEPTH", "autopilot", "failsafe.max_depth_m"),
     ("FS_DEPTH_STUCK", "autopilot", "failsafe.depth_stuck_samples"),
     ("FS_PROP_RATIO", "autopilot", "failsafe.prop_loss_ratio"),
