@@ -292,18 +292,18 @@ class Mission:
         return None
 
     def _blind_reason(self, t: float, along: float) -> str | None:
-        """At the commit point (the funnel window's last metre), an approach without a fresh terminal-homing
-        fix (none accepted for terminal_fix_max_age_s): why it is given up, or None. On the LBL and the dock's
-        reports alone the entrance is missed (USBL off: lateral -0.64 m against the 0.5 m window, docs/faults.md),
-        and a miss is the hull in the funnel's rim; so it is never flown blind, the last approach neither.
-        With 1 Hz fixes within 50 m, five lost in a row at a 30 % dropout rate: 0.2 % of approaches."""
+        """At the commit point (the funnel window's last metre), an approach without a terminal-homing fix
+        accepted within abort_fix_age_s (or none in this approach): why it is given up, or None. On the LBL and
+        the dock's reports alone the entrance is missed (USBL off: lateral -0.64 m against the 0.5 m window,
+        docs/faults.md), and a miss is the hull in the funnel's rim; so it is never flown blind, the last
+        approach neither. Gaps of chance (1 Hz fixes within 50 m, up to a third lost or gated) are shorter."""
         m = self.s.mission
         if not -m.abort_commit_distance_m - 1.0 <= along <= -m.abort_commit_distance_m:
             return None
         t_fix = self.rel_fix.t_fix  # the filter starts afresh with each approach (_abort)
         if t_fix is None:
             return "no terminal-homing fix in this approach"
-        if t - t_fix > m.terminal_fix_max_age_s:
+        if t - t_fix > m.abort_fix_age_s:
             return f"no terminal-homing fix for {t - t_fix:.0f} s"
         return None
 

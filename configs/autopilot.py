@@ -53,6 +53,7 @@ class MissionConfig:
     # or the nose farther off the axis than the largest terminal intercept can bring onto it this far before the
     # entrance (inf: off)
     abort_align_m: float = math.inf
+    abort_fix_age_s: float = 10.0  # at the commit point, no terminal-homing fix for this long: abort
     backoff_lateral_m: float = 30.0  # an aborted approach turns away until this far off the axis, then homes again
     terminal_pursuit_margin_m: float = math.inf  # the lookahead is at most the distance to go plus this (inf: off)
     wait_lookahead_m: float = 0.0  # waiting for the dock: the course this far ahead must clear the chart (0: off)
@@ -208,6 +209,7 @@ def _mission(ms: Table, path: Path) -> MissionConfig:
         abort_lateral_m=ms.number("abort_lateral_m", 0.01, 100.0),
         abort_heading_rad=math.radians(ms.number("abort_heading_deg", 0.1, 180.0)),
         abort_align_m=ms.number("abort_align_m", 0.0, 100.0) if ms.has("abort_align_m") else math.inf,
+        abort_fix_age_s=ms.number("abort_fix_age_s", 1.0, 600.0),
         backoff_lateral_m=ms.number("backoff_lateral_m", 5.0, 500.0),
         terminal_pursuit_margin_m=(ms.number("terminal_pursuit_margin_m", 0.0, 500.0)
                                    if ms.has("terminal_pursuit_margin_m") else math.inf),

@@ -67,6 +67,7 @@ _TABLE: tuple[tuple[str, str, str], ...] = (
     ("MIS_ABORT_HDG", "autopilot", "mission.abort_heading_deg"),
     ("MIS_ABORT_ALIGN", "autopilot", "mission.abort_align_m"),
     ("MIS_BACKOFF_LAT", "autopilot", "mission.backoff_lateral_m"),
+    ("MIS_ABORT_FIX_S", "autopilot", "mission.abort_fix_age_s"),
     ("TRM_LA_MIN", "autopilot", "mission.terminal_lookahead_min_m"),
     ("TRM_LA_MAX", "autopilot", "mission.terminal_lookahead_max_m"),
     ("TRM_LA_GAIN", "autopilot", "mission.terminal_lookahead_gain"),
