@@ -123,6 +123,7 @@ def write_param_metadata(folder: Path, params) -> list[Path]:
         PARAMETER_FILE,
         build,
         component_general,
+        metadata_uri,
         to_apm_pdef_xml,
         to_json,
     )
@@ -136,7 +137,7 @@ def write_param_metadata(folder: Path, params) -> list[Path]:
     write_atomic(out[0], data)
     write_atomic(out[1], to_apm_pdef_xml(meta).encode())
     # the general file last: it names the parameters' file by its CRC (COMPONENT_METADATA points at it)
-    write_atomic(out[2], component_general(data, f"mftp://[;comp=1]/{PARAMETER_FILE}").encode())
+    write_atomic(out[2], component_general(data, metadata_uri(PARAMETER_FILE)).encode())
     return out
 
 

@@ -28,7 +28,7 @@ from geometry.planar import Circle
 from guidance.fence import Fence, breach
 from guidance.goto import GotoSettings, goto, rpm_for_speed, speed_profile
 from guidance.hold import HoldCircle, hold_circle
-from guidance.los import orbit_heading
+from guidance.los import orbit_heading, orbit_lookahead
 
 _USBL_MAX_AGE_S = 2.5  # a terminal-homing fix older than this is not used for terminal guidance
 
@@ -587,7 +587,7 @@ class Autopilot:
                 return self.mission.clear_course(pos, self.hold_psi, platform), self.hold_depth
             events.append(f"hold: circling {radius:.0f} m to {'starboard' if self.hold_circle.clockwise else 'port'}")
         c = self.hold_circle
-        look = min(self.sequencer.los.lookahead_m, 0.25 * c.radius_m)  # the loiter item's lookahead
+        look = orbit_lookahead(self.sequencer.los.lookahead_m, c.radius_m)
         return orbit_heading(pos, c.center_ne, c.radius_m, look, c.clockwise), self.hold_depth
 
     def _neutral(self) -> tuple[float, float, float, float, float]:

@@ -18,7 +18,7 @@ from autopilot.gcs.mission_items import (
     Waypoint,
 )
 from autopilot.homing_docking import Phase
-from guidance.los import LosParams, LosState, los_step, orbit_heading
+from guidance.los import LosParams, LosState, los_step, orbit_heading, orbit_lookahead
 
 
 @dataclass
@@ -93,10 +93,7 @@ class Sequencer:
                 self._advance()
                 return self.step(t, pos_ne, phase)
             radius = wp.radius_m if isinstance(wp, Loiter) and wp.radius_m > 0 else self.default_loiter_radius_m
-            # a lookahead of a quarter of the radius: the heading loop lags the circle's steadily turning
-            # reference, and LoS holds the radial error that makes up the lag at lookahead x tan(lag) (+9.5 m
-            # on a 40 m circle at 1 m/s with the legs' 20 m; +4 m with 10 m)
-            look = min(self.los.lookahead_m, 0.25 * radius)
+            look = orbit_lookahead(self.los.lookahead_m, radius)
             return WaypointCommand(orbit_heading(pos_ne, target, radius, look), wp.depth_m, cur.seq, self.speed_m_s)
         if self._leg is None or self._leg_seq != cur.seq:
             self._leg = np.vstack([np.asarray(pos_ne, dtype=float), target])

@@ -130,6 +130,12 @@ GENERAL_FILE = "component_general.json"  # COMPONENT_METADATA's file, in the FTP
 PARAMETER_FILE = "param_metadata.json"
 
 
+def metadata_uri(name: str) -> str:
+    """A metadata file's MAVLink FTP URI on the autopilot (component 1), as COMPONENT_METADATA and the general
+    file name it: the FTP server's folder is the log folder, where both files are written."""
+    return f"mftp://[;comp=1]/{name}"
+
+
 def mavlink_crc32(data: bytes, crc: int = 0) -> int:
     """MAVLink's CRC32 of the component metadata files: the reflected IEEE polynomial from 0, without zlib's
     inversions before and after (PX4's generator of component_general.json computes it so):

@@ -140,6 +140,14 @@ def los_repeat(params: LosParams, out: LosOutput, state: LosState) -> tuple[LosO
             LosState(out.leg, y_int, state.t_s, done))
 
 
+def orbit_lookahead(lookahead_m: float, radius_m: float) -> float:
+    """The lookahead that orbit_heading flies a circle with: the legs' lookahead, at most a quarter of the
+    radius. The heading loop lags the circle's steadily turning reference, and LoS holds the radial error that
+    makes up the lag at lookahead x tan(lag) (+9.5 m on a 40 m circle at 1 m/s with the legs' 20 m; +4 m with
+    10 m)."""
+    return min(lookahead_m, 0.25 * radius_m)
+
+
 def orbit_heading(pos_ne: np.ndarray, center_ne: np.ndarray, radius_m: float, lookahead_m: float,
                   clockwise: bool = True) -> float:
     """Heading (rad) that circles `center_ne` at `radius_m`, clockwise seen from above (or anticlockwise):

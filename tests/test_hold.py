@@ -19,7 +19,7 @@ def test_the_circle_is_tangent_to_the_heading_on_the_clearer_side():
     free = hold_circle(pos, psi, r, (), 20.0)
     assert free is not None and free.clockwise  # nothing charted: both clear, starboard first
     assert free.center_ne == pytest.approx([0.0, 40.0], abs=1e-9)
-    east_rock = (Circle((0.0, 100.0), 30.0),)  # 100 m to starboard: the starboard disc keeps 30 m, port 100 m
+    east_rock = (Circle((0.0, 100.0), 30.0),)  # 100 m to starboard: the starboard disc reaches 10 m into it
     c = hold_circle(pos, psi, r, east_rock, 20.0)
     assert c is not None and not c.clockwise and c.center_ne == pytest.approx([0.0, -40.0], abs=1e-9)
     assert disc_clearance(c.center_ne, r, east_rock) == pytest.approx(140.0 - 30.0 - 40.0)

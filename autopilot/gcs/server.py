@@ -40,7 +40,7 @@ from autopilot.gcs.telemetry import (
     Origin,
 )
 from autopilot.pilot import PilotInput
-from configs.param_metadata import GENERAL_FILE, mavlink_crc32
+from configs.param_metadata import GENERAL_FILE, mavlink_crc32, metadata_uri
 from drivers.gcs_link import GcsLink
 from drivers.mavlink_signing import REASONS
 
@@ -549,7 +549,7 @@ class GcsServer:
             return False
         boot_ms = self.identity.system_time(self.clock())[1]
         peer.link.send(peer.link.mav.component_metadata_encode(boot_ms, mavlink_crc32(data),
-                                                               f"mftp://[;comp=1]/{GENERAL_FILE}".encode()))
+                                                               metadata_uri(GENERAL_FILE).encode()))
         return True
 
     def _send_one(self, peer: Peer, name: str) -> bool:
