@@ -21,7 +21,7 @@ from pathlib import Path
 
 import can
 
-from benchmarks.common import stop, write_json
+from benchmarks.common import finish, stop
 from drivers.can_loopback import DEFAULT_GROUP, LoopbackMulticastBus, free_port
 from drivers.fin_codec import FIN_CMD_ID, FinCodec, FinCommand, FrameError, frame_checksum
 
@@ -141,9 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"auv_loopback round trip (2 processes, {frames} frames): median "
               f"{r['loopback_rtt_us_median']:.0f} us   p90 {r['loopback_rtt_us_p90']:.0f}   p99 "
               f"{r['loopback_rtt_us_p99']:.0f}   max {r['loopback_rtt_us_max']:.0f} us   lost {r['loopback_lost']}")
-    if args.json:
-        write_json(args.json, r)
-    return 0
+    return finish(args.json, r)
 
 
 if __name__ == "__main__":

@@ -36,6 +36,14 @@ def write_json(path: Path, result: Any, *, allow_nan: bool = True) -> None:
     path.write_text(json.dumps(result, indent=2, default=float, allow_nan=allow_nan))
 
 
+def finish(path: Path | None, result: Any, *, status: int = 0, allow_nan: bool = True) -> int:
+    """The end of a benchmark's main: its figures written to `path` when one was given (--json, by
+    `write_json`, so with the kernels that ran), and its exit status returned."""
+    if path is not None:
+        write_json(path, result, allow_nan=allow_nan)
+    return status
+
+
 def stop(proc: subprocess.Popen, grace_s: float = 5.0, *, group: bool = False) -> None:
     """End a process we started, by its pid: SIGTERM, then SIGKILL after grace_s. No-op if it has exited.
     group: the whole process group it leads (started with start_new_session=True: a campaign and its cluster)."""

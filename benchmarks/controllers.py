@@ -24,7 +24,7 @@ import scipy.signal
 from autopilot.control import make_law
 from autopilot.control.design_model import Subsystem
 from autopilot.control.reference import RefState, depth_desired, heading_desired, reference_step
-from benchmarks.common import write_json
+from benchmarks.common import finish
 from configs.control import LAWS, ControlConfig, load_control
 from configs.schema import CONFIG_DIR, Table, read_toml
 from configs.vehicle import VehicleConfig, load_vehicle
@@ -330,9 +330,7 @@ def main(argv: list[str] | None = None) -> int:
                           "truth_spread": sc.spread}
     if args.plots and all(law in laws for law in LAWS):
         result["plots"] = plot(runs, sc, args.plots)
-    if args.json:
-        write_json(args.json, result, allow_nan=False)
-    return 0
+    return finish(args.json, result, allow_nan=False)
 
 
 if __name__ == "__main__":

@@ -48,7 +48,7 @@ import numpy as np
 
 os.environ.setdefault("MAVLINK20", "1")
 
-from benchmarks.common import ROOT, stop, write_json
+from benchmarks.common import ROOT, finish, stop
 
 VEHICLE = 1
 OTHER_SYSTEM = 42
@@ -527,9 +527,8 @@ def main(argv: list[str] | None = None) -> int:
           f"  spoof executed {r['spoof_executed']}  io_us {r['io_us']}")
     if "kill_loop" in r:
         print(f"kill loop: {r['kill_loop']}")
-    if args.json:
-        write_json(args.json, r)
-    return 0 if r["crashes"] == 0 and r["invalid_state_changes"] == 0 and r["docked"] else 1
+    clean = r["crashes"] == 0 and r["invalid_state_changes"] == 0 and r["docked"]
+    return finish(args.json, r, status=0 if clean else 1)
 
 
 if __name__ == "__main__":

@@ -21,7 +21,7 @@ from typing import Any, cast
 
 import numpy as np
 
-from benchmarks.common import write_json
+from benchmarks.common import finish
 from benchmarks.flight import flight_metrics, fly_path
 from configs.control import load_control
 from configs.docking import DockingConfig, load_docking
@@ -363,9 +363,7 @@ def main(argv: list[str] | None = None) -> int:
     result: dict[str, Any] = {"homing": hom, "vector_field": vf, "los": los_out}
     if args.plots:
         result["plots"] = plot_all(scene, hom_data, vf_data, flights, args.plots)
-    if args.json:
-        write_json(args.json, result)
-    return 0
+    return finish(args.json, result)
 
 
 if __name__ == "__main__":

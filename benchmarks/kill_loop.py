@@ -23,6 +23,8 @@ from typing import cast
 
 import numpy as np
 
+from benchmarks.common import finish
+
 LAT0, LON0 = 36.8, -121.9
 
 
@@ -138,11 +140,7 @@ def main(argv: list[str] | None = None) -> int:
           f"generations written, corrupt or mixed stores: {res['corrupt_or_mixed']} ({res['wall_s']:.0f} s)")
     for pr in res["problems"]:
         print("  ", pr)
-    if args.json is not None:
-        from benchmarks.common import write_json
-
-        write_json(args.json, res)
-    return 0 if res["corrupt_or_mixed"] == 0 else 1
+    return finish(args.json, res, status=0 if res["corrupt_or_mixed"] == 0 else 1)
 
 
 if __name__ == "__main__":

@@ -19,8 +19,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from benchmarks.common import finish
 from benchmarks.common import run_pair as pair_run
-from benchmarks.common import write_json
 from drivers.mavlink_link import free_udp_port
 
 
@@ -90,9 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     for k, v in r["autopilot"]["timing"].items():
         print(f"autopilot {k:12s} median {v['median']:7.1f}  p99 {v['p99']:7.1f}")
     print(f"outcome: docked {o['docked']} ({o['reason']}) at {o['time_s']:.2f} s, truth {o['truth_sha256'][:16]}")
-    if args.json:
-        write_json(args.json, r)
-    return 0
+    return finish(args.json, r)
 
 
 if __name__ == "__main__":

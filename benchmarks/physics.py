@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import write_json
+from benchmarks.common import finish
 from configs.vehicle import load_vehicle
 from sitl.vehicle.dynamics import Environment, SixDofModel, kernel_available
 
@@ -107,9 +107,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"physics step  C ({why})   python {r['us_per_step_python']:7.1f} us")
     print(f"physics_rtf {r['physics_rtf']:.0f} at dt = {r['dt_s']} s  (kernel: {r['kernel']}; "
           f"python path alone {r['physics_rtf_python']:.0f})")
-    if args.json:
-        write_json(args.json, r)
-    return 0
+    return finish(args.json, r)
 
 
 if __name__ == "__main__":

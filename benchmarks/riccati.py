@@ -12,16 +12,17 @@ controller's integral-augmented 5-state system. ``measure()`` returns a dict oth
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import statistics
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 from autopilot.control.design_model import DesignModel, Subsystem
 from autopilot.control.riccati import CareSolver, solve_care_scipy
+from benchmarks.common import finish
 from configs.control import load_control
 from configs.vehicle import load_vehicle
 
@@ -99,7 +100,7 @@ def measure(calls: int = 2000, augmented: bool = False) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.riccati", description=__doc__.splitlines()[0])
-    parser.add_argument("--json", metavar="PATH", help="also write the results as JSON to PATH")
+    parser.add_argument("--json", type=Path, metavar="PATH", help="also write the results as JSON to PATH")
     parser.add_argument("--calls", type=int, default=2000, help="calls in the timed sequence (default 2000)")
     args = parser.parse_args(argv)
     if args.calls < 1:
@@ -114,11 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     aug = res["augmented_5_state"]
     print(f"5-state (integral-augmented, as the law solves it): fast {aug['fast_us_median']:.2f} us, scipy "
           f"{aug['scipy_us_median']:.2f} us, speedup {aug['speedup']:.1f}, max_rel_err {aug['max_rel_err']:.3e}")
-    if args.json:
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump(res, fh, indent=2)
-            fh.write("\n")
-    return 0
+    return finish(args.json, res)
 
 
 if __name__ == "__main__":

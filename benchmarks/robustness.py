@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +31,7 @@ from autopilot.control import make_law
 from autopilot.control.design_model import DesignModel, Subsystem
 from autopilot.control.riccati import solve_care_scipy
 from autopilot.control.sdre_hosmc import SdreHosmc
+from benchmarks.common import finish
 from configs.control import ControlConfig, load_control
 from configs.navigation import load_navigation
 from configs.scenario import PlantConfig
@@ -203,9 +203,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"at {r['worst_corner']}; fin gain margin [{lo:.2f}, {hi:.3g}]; phase margin "
                   f"{r['phase_margin_deg']:.0f} deg at {r['crossover_1_s']:.2f} 1/s, delay margin "
                   f"{r['delay_margin_s']:.2f} s{extra}")
-    if args.json:
-        args.json.write_text(json.dumps(res, indent=1, default=float))
-    return 0
+    return finish(args.json, res)
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import stop, write_json
+from benchmarks.common import finish, stop
 from configs.scenario import DEFAULT_SCENARIO, load_scenario
 from drivers.can_loopback import free_port as free_can_port
 from drivers.mavlink_link import free_udp_port
@@ -73,9 +73,7 @@ def main(argv: list[str] | None = None) -> int:
           f"6-DOF kernel {result['kernel']})")
     print(f"lockstep_rtf {result['lockstep_rtf']:8.0f}  ({result['lockstep_us_per_step']:.1f} us per step, "
           f"{result['lockstep_steps']} steps, {result['late_commands']} late commands)")
-    if args.json:
-        write_json(args.json, result)
-    return 0
+    return finish(args.json, result)
 
 
 if __name__ == "__main__":

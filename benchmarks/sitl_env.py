@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import write_json
+from benchmarks.common import finish
 from configs.scenario import Scenario, load_scenario
 from geometry.angles import wrap_pi
 from geometry.frames import dock_to_ned
@@ -263,9 +263,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name:10s} {s['median_us']:10.2f} {s['mean_us']:9.2f} {s['p99_us']:9.2f} {s['max_us']:9.1f}")
     print(f"env_rtf {r['env_rtf_median']:.0f} at the median step, {r['env_rtf_mean']:.0f} on the mean"
           f" (dt = {r['step_s']} s; clock overhead {r['clock_overhead_ns']} ns subtracted)")
-    if args.json:
-        write_json(args.json, r)
-    return 0
+    return finish(args.json, r)
 
 
 if __name__ == "__main__":

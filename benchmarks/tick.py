@@ -15,7 +15,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from benchmarks.common import run_pair, write_json
+from benchmarks.common import finish, run_pair
 
 
 def pair(out: Path, sitl_extra: list[str], ap_extra: list[str], timeout_s: float) -> dict:
@@ -40,9 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     for k in ("nav_us", "guidance_us", "control_us", "io_us", "tick_us"):
         print(f"{k:12s} median {result[k]['median']:8.1f}   p99 {result[k]['p99']:8.1f}")
     print(f"real time 50 Hz, {rt['ticks']} ticks: jitter_p99_ms {rt['jitter_p99_ms']:.3f}  overruns {rt['overruns']}")
-    if args.json:
-        write_json(args.json, result)
-    return 0
+    return finish(args.json, result)
 
 
 if __name__ == "__main__":

@@ -488,22 +488,25 @@ def generate_docking_path(
     else:
         reached, last_dt = _fly(xs, ys, hs, sw, steer, speed_m_s, step_s, turn_radius_m, arrive_radius_m,
                                 int(math.ceil(max_time_s / step_s)))
-    switch_index = sw.index
-    vx, vy = sw.vx, sw.vy
+    return _as_path(xs, ys, hs, step_s, last_dt, sw, reached, final_heading_rad, (dock_x, dock_y))
 
-    pts = np.column_stack([xs, ys])
+
+def _as_path(xs: list[float], ys: list[float], hs: list[float], step_s: float, last_dt: float | None,
+             sw: _Switch, reached: bool, final_heading_rad: float, dock_xy: tuple[float, float]) -> DockingPath:
+    """The flown points as a DockingPath: step_s apart in time, the last segment last_dt long when it was cut
+    short at the arrival."""
     times = np.arange(len(xs), dtype=float) * step_s
     if last_dt is not None:  # the shortened last segment
         times[-1] = times[-2] + last_dt
     return DockingPath(
-        points=pts,
+        points=np.column_stack([xs, ys]),
         headings=np.array(hs),
         times=times,
-        switch_index=switch_index,
+        switch_index=sw.index,
         reached=reached,
         final_heading_err_rad=wrap_pi(hs[-1] - final_heading_rad),
-        final_dist_m=math.hypot(xs[-1] - dock_x, ys[-1] - dock_y),
-        valley_xy=np.array([vx, vy]),
+        final_dist_m=math.hypot(xs[-1] - dock_xy[0], ys[-1] - dock_xy[1]),
+        valley_xy=np.array([sw.vx, sw.vy]),
     )
 
 

@@ -222,6 +222,7 @@ def run_once(opts: LaunchOptions, stop_flag: threading.Event | None = None,
              echo: Callable[[str], None] = lambda s: print(s, flush=True)) -> tuple[int, dict]:
     """One launched mission; returns (exit status, report). stop_flag set from outside ends it early."""
     from configs.can import load_can_profile
+    from configs.scenario_json import write_scenario_json
     from drivers.can_loopback import free_port as free_can_port
     from drivers.mavlink_link import bound_port, drain, free_udp_port, open_link
 
@@ -230,21 +231,15 @@ def run_once(opts: LaunchOptions, stop_flag: threading.Event | None = None,
     scenario = effective_scenario(opts)
     # the simulator flies exactly this scenario (variation, seed and time limit applied here: the variations
     # are the harness's, which the simulator does not import)
-    from configs.scenario_json import write_scenario_json
-
     scenario_file = write_scenario_json(scenario, out / "scenario.json")
     fence_items = fence_for(scenario)
     mavproxy = mavproxy_executable() if opts.mavproxy else None  # a missing MAVProxy stops it before anything runs
     sim_port, can_port = free_udp_port(), free_can_port()
     profile = load_can_profile(opts.can_profile, port=can_port)
     realtime = opts.realtime or opts.speedup != 1.0
-    limit = scenario.run.time_limit_s
-    wall_timeout = opts.wall_timeout_s or (limit / opts.speedup * 1.5 + 120.0 if realtime else limit + 120.0)
+    wall_timeout = _wall_timeout(opts, scenario.run.time_limit_s, realtime)
     prog, on_sitl, on_ap = _progress_from_logs(scenario)
-    launch: dict[str, Any] = {"sim_port": sim_port, "can_port": can_port, "can_profile": profile.get("interface"),
-                              "lockstep": not realtime, "speedup": opts.speedup,
-                              "vary": list(opts.vary) if opts.vary else None, "seed": scenario.run.seed,
-                              "time_limit_s": limit}
+    launch = _launch_record(opts, scenario, sim_port, can_port, profile.get("interface"), realtime)
     children: list[Child] = []
     recorder = None
     gcs = None
@@ -284,6 +279,22 @@ def run_once(opts: LaunchOptions, stop_flag: threading.Event | None = None,
     launch["launcher_cpu_s"] = time.process_time() - cpu0  # this process: progress, GCS link, CAN recorder
     status, launch["reason"] = _sitl_failure(status, reason, children, launch["exit_codes"], out)
     return _report(out, launch, status, scenario, opts.plots, echo)
+
+
+def _launch_record(opts: LaunchOptions, scenario: Scenario, sim_port: int, can_port: int, can_interface: Any,
+                   realtime: bool) -> dict[str, Any]:
+    """The start of report.json's "launch" section: ports, pacing and the run's seed and time limit."""
+    return {"sim_port": sim_port, "can_port": can_port, "can_profile": can_interface, "lockstep": not realtime,
+            "speedup": opts.speedup, "vary": list(opts.vary) if opts.vary else None, "seed": scenario.run.seed,
+            "time_limit_s": scenario.run.time_limit_s}
+
+
+def _wall_timeout(opts: LaunchOptions, limit_s: float, realtime: bool) -> float:
+    """How long the launcher waits for the simulator's end: --wall-timeout, else the time limit in wall time
+    (lockstep runs faster than real time) with room for the start."""
+    if opts.wall_timeout_s:
+        return opts.wall_timeout_s
+    return limit_s / opts.speedup * 1.5 + 120.0 if realtime else limit_s + 120.0
 
 
 def _stop_all(children: list[Child]) -> dict[str, int | None]:
