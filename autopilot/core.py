@@ -17,6 +17,7 @@ from autopilot.inputs import Attitude, Snapshot
 from autopilot.nav.dock_estimator import DockEstimator, DockParams, usbl_relative
 from autopilot.nav.ekf import EkfParams, LblEkf, body_to_ned, rpm_for_water_speed, water_speed_from_rpm
 from autopilot.nav.motion_filter import MotionFilter, MotionFilterParams
+from autopilot.nav.water_track import WaterTrackCurrent
 from autopilot.pilot import PilotInput, PilotMap, pilot_command
 from autopilot.steering import Steering, SteeringOutput
 from autopilot.supervision import STEERLESS, Failsafes, FinSupervisor, SensorSupervisor
@@ -26,7 +27,16 @@ from configs.control import ControlConfig
 from configs.vehicle import VehicleConfig
 from geometry.planar import Circle
 from guidance.fence import Fence, breach
-from guidance.goto import GotoSettings, goto, rpm_for_speed, speed_profile
+from guidance.goto import (
+    GotoSettings,
+    StationSettings,
+    goto,
+    rpm_for_speed,
+    speed_profile,
+    station_keep,
+    upstream_aim,
+    upstream_off_rad,
+)
 from guidance.hold import HoldCircle, hold_circle
 from guidance.los import orbit_heading, orbit_lookahead
 
@@ -76,6 +86,7 @@ class _Setpoints(NamedTuple):
     psi_d: float
     depth_d: float
     rpm: float
+    planes: bool = True  # False: the stern planes neutral (GUIDED's weathervane hold, below their authority)
 
 
 class Autopilot:
@@ -119,6 +130,8 @@ class Autopilot:
         # GUIDED: the point to go to and hold (north m, east m, depth m); None: hold where GUIDED was entered
         self.guided_target: tuple[float, float, float] | None = None
         self._guided_arrived = False
+        self._guided_weathervane = False  # the last GUIDED tick held into the current (station_keep)
+        self.water_track = WaterTrackCurrent(cfg.guided.water_track_tc_s, cfg.guided.water_track_max_age_s)
         self.last_dvl_body: np.ndarray | None = None
         self.u_water: float | None = None  # speed through the water, m/s
         self.usbl_rel: tuple[float, np.ndarray] | None = None  # (time, vehicle minus dock origin, NE)
@@ -250,6 +263,8 @@ class Autopilot:
             f.fin_status_timeout_s, f.fin_mismatch_rad, f.fin_mismatch_s)
         self.fins.steer_check_s, self.fins.steer_min_turn_rad, self.fins.steer_min_speed_m_s = (
             f.steer_check_s, f.steer_min_turn_rad, f.steer_min_speed_m_s)
+        wt, g = self.water_track, cfg.guided
+        wt.tc_s, wt.max_age_s = g.water_track_tc_s, g.water_track_max_age_s
         fs = self.failsafes
         fs.nav_silence_s, fs.nav_sigma_m, fs.max_depth_m = f.nav_silence_s, f.nav_sigma_m, f.max_depth_m
         fs.actions.update(_actions(f))
@@ -297,7 +312,9 @@ class Autopilot:
         c1 = clock()
         self.stage_ns[0] = c1 - c0
         if self.armed:  # the last tick's rudder, and how the heading answered it
-            self.fins.on_steering(t, self.last_command[0], att.yaw_rad, nav.u_w)
+            u_meas = self.water_track.speed(t)  # through the water: the water track's, else the model's
+            self.fins.on_steering(t, self.last_command[0], att.yaw_rad, nav.u_w if u_meas is None else u_meas,
+                                  water_speed_from_rpm(self.last_command[4], self.vehicle.prop_advance_k_m))
         early = self._supervise(t, nav, depth, events)
         if early is not None:
             return self._out(early, events)
@@ -352,6 +369,9 @@ class Autopilot:
         self.ekf.predict(t, att.yaw_rad, u_w)
         if snap.dvl_body is not None:
             self.ekf.update_dvl(body_to_ned(snap.dvl_body, att.roll_rad, att.pitch_rad, att.yaw_rad))
+            if snap.dvl_water_body is not None:  # the DVL's own current (GUIDED's)
+                self.water_track.update(t, snap.dvl_body, snap.dvl_water_body, att.roll_rad, att.pitch_rad,
+                                        att.yaw_rad)
         for ft, fn, fe, fs in self.pending_fixes:  # a prior: initialises the filter (or is gated against it)
             self.ekf.update_position((fn, fe), ((fs * fs, 0.0), (0.0, fs * fs)), time_s=ft)
         self.pending_fixes.clear()
@@ -418,10 +438,17 @@ class Autopilot:
             hold_depth = depth if self.mode is Mode.HOLD else self.cfg.mission.cruise_depth_m
             psi_d, depth_d = self._hold(att.yaw_rad, hold_depth)
         elif self.mode is Mode.GUIDED:
-            guided = self._guided(pos, att.yaw_rad, depth, u_w, nav.dt, events)
+            guided = self._guided(t, pos, att.yaw_rad, depth, u_w, nav.dt, events)
             if not isinstance(guided, tuple):  # holding: braking (fins neutral), then a drift
                 return self._neutral() if guided is None else (0.0, 0.0, 0.0, 0.0, guided)
             psi_d, depth_d, rpm = guided
+            # the planes neutral in the weathervane hold and below the laws' design floor (control.toml
+            # min_speed_m_s): at 0.2-0.3 m/s through the water the depth law switched them end to end, faster
+            # than the servos follow (the fin mismatch failsafe tripped); the neutrally buoyant hull keeps its
+            # depth without them, as in the still-water hold's drift
+            u_meas = self.water_track.speed(t)  # the water track's, else the propeller model's
+            if self._guided_weathervane or (u_w if u_meas is None else u_meas) < self.steering.control.min_speed_m_s:
+                return _Setpoints(psi_d, depth_d, rpm, planes=False)
         elif self.mode is Mode.AUTO and (wpc := self.sequencer.step(t, pos, self.mission.phase)) is not None:
             psi_d, depth_d = wpc.psi_d_rad, wpc.depth_d_m  # an uploaded mission's waypoint (or loiter)
             if wpc.speed_m_s is not None:  # after a DO_CHANGE_SPEED: the straight-run map u = k n
@@ -490,8 +517,12 @@ class Autopilot:
         else:
             u_r, v_r, w_r = u_w, 0.0, 0.0
         u_r = max(u_r, 0.0)
-        if snap.dvl_body is not None and self.armed:  # over ground: the filter's current would absorb a loss
-            self.sensors.on_speed(t, float(snap.dvl_body[0]), u_w)
+        if snap.dvl_body is not None and self.armed:
+            # measured, not the filter's (whose current would absorb a loss): through the water by the DVL's water
+            # track where it has one (over ground, a head current at low speed looks like a lost propeller:
+            # 0.12 m/s against the model's 0.45 in a GUIDED hold into 0.2 m/s), else over ground
+            wt = snap.dvl_water_body
+            self.sensors.on_speed(t, float(snap.dvl_body[0] if wt is None else wt[0]), u_w)
         psi, theta, z, q, r = att.yaw_rad, att.pitch_rad, depth, att.q_rad_s, att.r_rad_s
         if self.motion is not None:
             est = self.motion.update(t, att.roll_rad, theta, psi, q, r, z, u_r, v_r, w_r)
@@ -500,9 +531,12 @@ class Autopilot:
                                 w_r=w_r, u_r=u_r)
         self.last_steering = st
         self.last_psi_d_rad, self.last_depth_d_m = sp.psi_d, sp.depth_d
+        if not sp.planes:  # the depth law starts afresh when the planes are its again
+            self.steering.ds = self.steering.depth.initial_state()
+            return (st.rudder_rad, 0.0, 0.0, 0.0, sp.rpm)
         return (st.rudder_rad, st.stern_rad, 0.0, 0.0, sp.rpm)
 
-    def _guided(self, pos: np.ndarray, psi: float, depth: float, u_w: float, dt: float,
+    def _guided(self, t: float, pos: np.ndarray, psi: float, depth: float, u_w: float, dt: float,
                 events: list[str]) -> tuple[float, float, float] | float | None:
         """GUIDED: heading, depth and propeller speed towards the target (guidance.goto), or a propeller speed
         alone with the fins neutral: holding there (within GUID_ACCEPT_R, until GUID_HOLD_R), or with the point
@@ -511,7 +545,9 @@ class Autopilot:
         GUID_HOLD_SPEED), so it brakes to a stop abeam of the point (quadratic drag alone would carry a 0.3 m/s
         hull some 180 m, and a 0.02 m/s drift never dies) and backs onto a point it overshot; None once it is
         stopped there (below GUID_STOP_SPEED over ground, by the filter: a drift). Entered without a target, the
-        vehicle holds the point and depth where it was."""
+        vehicle holds the point and depth where it was. In a current (at least GUID_STN_CURR estimated), the
+        hold is a weathervane instead (guidance.goto.station_keep), taken only heading within GUID_STN_ARR of
+        into the current."""
         if self.guided_target is None:
             self.set_guided_target(float(pos[0]), float(pos[1]), float(depth))
         g = self.cfg.guided
@@ -520,9 +556,14 @@ class Autopilot:
         assert self.guided_target is not None  # set just above when it was not
         n, e, depth_d = self.guided_target
         dist = math.hypot(n - pos[0], e - pos[1])
-        if not self._guided_arrived and dist <= g.accept_radius_m:
+        current = self.water_track.current(t)
+        if current is None and self.ekf.initialised:
+            current = self.ekf.current
+        in_current = current is not None and math.hypot(current[0], current[1]) >= g.station_current_m_s
+        into = current is None or not in_current or upstream_off_rad(psi, current) <= g.station_arrive_off_rad
+        if not self._guided_arrived and dist <= g.accept_radius_m and into:
             self._guided_arrived = True
-            events.append(f"guided: arrived ({dist:.1f} m), holding")
+            events.append(f"guided: arrived ({dist:.1f} m), holding" + (" into the current" if in_current else ""))
         elif self._guided_arrived and dist > g.hold_radius_m:
             self._guided_arrived = False
             events.append(f"guided: {dist:.1f} m off the point, going back")
@@ -530,23 +571,55 @@ class Autopilot:
         # speed over ground along the hull, from the filter (the DVL's samples carry 0.01 m/s of noise each)
         vg = self.ekf.ground_velocity if self.ekf.initialised else np.array([u_w * math.cos(psi),
                                                                              u_w * math.sin(psi)])
+        self._guided_weathervane = self._guided_arrived and current is not None and in_current
+        if self._guided_weathervane and current is not None:
+            psi_d, rpm = self._weathervane(t, np.array([n, e]), pos, current, u_w, surge, dt)
+            return psi_d, depth_d, rpm
         u_ground = float(vg[0] * math.cos(psi) + vg[1] * math.sin(psi))
         ahead = (n - pos[0]) * math.cos(psi) + (e - pos[1]) * math.sin(psi)  # the point's distance along the hull
-        if self._guided_arrived or (dist < g.extend_m and ahead < -dist * math.cos(g.back_rad)):
+        if self._guided_arrived or (not in_current and dist < g.extend_m and ahead < -dist * math.cos(g.back_rad)):
             # holding, or the point just astern: along the hull only, fins neutral (below steerage way the fins
-            # have nothing to act with; a turn back would take ~200 s)
+            # have nothing to act with; a turn back would take ~200 s). Not in a current: backing onto a point
+            # passed heading down-current would end heading the wrong way for the hold; the transit goes round
             u_d = math.copysign(min(g.hold_speed_m_s, speed_profile(abs(ahead), settings)), ahead)
             if abs(u_d) < g.stop_speed_m_s and abs(u_ground) <= g.stop_speed_m_s:
                 return None
             return rpm_for_speed(u_d, u_ground, surge, g.speed_tc_s, -g.astern_rpm, g.astern_rpm)
-        current = self.ekf.current if self.ekf.initialised else None
         psi_prev = self.last_psi_d_rad if math.isfinite(self.last_psi_d_rad) else psi
-        cmd = goto(pos, np.array([n, e]), psi, current, psi_prev, settings)
-        rpm = rpm_for_speed(cmd.speed_m_s, u_w, surge, g.speed_tc_s, -g.astern_rpm, self.cfg.mission.cruise_rpm)
-        # no faster than the propeller can follow, so that the surge model (fed the command) stays with it
+        aim = np.array([n, e])
+        if in_current and current is not None:  # ending up-current onto the point, for the weathervane hold
+            aim = upstream_aim(pos, aim, current, g.station_approach_m)
+        cmd = goto(pos, aim, psi, current, psi_prev, settings)
+        return cmd.psi_d_rad, depth_d, self._guided_rpm(cmd.speed_m_s, u_w, surge, dt)
+
+    def _weathervane(self, t: float, target: np.ndarray, pos: np.ndarray, current: np.ndarray, u_w: float,
+                     surge: tuple[float, float, float], dt: float) -> tuple[float, float]:
+        """GUIDED's hold in a current (guidance.goto.station_keep): the heading and the propeller speed, the surge
+        model solved on the speed through the water the DVL's water track measures (else the model's): it
+        brakes a vehicle that arrives fast (coasting, the 5.4 t hull overshot the point by 10 m at 0.3 m/s),
+        and ahead it settles at the straight-run speed of the demand (astern only to brake: GUID_STN_BRAKE).
+        The planes are neutral (_guidance)."""
+        g = self.cfg.guided
+        station = StationSettings(g.station_gain_1_s, g.station_max_ground_m_s, g.station_max_off_rad, g.min_speed_m_s,
+                                  g.max_speed_m_s)
+        cmd = station_keep(pos, target, current, station)
+        u_meas = self.water_track.speed(t)
+        u = u_w if u_meas is None else u_meas
+        # astern only to brake an arrival faster than the demand by more than GUID_STN_BRAKE: astern thrust
+        # takes the rudder's authority, and braking at every small excess lost the heading in the hold
+        brake = u > cmd.speed_m_s + g.station_brake_margin_m_s
+        return cmd.psi_d_rad, self._guided_rpm(cmd.speed_m_s, u, surge, dt, astern=brake)
+
+    def _guided_rpm(self, speed_d_m_s: float, u_w: float, surge: tuple[float, float, float], dt: float,
+                    astern: bool = True) -> float:
+        """The propeller speed for GUIDED's speed through the water: the surge model solved (guidance.goto), no
+        faster than the propeller can follow, so that the surge model (fed the command) stays with it; not astern
+        unless `astern`."""
+        g = self.cfg.guided
+        rpm = rpm_for_speed(speed_d_m_s, u_w, surge, g.speed_tc_s, -g.astern_rpm if astern else 0.0,
+                            self.cfg.mission.cruise_rpm)
         step = self.vehicle.prop_rate_rpm_s * dt
-        rpm = min(self.last_command[4] + step, max(self.last_command[4] - step, rpm))
-        return cmd.psi_d_rad, depth_d, rpm
+        return min(self.last_command[4] + step, max(self.last_command[4] - step, rpm))
 
     def _current_body_ne(self, yaw: float) -> tuple[float, float]:
         """The estimated current's horizontal body components (surge, sway; zero until the filter is

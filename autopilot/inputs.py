@@ -6,6 +6,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+DVL_BOTTOM, DVL_WATER = 0, 1  # AUV_DVL_REFERENCE (configs/mavlink/auv.xml)
+
 
 @dataclass(frozen=True)
 class Attitude:
@@ -58,7 +60,8 @@ class Snapshot:
     t_s: float | None = None
     attitude: Attitude | None = None
     pressure_hpa: float | None = None
-    dvl_body: tuple[float, float, float] | None = None  # valid samples only
+    dvl_body: tuple[float, float, float] | None = None  # bottom track (over ground), valid samples only
+    dvl_water_body: tuple[float, float, float] | None = None  # water track (through the water), valid only
     ranges: list[Range] = field(default_factory=list)
     dock_reports: list[DockReportMsg] = field(default_factory=list)
     usbl: list[UsblMsg] = field(default_factory=list)
@@ -72,7 +75,7 @@ class Snapshot:
 FIELDS: dict[str, tuple[str, ...]] = {
     "ATTITUDE": ("roll", "pitch", "yaw", "rollspeed", "pitchspeed", "yawspeed"),
     "SCALED_PRESSURE": ("press_abs",),
-    "AUV_DVL": ("valid", "vx", "vy", "vz"),
+    "AUV_DVL": ("valid", "vx", "vy", "vz", "reference"),
     "AUV_LBL_RANGE": ("range_m", "sigma_m", "beacon_id", "beacon_north", "beacon_east", "beacon_down",
                       "ping_time_usec", "time_usec"),
     "AUV_DOCK_BEACONS": ("count", "beacon_id", "beacon_north", "beacon_east", "beacon_down", "dock_heading_rad",
@@ -126,9 +129,17 @@ class InputCollector:
             self._cur.rejected += 1
 
     def _dvl(self, vals: tuple) -> None:
-        valid, vx, vy, vz = vals
-        if valid and vx == vx and vy == vy and vz == vz:
-            self._cur.dvl_body = (vx, vy, vz)
+        """Bottom track (reference 0) is the velocity over ground, water track (1) through the water; a
+        reference this autopilot does not know is rejected (taking it for bottom track would corrupt the
+        filter's current)."""
+        valid, vx, vy, vz, reference = vals
+        if reference not in (DVL_BOTTOM, DVL_WATER):
+            self._cur.rejected += 1
+        elif valid and vx == vx and vy == vy and vz == vz:
+            if reference == DVL_BOTTOM:
+                self._cur.dvl_body = (vx, vy, vz)
+            else:
+                self._cur.dvl_water_body = (vx, vy, vz)
 
     def _range(self, vals: tuple) -> None:
         range_m, sigma_m, beacon_id, bn, be, bd, ping_us, t_us = vals

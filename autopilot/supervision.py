@@ -48,7 +48,8 @@ class FinSupervisor:
         else:
             self.mismatch_since = None
 
-    def on_steering(self, t_s: float, rudder_cmd_rad: float, yaw_rad: float, water_speed_m_s: float) -> None:
+    def on_steering(self, t_s: float, rudder_cmd_rad: float, yaw_rad: float, water_speed_m_s: float,
+                    prop_speed_m_s: float = math.inf) -> None:
         """A rudder that does nothing: a lost fin (free, broken off) or a servo that turns with no blade on it
         still reports the commanded angle, so the mismatch check cannot see it; its effect is missing instead.
         Full rudder of one sign held for steer_check_s at steerage way must have turned the heading
@@ -56,11 +57,15 @@ class FinSupervisor:
         reverse: the yaw rate takes ~5 s to change sign). In the default mission the rudder stays saturated
         at most 6.6 s, turning the vehicle 3.4 deg/s its way, and 60 s in the loiter mission of
         tests/test_gcs_raw.py at 0.55-0.9 m/s turning 2.7-3.2 deg/s; with the rudder lost (`fin_loss` fin 0) it
-        stayed saturated 537 s, turning it 0.6 deg/s at most."""
+        stayed saturated 537 s, turning it 0.6 deg/s at most. The propeller must drive the vehicle ahead at
+        steerage way too (`prop_speed_m_s`: the straight-run speed of its command): the fin terms carry the
+        propeller factor (Healey & Lienard), so braking astern takes the rudder's authority away, and a GUIDED
+        braking at 0.7 m/s with -470 rpm turned 4.8 deg in 5 s of full rudder, a lost rudder's figure."""
         if self.steer_check_s <= 0.0:
             return
         side = math.copysign(1.0, rudder_cmd_rad)
-        if abs(rudder_cmd_rad) < 0.9 * self.fin_max_rad or water_speed_m_s < self.steer_min_speed_m_s:
+        if (abs(rudder_cmd_rad) < 0.9 * self.fin_max_rad or water_speed_m_s < self.steer_min_speed_m_s
+                or prop_speed_m_s < self.steer_min_speed_m_s):
             self._steer_since = None
             return
         if self._steer_since is None or side != self._steer_side:

@@ -102,6 +102,15 @@ class GuidedConfig:
     hold_radius_m: float
     stop_speed_m_s: float
     hold_speed_m_s: float
+    station_current_m_s: float
+    station_gain_1_s: float
+    station_max_ground_m_s: float
+    station_max_off_rad: float
+    station_arrive_off_rad: float
+    station_approach_m: float
+    station_brake_margin_m_s: float
+    water_track_tc_s: float
+    water_track_max_age_s: float
 
 
 STREAMS = ("extended_status", "position", "extra1", "extra2", "rc_channels", "raw_controller")
@@ -266,7 +275,16 @@ def _guided(gd: Table, path: Path) -> GuidedConfig:
                           accept_radius_m=gd.number("accept_radius_m", 0.5, 100.0),
                           hold_radius_m=gd.number("hold_radius_m", 0.5, 500.0),
                           stop_speed_m_s=gd.number("stop_speed_m_s", 0.0, 1.0),
-                          hold_speed_m_s=gd.number("hold_speed_m_s", 0.01, 3.0))
+                          hold_speed_m_s=gd.number("hold_speed_m_s", 0.01, 3.0),
+                          station_current_m_s=gd.number("station_current_m_s", 0.0, 2.0),
+                          station_gain_1_s=gd.number("station_gain_1_s", 0.0, 1.0),
+                          station_max_ground_m_s=gd.number("station_max_ground_m_s", 0.01, 1.0),
+                          station_max_off_rad=math.radians(gd.number("station_max_off_deg", 0.0, 90.0)),
+                          station_arrive_off_rad=math.radians(gd.number("station_arrive_off_deg", 0.0, 180.0)),
+                          station_approach_m=gd.number("station_approach_m", 0.0, 500.0),
+                          station_brake_margin_m_s=gd.number("station_brake_margin_m_s", 0.0, 3.0),
+                          water_track_tc_s=gd.number("water_track_tc_s", 0.0, 600.0),
+                          water_track_max_age_s=gd.number("water_track_max_age_s", 0.1, 60.0))
     if guided.hold_radius_m < guided.accept_radius_m:
         raise ConfigError(path, "guided.hold_radius_m", "must be >= accept_radius_m")
     if guided.min_speed_m_s >= guided.max_speed_m_s:

@@ -173,6 +173,8 @@ class DvlConfig:
     min_altitude_m: float = 0.5
     max_altitude_m: float = 80.0
     lock_loss_rate: float = 0.0
+    water_track: bool = False  # also a water-track sample (velocity through the water) with every bottom one
+    water_sigma_m_s: float = 0.02  # its white noise per body axis
 
 
 @dataclass(frozen=True)
@@ -657,6 +659,8 @@ def _sensors(root: Table, path: Path, step_s: float) -> SensorsConfig:
         min_altitude_m=v.number("min_altitude_m", 0.0, 1000.0),
         max_altitude_m=v.number("max_altitude_m", 0.0, 12000.0),
         lock_loss_rate=v.number("lock_loss_rate", 0.0, 1.0, default=0.0),
+        water_track=_boolean(v, "water_track", default=False),
+        water_sigma_m_s=v.number("water_sigma_m_s", 0.0, 10.0, default=0.02),
     )
     if dvl.max_altitude_m < dvl.min_altitude_m:
         raise ConfigError(path, v.key("max_altitude_m"), "must be >= min_altitude_m")

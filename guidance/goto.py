@@ -11,12 +11,16 @@ cannot be reached by turning towards it (pure pursuit orbits it for ever): while
 `extend_deg` off the bow and closer than `extend_m`, the vehicle holds its heading and opens the distance,
 then turns back.
 
-Arrived (within the acceptance radius), the hold is a drift: propeller stopped and fins neutral (below
-steerage way the laws have nothing to act with), until the vehicle is `hold_radius_m` away, when the transit
-starts again. This holds a point in still water. It cannot hold one in a current: the estimated current at low
-speed is off by ~0.1 m/s (the surge model through the water misses the fin and cross-flow drag of a slow,
-turning hull, and there is no water-track sensor), too much for a weathervane hold heading into it; the vehicle
-drifts out and comes back round."""
+Arrived (within the acceptance radius), the hold in still water is a drift: propeller stopped and fins neutral
+(below steerage way the laws have nothing to act with), until the vehicle is `hold_radius_m` away, when the
+transit starts again. In a current a drift leaves the point at the current's speed, so the hold there is a
+weathervane (`station_keep`): the nose into the current, the speed through the water the current's own plus a
+slow speed over ground back to the point, v_w = k (p_d - p) - c, so the vehicle comes to rest over the point.
+That needs the current to a few cm/s at low speed: the filter's estimate (from the propeller map's speed
+through the water, which misses the fin and cross-flow drag of a slow, turning hull and the propeller astern)
+was 0.1-1 m/s off there, the DVL's own (bottom less water track, autopilot.nav.water_track) is not. The hold is
+taken only heading near into the current, so the transit in a current ends running up-current onto the point
+(`upstream_aim`); a vehicle that arrives otherwise goes on, past the point and round."""
 from __future__ import annotations
 
 import math
@@ -68,6 +72,64 @@ def goto(pos_ne: np.ndarray, target_ne: np.ndarray, psi_rad: float, current_ne: 
     if speed < s.min_speed_m_s:
         return GotoCommand(psi_prev_rad, 0.0, dist)
     return GotoCommand(math.atan2(v_w[1], v_w[0]), min(speed, s.max_speed_m_s), dist)
+
+
+@dataclass(frozen=True)
+class StationSettings:
+    gain_1_s: float  # k: speed over ground asked for per metre off the point ...
+    max_ground_m_s: float  # ... at most this
+    max_off_rad: float  # the heading at most this far off into the current
+    min_speed_m_s: float  # through the water: steerage way
+    max_speed_m_s: float
+
+
+def station_keep(pos_ne: np.ndarray, target_ne: np.ndarray, current_ne: np.ndarray,
+                 s: StationSettings) -> GotoCommand:
+    """The weathervane hold in a current (module docstring): the heading and speed through the water that hold
+    `target_ne` against `current_ne`: v_w = v_d - c with v_d = k (p_d - p) over ground. The heading stays
+    within `max_off_rad` of heading into the current: a hull that turned beam-on at 0.2 m/s would need
+    minutes and ~30 m to turn back; the speed is the demand's component along it, at least steerage way (with
+    less, the vehicle falls back with the current and the point comes ahead again). No integral term: at
+    0.2 m/s the heading answers in minutes, and one (k_i = k^2 / 4) made the hold swing 1.4-5.8 m off where
+    the proportional law alone stays within 4.3 m; an error of the current of dc leaves an offset dc / k."""
+    e = np.asarray(target_ne, dtype=float) - np.asarray(pos_ne, dtype=float)
+    dist = float(math.hypot(e[0], e[1]))
+    v_d = e * s.gain_1_s
+    n = float(math.hypot(v_d[0], v_d[1]))
+    if n > s.max_ground_m_s:
+        v_d *= s.max_ground_m_s / n
+    c = np.asarray(current_ne, dtype=float)
+    v_w = v_d - c
+    upstream = math.atan2(-c[1], -c[0])
+    off = wrap_pi(math.atan2(v_w[1], v_w[0]) - upstream)
+    psi_d = wrap_pi(upstream + min(s.max_off_rad, max(-s.max_off_rad, off)))
+    along = float(v_w[0] * math.cos(psi_d) + v_w[1] * math.sin(psi_d))
+    return GotoCommand(psi_d, min(s.max_speed_m_s, max(s.min_speed_m_s, along)), dist)
+
+
+def upstream_aim(pos_ne: np.ndarray, target_ne: np.ndarray, current_ne: np.ndarray, lookahead_m: float) -> np.ndarray:
+    """Where the transit steers in a current, so that it tends to end running up-current into the point (the
+    weathervane hold is taken only heading near into the current): a carrot on the line through the point
+    along the current, `lookahead_m` up-current of the vehicle's projection on it and no farther up than the
+    point itself. Up-current of the point, or within a lookahead down-current of it, that is the point: a
+    vehicle that comes down onto it, or from the side too far off into the current, passes it, opens the
+    distance (`goto`'s turning-circle rule) and comes round. (A staging point down-current with a cone onto
+    the line was tried: the carrot it moved along the line stayed behind a vehicle heading down-current, and
+    the turning-circle rule held its course for 250 s, 280 m away.)"""
+    t = np.asarray(target_ne, dtype=float)
+    c = np.asarray(current_ne, dtype=float)
+    n = float(math.hypot(c[0], c[1]))
+    if n <= 0.0:
+        return t
+    up = -c / n
+    along = float((np.asarray(pos_ne, dtype=float) - t) @ up)  # negative: down-current of the point
+    out: np.ndarray = t + up * min(0.0, along + lookahead_m)
+    return out
+
+
+def upstream_off_rad(psi_rad: float, current_ne: np.ndarray) -> float:
+    """How far the heading `psi_rad` is off heading into the current (rad, in [0, pi])."""
+    return abs(wrap_pi(psi_rad - math.atan2(-float(current_ne[1]), -float(current_ne[0]))))
 
 
 def rpm_for_speed(speed_d_m_s: float, speed_m_s: float, surge: tuple[float, float, float], tau_s: float,

@@ -28,6 +28,7 @@ import numpy as np
 
 from configs.scenario import AhrsConfig, DepthSensorConfig, DvlConfig, Scenario, SensorsConfig
 from geometry.angles import wrap_pi
+from sitl.vehicle.kinematics import rotation_body_to_ned
 
 __all__ = [
     "RateSchedule",
@@ -284,12 +285,19 @@ class Dvl:
     """Body-frame velocity over ground plus white noise per axis. Bottom lock needs an altitude (water depth
     minus vehicle depth) within [min_altitude_m, max_altitude_m]; it is also lost at random in a share
     lock_loss_rate of the samples. Without lock the sample has valid=False and NaN velocity and altitude.
-    Four normals per sample (three velocity noises, one made uniform for the lock loss)."""
+    Four normals per sample (three velocity noises, one made uniform for the lock loss).
 
-    def __init__(self, config: DvlConfig, rng: np.random.Generator) -> None:
+    With water_track, every sample also has a water-track one: the velocity through the water (the body
+    velocity less the current in body axes, the layer a water-track ping measures against) plus white noise
+    water_sigma_m_s, from its own random stream (`water_rng`), so that turning it on leaves every other sample
+    as it was. It needs no bottom: it is valid whatever the altitude."""
+
+    def __init__(self, config: DvlConfig, rng: np.random.Generator,
+                 water_rng: np.random.Generator | None = None) -> None:
         self.config = config
         self._rng = rng
         self._noise = NormalBlock(rng, 256)
+        self._water_noise = NormalBlock(water_rng, 256) if config.water_track and water_rng is not None else None
         self._sched = RateSchedule(1.0 / config.rate_hz)
 
     def update(self, t: float, x: np.ndarray) -> DvlSample | None:
@@ -307,6 +315,16 @@ class Dvl:
         s = c.sigma_m_s
         return DvlSample(t, (xs[0] + s * n[0], xs[1] + s * n[1], xs[2] + s * n[2]), True, alt, s)
 
+    def water_sample(self, t: float, xs: list, current_ned: np.ndarray) -> DvlSample | None:
+        """The water-track sample at t (None without water_track): nu_r = nu - R^T c, plus noise."""
+        if self._water_noise is None:
+            return None
+        n = self._water_noise.take(3)
+        c_body = rotation_body_to_ned(xs[9], xs[10], xs[11]).T @ np.asarray(current_ned, dtype=float)
+        s = self.config.water_sigma_m_s
+        return DvlSample(t, (xs[0] - float(c_body[0]) + s * n[0], xs[1] - float(c_body[1]) + s * n[1],
+                             xs[2] - float(c_body[2]) + s * n[2]), True, math.nan, s)
+
 
 # ------------------------------------------------------------------------------------------------ suite
 
@@ -317,6 +335,7 @@ class SensorReadings:
     ahrs: AhrsSample | None
     depth: DepthSample | None
     dvl: DvlSample | None
+    dvl_water: DvlSample | None = None  # water track, taken with each DVL sample when the DVL has it
 
 
 class SensorSuite:
@@ -328,20 +347,23 @@ class SensorSuite:
         ahrs_rng: np.random.Generator,
         depth_rng: np.random.Generator,
         dvl_rng: np.random.Generator,
+        dvl_water_rng: np.random.Generator | None = None,
     ) -> None:
         self.ahrs = Ahrs(config.ahrs, ahrs_rng)
         self.depth = DepthSensor(config.depth, depth_rng)
-        self.dvl = Dvl(config.dvl, dvl_rng)
+        self.dvl = Dvl(config.dvl, dvl_rng, dvl_water_rng)
         self._sa, self._sd, self._sv = self.ahrs._sched, self.depth._sched, self.dvl._sched
 
     @classmethod
     def from_scenario(cls, scenario: Scenario) -> SensorSuite:
-        return cls(scenario.sensors, scenario.rng("ahrs"), scenario.rng("depth"), scenario.rng("dvl"))
+        return cls(scenario.sensors, scenario.rng("ahrs"), scenario.rng("depth"), scenario.rng("dvl"),
+                   scenario.rng("dvl_water"))
 
-    def update(self, t: float, x: np.ndarray) -> SensorReadings:
+    def update(self, t: float, x: np.ndarray, current_ned: np.ndarray | None = None) -> SensorReadings:
+        """The samples due at t; `current_ned` (the water's velocity) for the DVL's water track."""
         t = float(t)
         xs = None
-        a = d = v = None
+        a = d = v = w = None
         if t >= self._sa._skip_below and self._sa.due(t):
             xs = state_list(x)
             a = self.ahrs._sample(t, xs)
@@ -351,4 +373,6 @@ class SensorSuite:
         if t >= self._sv._skip_below and self._sv.due(t):
             xs = xs if xs is not None else state_list(x)
             v = self.dvl._sample(t, xs)
-        return SensorReadings(a, d, v)
+            if current_ned is not None:
+                w = self.dvl.water_sample(t, xs, current_ned)
+        return SensorReadings(a, d, v, w)

@@ -60,6 +60,10 @@ def step_messages(mav: Any, s: Sensed, sound_speed_m_s: float, dock_id: int = 1,
         d = r.dvl
         vx, vy, vz = d.velocity_body_m_s
         out.append(mav.auv_dvl_encode(usec(d.time_s), vx, vy, vz, d.sigma_m_s, d.altitude_m, 0, int(d.valid)))
+    if r.dvl_water is not None:
+        d = r.dvl_water
+        vx, vy, vz = d.velocity_body_m_s
+        out.append(mav.auv_dvl_encode(usec(d.time_s), vx, vy, vz, d.sigma_m_s, d.altitude_m, 1, int(d.valid)))
     for rg in s.ranges:
         n, e, dd = rg.beacon_pos_ned
         out.append(mav.auv_lbl_range_encode(usec(rg.time_s), usec(rg.ping_time_s), rg.range_m, rg.sigma_m,

@@ -79,7 +79,8 @@ class World:
         self.last_dock = dock
         self.lbl.set_beacon_positions(dock.beacons_ned)
         ranges = self.lbl.update(t, pos)
-        s = Sensed(t, self.sensors.update(t, x), ranges, dock, self.prior if self.step_index == 0 else None)
+        readings = self.sensors.update(t, x, self.current_ned)
+        s = Sensed(t, readings, ranges, dock, self.prior if self.step_index == 0 else None)
         return self.faults.sense(t, s) if self._has_faults else s
 
     def advance(self, actuator_command: np.ndarray) -> JudgeResult | None:

@@ -86,9 +86,11 @@ def test_a_stuck_depth_sensor_is_found_and_the_vehicle_surfaces_on_dead_reckoned
 
 
 def test_a_lost_propeller_is_found_from_the_speed(tmp_path):
-    _res, ap = fly(tmp_path, "prop_lost@30", time_limit=150.0)
+    """Through the water (the DVL's water track): the coasting hull falls below 0.4 of the model's speed ~100 s
+    after the loss, then 20 s more (over ground, the head current made it 78 s)."""
+    _res, ap = fly(tmp_path, "prop_lost@30", time_limit=200.0)
     t_fs = first(ap, "FAILSAFE propulsion")
-    assert t_fs is not None and 30.0 + 20.0 <= t_fs <= 30.0 + 100.0, ap["events"]
+    assert t_fs is not None and 30.0 + 20.0 <= t_fs <= 30.0 + 140.0, ap["events"]
 
 
 def test_without_the_usbl_no_approach_is_flown_blind_and_the_docking_is_given_up(tmp_path):

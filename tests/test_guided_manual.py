@@ -31,7 +31,7 @@ pytestmark = pytest.mark.slow
 
 
 def _still_water(tmp: Path) -> Path:
-    """The default scenario without its current (the hold is a drift: see guidance/goto.py)."""
+    """The default scenario without its current (the hold is then a drift: see guidance/goto.py)."""
     text = (CONFIG_DIR / "scenarios" / "dock.toml").read_text()
     text = re.sub(r"(?m)^speed_m_s = 0\.2$", "speed_m_s = 0.0", text)
     text = re.sub(r"(?m)^gm_sigma_m_s = 0\.03", "gm_sigma_m_s = 0.0", text)
@@ -107,6 +107,45 @@ def test_guided_reposition_goes_to_the_point_at_the_depth_and_holds(tmp_path):
     assert dist[k0:].max() <= 5.0, f"left the 5 m circle: {dist[k0:].max():.1f} m"
     assert np.abs(tr["depth"][k0:] - target_depth).max() < 1.0
 
+
+def test_guided_reposition_in_a_current_holds_the_point_heading_into_it(tmp_path):
+    """The default scenario's 0.2 m/s current: the hold is the weathervane (guidance.goto.station_keep) on the
+    DVL's own current (bottom less water track), taken once the vehicle runs up-current onto the point."""
+    target_n, target_e, target_depth = -50.0, 30.0, 5.0
+    out = tmp_path / "guided_current"
+    out.mkdir()
+    gcs, sitl, ap = _pair(out, ["--time-limit", "900"], ["--arm", "--mode", "GUIDED"])
+    try:
+        assert gcs.wait_heartbeat(timeout=60) is not None
+        lat, lon = ned_to_geodetic(target_n, target_e, 36.8, -121.9)
+        gcs.mav.command_int_send(1, 1, mavutil.mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                                 mavutil.mavlink.MAV_CMD_DO_REPOSITION, 0, 0, -1,
+                                 mavutil.mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, 0,
+                                 round(lat * 1e7), round(lon * 1e7), -target_depth)
+        sitl.communicate(timeout=900)
+    finally:
+        stop(sitl)
+        stop(ap)
+        gcs.close()
+    events = json.loads((out / "autopilot.json").read_text())["events"]
+    # (GUIDED entered at the start holds where it is until the reposition comes)
+    sent = next(t for t, e in events if e == "guided: to N -50.0 E 30.0 at 5.0 m")
+    held = [t for t, e in events if t > sent and e.startswith("guided: arrived") and e.endswith("into the current")]
+    assert held, [e for _t, e in events if e.startswith("guided")]
+    assert not any("FAILSAFE" in e or "going back" in e for _t, e in events if _t >= held[0])
+    tr = _truth(out)
+    z = np.load(out / "truth.npz")
+    cols = list(z["truth_columns"])
+    cn, ce = z["truth"][:, cols.index("current_n")], z["truth"][:, cols.index("current_e")]
+    k0 = int(np.searchsorted(tr["t"], held[0]))
+    assert tr["t"][-1] - tr["t"][k0] > 400.0  # a hold of several minutes
+    dist = np.hypot(tr["n"] - target_n, tr["e"] - target_e)
+    assert dist[k0:].max() <= 5.0, f"left the 5 m circle: {dist[k0:].max():.1f} m"
+    assert np.abs(tr["depth"][k0:] - target_depth).max() < 1.0
+    # nose into the true current (the direction it comes from) within the hold's 30 deg and the approach's slack
+    into = np.arctan2(-ce[k0:], -cn[k0:])
+    off = np.degrees(np.abs((tr["psi"][k0:] - into + np.pi) % (2 * np.pi) - np.pi))
+    assert np.percentile(off, 90) < 45.0
 
 def test_manual_control_rudder_step_turns_the_vehicle_and_the_timeout_neutralises(tmp_path):
     out = tmp_path / "manual"

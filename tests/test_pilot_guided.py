@@ -16,7 +16,16 @@ from autopilot.gcs.identity import Identity
 from autopilot.gcs.mission_items import MissionLimits, ned_to_geodetic
 from autopilot.pilot import INVALID, PilotInput, PilotMap, pilot_command
 from configs.modes import MODE_NUMBERS_BY_NAME, MODES
-from guidance.goto import GotoSettings, goto, rpm_for_speed, speed_profile
+from guidance.goto import (
+    GotoSettings,
+    StationSettings,
+    goto,
+    rpm_for_speed,
+    speed_profile,
+    station_keep,
+    upstream_aim,
+    upstream_off_rad,
+)
 
 LIMITS = MissionLimits(36.8, -121.9, 50.0, 20000.0)
 
@@ -89,6 +98,63 @@ def test_rpm_for_speed_inverts_the_surge_model(vehicle):
     assert rpm_for_speed(0.0, 1.4, surge, 1.0, -900.0, 1500.0) == -900.0  # hard braking, clamped
     assert rpm_for_speed(0.0, 0.0, surge, 10.0, -900.0, 900.0) == 0.0
 
+
+STN = StationSettings(gain_1_s=0.1, max_ground_m_s=0.15, max_off_rad=math.radians(60.0), min_speed_m_s=0.15,
+                      max_speed_m_s=1.5)
+
+
+def test_station_keep_heads_into_the_current_at_its_speed_over_the_point():
+    current = np.array([0.0, -0.2])  # setting west: into it is east
+    c = station_keep(np.zeros(2), np.zeros(2), current, STN)
+    assert c.psi_d_rad == pytest.approx(math.pi / 2) and c.speed_m_s == pytest.approx(0.2) and c.distance_m == 0.0
+    assert upstream_off_rad(math.pi / 2, current) == pytest.approx(0.0)
+    assert upstream_off_rad(-math.pi / 2, current) == pytest.approx(math.pi)
+    # 40 m down-current of the point: the demand over ground is capped, the heading stays into the current
+    c = station_keep(np.array([0.0, -40.0]), np.zeros(2), current, STN)
+    assert c.psi_d_rad == pytest.approx(math.pi / 2) and c.speed_m_s == pytest.approx(0.2 + 0.15)
+    # abeam of it: the heading turns towards the point, at most 60 deg off into the current
+    c = station_keep(np.array([-40.0, 0.0]), np.zeros(2), current, STN)
+    assert c.psi_d_rad == pytest.approx(math.atan2(0.2, 0.15))
+    c = station_keep(np.array([-40.0, 0.0]), np.zeros(2), np.array([0.0, -0.02]), STN)
+    assert c.psi_d_rad == pytest.approx(math.radians(30.0))  # clamped at 60 deg off east
+    # up-current of it: slower than the current, never slower than steerage way (the current carries it back)
+    c = station_keep(np.array([0.0, 40.0]), np.zeros(2), current, STN)
+    assert c.psi_d_rad == pytest.approx(math.pi / 2) and c.speed_m_s == pytest.approx(0.15)
+
+
+def test_station_keep_comes_to_rest_over_the_point_with_the_current_known():
+    """A point mass whose velocity through the water follows the demand with a 10 s lag, in a 0.2 m/s current:
+    from 3.6 m off it settles over the point without leaving 5 m; told a current 0.05 m/s off, it stands off
+    by about that error over the gain (0.5 m)."""
+
+    def fly(current_told: np.ndarray) -> tuple[np.ndarray, float]:
+        true_c = np.array([0.0, -0.2])
+        pos, v_w, dt, worst = np.array([3.0, -2.0]), np.array([0.0, 0.2]), 0.1, 0.0
+        for _ in range(6000):  # 600 s
+            c = station_keep(pos, np.zeros(2), current_told, STN)
+            want = c.speed_m_s * np.array([math.cos(c.psi_d_rad), math.sin(c.psi_d_rad)])
+            v_w = v_w + (want - v_w) * dt / 10.0
+            pos = pos + (v_w + true_c) * dt
+            worst = max(worst, float(np.hypot(*pos)))
+        return pos, worst
+
+    pos, worst = fly(np.array([0.0, -0.2]))
+    assert np.hypot(*pos) < 0.05 and worst < 5.0
+    pos, worst = fly(np.array([0.05, -0.2]))
+    assert np.hypot(*pos) == pytest.approx(0.5, abs=0.05) and worst < 5.0
+
+
+
+def test_upstream_aim_runs_the_end_of_the_transit_up_the_current_onto_the_point():
+    current = np.array([0.0, -0.2])  # setting west: up-current is east
+    target = np.array([10.0, 20.0])
+    # 100 m down-current and 30 m to the side: a carrot on the line 20 m up-current of the vehicle
+    aim = upstream_aim(np.array([40.0, -80.0]), target, current, 20.0)
+    assert aim == pytest.approx([10.0, -60.0])
+    # within the last 20 m of the line, and up-current of the point: the point itself
+    assert upstream_aim(np.array([12.0, 5.0]), target, current, 20.0) == pytest.approx(target)
+    assert upstream_aim(np.array([-30.0, 60.0]), target, current, 20.0) == pytest.approx(target)
+    assert upstream_aim(np.array([40.0, -80.0]), target, np.zeros(2), 20.0) == pytest.approx(target)
 
 # -- GUIDED targets -----------------------------------------------------------------------------------------
 def _cmd_int(lat, lon, alt, frame=6):

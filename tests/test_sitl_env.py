@@ -666,6 +666,39 @@ def test_dvl_noise_and_bottom_lock():
     assert binomial_ok(lost, 3000, 0.2)
 
 
+def test_dvl_water_track_is_the_velocity_through_the_water_from_its_own_stream():
+    """Water track: the body velocity less the current in body axes, with its own noise, and turning it on
+    leaves the bottom-track samples as they were (their random stream is untouched)."""
+    x = _truth(0.0).copy()
+    x[9:12] = (0.0, 0.0, math.pi / 2)  # heading east, level
+    current = np.array([0.2, 0.0, 0.0])  # setting north: in body axes 0.2 m/s to port
+    quiet = Dvl(DvlConfig(rate_hz=5.0, water_track=True, water_sigma_m_s=0.0), component_rng(2, "dvl"),
+                component_rng(2, "dvl_water"))
+    w = quiet.water_sample(0.0, x.tolist(), current)
+    assert w is not None and w.valid and math.isnan(w.altitude_m)
+    np.testing.assert_allclose(w.velocity_body_m_s, (x[0], x[1] + 0.2, x[2]), atol=1e-12)
+    noisy = Dvl(DvlConfig(rate_hz=5.0, water_track=True, water_sigma_m_s=0.02), component_rng(2, "dvl"),
+                component_rng(2, "dvl_water"))
+    plain = Dvl(DvlConfig(rate_hz=5.0), component_rng(2, "dvl"), component_rng(2, "dvl_water"))
+    assert plain.water_sample(0.0, x.tolist(), current) is None  # off by default
+    bottom_a, bottom_b, water = [], [], []
+    for k in range(3000):
+        bottom_a.append(noisy._sample(k * 0.2, x.tolist()).velocity_body_m_s)
+        water.append(noisy.water_sample(k * 0.2, x.tolist(), current).velocity_body_m_s)
+        bottom_b.append(plain._sample(k * 0.2, x.tolist()).velocity_body_m_s)
+    assert bottom_a == bottom_b
+    err = np.array(water) - np.array([x[0], x[1] + 0.2, x[2]])
+    np.testing.assert_allclose(err.std(axis=0), 0.02, rtol=0.10)
+    np.testing.assert_allclose(err.mean(axis=0), 0.0, atol=4 * 0.02 / math.sqrt(3000))
+    # the suite takes one with every DVL sample when it is given the current, none without it
+    cfg = load_scenario().sensors
+    assert cfg.dvl.water_track  # the default scenario's DVL has water track
+    suite = SensorSuite.from_scenario(load_scenario())
+    r = suite.update(0.0, _truth(0.0), np.zeros(3))
+    assert r.dvl is not None and r.dvl_water is not None
+    assert SensorSuite.from_scenario(load_scenario()).update(0.0, _truth(0.0)).dvl_water is None
+
+
 # ------------------------------------------------------------------------------------------------ speed helpers
 
 

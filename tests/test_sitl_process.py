@@ -116,11 +116,11 @@ def test_lockstep_run_and_sensor_rates(nominal):
     assert steps == pytest.approx(30.0 / 0.02, abs=2)
     assert res["late_commands"] == 0 and res["fin_node"]["accepted"] == steps
     sim_s = res["sim_time_s"]
-    # rates: AHRS and HIL_SENSOR every step, depth 10 Hz, DVL 5 Hz, status 1 Hz
+    # rates: AHRS and HIL_SENSOR every step, depth 10 Hz, DVL 5 Hz (bottom and water track each), status 1 Hz
     assert peer.types["HIL_SENSOR"] == steps
     assert peer.types["ATTITUDE"] == pytest.approx(50 * sim_s, abs=2)
     assert peer.types["SCALED_PRESSURE"] == pytest.approx(10 * sim_s, abs=2)
-    assert peer.types["AUV_DVL"] == pytest.approx(5 * sim_s, abs=2)
+    assert peer.types["AUV_DVL"] == pytest.approx(2 * 5 * sim_s, abs=4)
     assert peer.types["AUV_SIM_STATUS"] == pytest.approx(sim_s, abs=2)
     # LBL: 3 beacons every 2 s ping, 10 % dropouts: 45 interrogations, ~40 replies
     assert 30 <= peer.types["AUV_LBL_RANGE"] <= 45

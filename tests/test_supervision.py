@@ -28,7 +28,7 @@ def test_fin_supervisor_mismatch_and_actuator_bit():
 
 
 def _full_rudder(yaw_rate_deg_s, seconds: float, *, speed: float = 1.3, rudder_deg: float = 20.0,
-                 wrap_from_deg: float = 170.0) -> tuple[FinSupervisor, float | None]:
+                 wrap_from_deg: float = 170.0, prop_speed: float = 1.3) -> tuple[FinSupervisor, float | None]:
     """Full rudder (positive: a port turn for the NPS AUV's Ndr < 0) held while the heading turns at the rate
     given (deg/s, or a function of time; crossing +-180 deg on the way); the fault and when it came."""
     f = FinSupervisor(0.5, math.radians(5.0), 2.0, steer_check_s=10.0, steer_min_turn_rad=math.radians(5.0),
@@ -38,7 +38,7 @@ def _full_rudder(yaw_rate_deg_s, seconds: float, *, speed: float = 1.3, rudder_d
     for k in range(int(seconds / 0.02)):
         t = 0.02 * k
         yaw += math.radians(rate(t)) * 0.02
-        f.on_steering(t, math.radians(rudder_deg), math.atan2(math.sin(yaw), math.cos(yaw)), speed)
+        f.on_steering(t, math.radians(rudder_deg), math.atan2(math.sin(yaw), math.cos(yaw)), speed, prop_speed)
         if f.fault:
             return f, t
     return f, None
@@ -54,6 +54,10 @@ def test_a_rudder_without_effect_is_found_after_the_check_time_and_a_working_one
     assert _full_rudder(-0.6, 30.0)[1] == pytest.approx(10.0)  # 3 deg in 5 s: the lost rudder's drift
     assert _full_rudder(+3.4, 30.0)[1] == pytest.approx(10.0)  # turning the wrong way is no effect either
     assert _full_rudder(0.0, 30.0, speed=0.5)[1] is None  # below steerage way a rudder cannot turn anything
+    # braking (propeller astern, or ahead slower than steerage way) takes the rudder's authority: not judged
+    assert _full_rudder(0.0, 30.0, prop_speed=-0.9)[1] is None
+    assert _full_rudder(0.0, 30.0, prop_speed=0.5)[1] is None
+    assert _full_rudder(0.0, 30.0, prop_speed=0.7)[1] == pytest.approx(10.0)  # at steerage way it is
     assert _full_rudder(0.0, 30.0, rudder_deg=17.0)[1] is None  # not saturated: the heading loop is in charge
 
 
