@@ -2,7 +2,10 @@
 the two processes run them over MAVLink and CAN), from the command line:
 
     python -m benchmarks.inproc                       # the default scenario; prints its truth_sha256
-    python -m benchmarks.inproc --sweep 20 --seed 1 [--jobs 2] [--json PATH]
+    python -m benchmarks.inproc --sweep 20 --seed 1 [--jobs 2] [--json PATH] [--truth]
+
+--truth keeps every run's truth log and prints its truth_sha256 and one hash over the sweep's (in variation
+order): what a change that must not alter behaviour is checked with against its base commit.
 
 --sweep runs its variations through harness.engine.run_many, the engine of auv-campaign and benchmarks.docking
 (more than one job: a Dask LocalCluster). The names below are harness.inproc's, kept here for scripts.
@@ -10,6 +13,7 @@ the two processes run them over MAVLink and CAN), from the command line:
 from __future__ import annotations
 
 import argparse
+import hashlib
 import sys
 from pathlib import Path
 
@@ -49,6 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--jobs", type=int, default=1, help="worker processes (more than 1: a Dask LocalCluster)")
     p.add_argument("--law", default=None, help="control law (default from configs/control.toml)")
     p.add_argument("--json", type=Path, default=None, help="write the results here")
+    p.add_argument("--truth", action="store_true", help="keep each run's truth log and print its hash")
     args = p.parse_args(argv)
     if args.sweep <= 0:
         res = run_scenario(load_scenario(args.scenario), law=args.law)
@@ -57,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.json is not None:
             write_json(args.json, {"runs": [res]})
         return 0 if res["docked"] else 1
-    jobs = [Job("sweep", args.seed, i, str(args.scenario), str(args.sweep_ranges), args.law)
+    jobs = [Job("sweep", args.seed, i, str(args.scenario), str(args.sweep_ranges), args.law, truth=args.truth)
             for i in range(args.start, args.start + args.sweep)]
     results: list[dict] = []
     for res in run_many(jobs, args.jobs):
@@ -67,6 +72,11 @@ def main(argv: list[str] | None = None) -> int:
     lat = [abs(r["entrance"]["lateral_err_m"]) for r in results]
     print(f"docked {docked} of {len(results)} ({100.0 * docked / len(results):.0f} %), sweep seed {args.seed}; "
           f"|lateral| median {sorted(lat)[len(lat) // 2]:.2f} m, max {max(lat):.2f} m")
+    if args.truth:
+        hashes = [r["truth_sha256"] for r in sorted(results, key=lambda r: r["index"])]
+        for r in sorted(results, key=lambda r: r["index"]):
+            print(f"#{r['index']} truth_sha256 {r['truth_sha256']}")
+        print(f"sweep_truth_sha256 {hashlib.sha256(''.join(hashes).encode()).hexdigest()}")
     if args.json is not None:
         write_json(args.json, {"sweep_seed": args.seed, "docked": docked, "runs": len(results),
                                "success_rate": docked / len(results),

@@ -157,6 +157,7 @@ class Job(NamedTuple):
     sweep: str
     law: str | None = None
     time_limit_s: float | None = None  # instead of the scenario's
+    truth: bool = False  # keep the truth log, for its truth_sha256 (a behaviour check across commits)
 
     @property
     def key(self) -> str:
@@ -174,7 +175,8 @@ def job_scenario(job: Job) -> Scenario:
 
 
 def run_job(job: Job) -> dict:
-    """One run of a Job in this process (no truth log); the result carries the job's family and index."""
-    res = run_scenario(job_scenario(job), law=job.law, truth=False)
+    """One run of a Job in this process (the truth log only if job.truth); the result carries the job's family
+    and index."""
+    res = run_scenario(job_scenario(job), law=job.law, truth=job.truth)
     res["family"], res["index"], res["sweep_seed"] = job.family, job.variation, job.sweep_seed
     return res

@@ -6,6 +6,8 @@ import ast
 import json
 from pathlib import Path
 
+import pytest
+
 from benchmarks import riccati
 from benchmarks.common import ROOT, finish
 
@@ -45,3 +47,19 @@ def test_no_benchmark_writes_json_around_write_json():
 
 def _dumps_inside(call: ast.Call) -> bool:
     return any(isinstance(n, ast.Attribute) and n.attr == "dumps" for a in call.args for n in ast.walk(a))
+
+
+@pytest.mark.slow  # two whole in-process runs (~12 s)
+def test_a_sweep_with_truth_prints_each_runs_truth_hash_and_the_sweeps(capsys):
+    """benchmarks.inproc --truth: the sweep's run carries the same truth log as the scenario flown directly,
+    and the sweep's hash is the SHA-256 over its runs' hashes in variation order."""
+    import hashlib
+
+    from benchmarks import inproc
+    from harness.inproc import run_scenario, sweep_scenario
+
+    assert inproc.main(["--sweep", "1", "--seed", "5", "--start", "3", "--truth"]) == 0
+    out = capsys.readouterr().out
+    direct = run_scenario(sweep_scenario(5, 3))["truth_sha256"]
+    assert f"#3 truth_sha256 {direct}" in out
+    assert f"sweep_truth_sha256 {hashlib.sha256(direct.encode()).hexdigest()}" in out
