@@ -312,8 +312,7 @@ class Autopilot:
         c1 = clock()
         self.stage_ns[0] = c1 - c0
         if self.armed:  # the last tick's rudder, and how the heading answered it
-            u_meas = self.water_track.speed(t)  # through the water: the water track's, else the model's
-            self.fins.on_steering(t, self.last_command[0], att.yaw_rad, nav.u_w if u_meas is None else u_meas,
+            self.fins.on_steering(t, self.last_command[0], att.yaw_rad, self.water_track.speed(t, nav.u_w),
                                   water_speed_from_rpm(self.last_command[4], self.vehicle.prop_advance_k_m))
         early = self._supervise(t, nav, depth, events)
         if early is not None:
@@ -446,8 +445,7 @@ class Autopilot:
             # min_speed_m_s): at 0.2-0.3 m/s through the water the depth law switched them end to end, faster
             # than the servos follow (the fin mismatch failsafe tripped); the neutrally buoyant hull keeps its
             # depth without them, as in the still-water hold's drift
-            u_meas = self.water_track.speed(t)  # the water track's, else the propeller model's
-            if self._guided_weathervane or (u_w if u_meas is None else u_meas) < self.steering.control.min_speed_m_s:
+            if self._guided_weathervane or self.water_track.speed(t, u_w) < self.steering.control.min_speed_m_s:
                 return _Setpoints(psi_d, depth_d, rpm, planes=False)
         elif self.mode is Mode.AUTO and (wpc := self.sequencer.step(t, pos, self.mission.phase)) is not None:
             psi_d, depth_d = wpc.psi_d_rad, wpc.depth_d_m  # an uploaded mission's waypoint (or loiter)
@@ -521,8 +519,7 @@ class Autopilot:
             # measured, not the filter's (whose current would absorb a loss): through the water by the DVL's water
             # track where it has one (over ground, a head current at low speed looks like a lost propeller:
             # 0.12 m/s against the model's 0.45 in a GUIDED hold into 0.2 m/s), else over ground
-            wt = snap.dvl_water_body
-            self.sensors.on_speed(t, float(snap.dvl_body[0] if wt is None else wt[0]), u_w)
+            self.sensors.on_speed(t, self.water_track.speed(t, float(snap.dvl_body[0])), u_w)
         psi, theta, z, q, r = att.yaw_rad, att.pitch_rad, depth, att.q_rad_s, att.r_rad_s
         if self.motion is not None:
             est = self.motion.update(t, att.roll_rad, theta, psi, q, r, z, u_r, v_r, w_r)
@@ -603,8 +600,7 @@ class Autopilot:
         station = StationSettings(g.station_gain_1_s, g.station_max_ground_m_s, g.station_max_off_rad, g.min_speed_m_s,
                                   g.max_speed_m_s)
         cmd = station_keep(pos, target, current, station)
-        u_meas = self.water_track.speed(t)
-        u = u_w if u_meas is None else u_meas
+        u = self.water_track.speed(t, u_w)
         # astern only to brake an arrival faster than the demand by more than GUID_STN_BRAKE: astern thrust
         # takes the rudder's authority, and braking at every small excess lost the heading in the hold
         brake = u > cmd.speed_m_s + g.station_brake_margin_m_s

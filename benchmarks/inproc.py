@@ -73,9 +73,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"docked {docked} of {len(results)} ({100.0 * docked / len(results):.0f} %), sweep seed {args.seed}; "
           f"|lateral| median {sorted(lat)[len(lat) // 2]:.2f} m, max {max(lat):.2f} m")
     if args.truth:
-        hashes = [r["truth_sha256"] for r in sorted(results, key=lambda r: r["index"])]
-        for r in sorted(results, key=lambda r: r["index"]):
+        ordered = sorted(results, key=lambda r: r["index"])
+        for r in ordered:
             print(f"#{r['index']} truth_sha256 {r['truth_sha256']}")
+        hashes = [r["truth_sha256"] for r in ordered]
         print(f"sweep_truth_sha256 {hashlib.sha256(''.join(hashes).encode()).hexdigest()}")
     if args.json is not None:
         write_json(args.json, {"sweep_seed": args.seed, "docked": docked, "runs": len(results),

@@ -13,18 +13,18 @@ from autopilot.nav.water_track import WaterTrackCurrent
 
 def test_the_current_is_bottom_less_water_track_in_ned_low_passed_and_forgotten_when_stale():
     wt = WaterTrackCurrent(tc_s=10.0, max_age_s=2.0)
-    assert wt.current(0.0) is None and wt.speed(0.0) is None
+    assert wt.current(0.0) is None and wt.speed(0.0, -1.0) == -1.0
     # heading east: body x is east, body y south; over ground 1.0 ahead and 0.1 to starboard, through the
     # water 0.8 ahead and 0.2 to starboard -> the water moves 0.2 east and 0.1 north
     wt.update(0.0, (1.0, 0.1, 0.0), (0.8, 0.2, 0.0), 0.0, 0.0, math.pi / 2)
     assert wt.current(0.5) == pytest.approx([0.1, 0.2])
-    assert wt.speed(0.5) == pytest.approx(0.8)
+    assert wt.speed(0.5, -1.0) == pytest.approx(0.8)
     # a sample 1 s later with no current: a tenth of the way to it (tc 10 s)
     wt.update(1.0, (1.0, 0.0, 0.0), (1.0, 0.0, 0.0), 0.0, 0.0, math.pi / 2)
     assert wt.current(1.0) == pytest.approx([0.09, 0.18])
     wt.update(11.0, (1.3, 0.0, 0.0), (1.0, 0.0, 0.0), 0.0, 0.0, 0.0)  # 0.3 north, 10 s on: all the way
     assert wt.current(11.0) == pytest.approx([0.3, 0.0]) and wt.samples == 3
-    assert wt.current(13.5) is None and wt.speed(13.5) is None  # 2.5 s without a sample
+    assert wt.current(13.5) is None and wt.speed(13.5, -1.0) == -1.0  # 2.5 s without a sample
 
 
 def _dvl(coll: InputCollector, reference: int, v=(1.25, -0.5, 0.125), valid: int = 1) -> None:

@@ -15,8 +15,8 @@ from autopilot.nav.ekf import body_to_ned
 
 class WaterTrackCurrent:
     """First-order low-pass (time constant `tc_s`) of c = R (v_bottom - v_water) over the samples that carry
-    both tracks; `current(t)` is None without a sample in the last `max_age_s`, and so is `speed(t)`, the last
-    water-track speed along the hull."""
+    both tracks; `current(t)` is None without a sample in the last `max_age_s`; `speed(t, default)` is the last
+    water-track speed along the hull, else the default."""
 
     def __init__(self, tc_s: float, max_age_s: float) -> None:
         self.tc_s, self.max_age_s = tc_s, max_age_s
@@ -45,9 +45,9 @@ class WaterTrackCurrent:
             return None
         return self._c.copy()
 
-    def speed(self, t_s: float) -> float | None:
-        """The last water-track sample's speed through the water along the hull (m/s), or None when the water
-        track has been silent too long."""
+    def speed(self, t_s: float, default: float) -> float:
+        """The last water-track sample's speed through the water along the hull (m/s), or `default` (the
+        caller's other measure of it) when the water track has been silent too long."""
         if self._t is None or t_s - self._t > self.max_age_s or not math.isfinite(t_s):
-            return None
+            return default
         return self._u
