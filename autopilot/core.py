@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import Enum
 from typing import NamedTuple
 
@@ -17,6 +17,7 @@ from autopilot.inputs import Attitude, Snapshot
 from autopilot.nav.dock_estimator import DockEstimator, DockParams, usbl_relative
 from autopilot.nav.ekf import EkfParams, LblEkf, body_to_ned, rpm_for_water_speed, water_speed_from_rpm
 from autopilot.nav.motion_filter import MotionFilter, MotionFilterParams
+from autopilot.nav.step_check import StepCheck
 from autopilot.nav.water_track import WaterTrackCurrent
 from autopilot.pilot import PilotInput, PilotMap, pilot_command
 from autopilot.steering import Steering, SteeringOutput
@@ -41,6 +42,7 @@ from guidance.hold import HoldCircle, hold_circle
 from guidance.los import orbit_heading, orbit_lookahead
 
 _USBL_MAX_AGE_S = 2.5  # a terminal-homing fix older than this is not used for terminal guidance
+_STEP_MAX_GAP_S = 1.0  # the step checks restart after a gap this long between samples (or a DVL sample this old)
 
 
 class Mode(str, Enum):
@@ -114,6 +116,13 @@ class Autopilot:
         self.sensors = SensorSupervisor(f.depth_stuck_samples, f.prop_loss_ratio, f.prop_loss_s)
         self._dz_since_change = 0.0  # DVL-integrated depth change since the pressure reading last moved
         self._dr_depth: float | None = None  # the dead-reckoned depth once the depth sensor is stuck
+        # a heading or depth reading that steps where the gyro or the DVL's heave says nothing moved: re-referenced
+        self.heading_check = StepCheck(f.heading_step_rad, f.step_confirm, _STEP_MAX_GAP_S, angle=True)
+        self.depth_check = StepCheck(f.depth_step_m, f.step_confirm, _STEP_MAX_GAP_S)
+        self._dvl_t = -math.inf  # the time and the velocity of the latest valid DVL (bottom-track) sample
+        self._dvl_checked: tuple[float, float, float] | None = None
+        self._att_checked: Attitude | None = None  # the last attitude and depth out of the step checks
+        self._depth_checked = 0.0
         self.params = None  # the parameter store, when the daemon has one (autopilot.gcs.params.ParamStore)
         self.armed = False
         self.mode = Mode.MANUAL
@@ -270,6 +279,8 @@ class Autopilot:
         fs.actions.update(_actions(f))
         ss = self.sensors
         ss.stuck_samples, ss.prop_ratio, ss.prop_s = f.depth_stuck_samples, f.prop_loss_ratio, f.prop_loss_s
+        self.heading_check.gate, self.depth_check.gate = f.heading_step_rad, f.depth_step_m
+        self.heading_check.confirm = self.depth_check.confirm = f.step_confirm
         return []
 
     def tick_failed(self, t: float, exc: BaseException, first: bool) -> TickOutput:
@@ -302,7 +313,7 @@ class Autopilot:
         events: list[str] = []
         if self.started_s is None:
             self.started_s = t
-        sensed = self._sense(t, snap)
+        sensed = self._sense(t, snap, events)
         if sensed is None:  # no AHRS or depth yet: nothing can be steered
             return self._out(self._neutral(), events)
         att, depth = sensed
@@ -330,13 +341,14 @@ class Autopilot:
         o.nav_ne = tuple(pos) if pos is not None else o.nav_ne
         return o
 
-    def _sense(self, t: float, snap: Snapshot) -> tuple[Attitude, float] | None:
+    def _sense(self, t: float, snap: Snapshot, events: list[str]) -> tuple[Attitude, float] | None:
         """The tick's attitude and depth (None until both are known), the position fixes queued for the filter."""
         if snap.position_fixes:
             self.pending_fixes.extend(snap.position_fixes)
         att = snap.attitude
         depth = (None if snap.pressure_hpa is None
                  else (snap.pressure_hpa - self.cfg.surface_pressure_hpa) / self._hpa_per_m)
+        att, depth = self._step_checked(t, snap, att, depth, events)
         self.last_t = t
         if att is not None:
             self.last_att = att
@@ -346,6 +358,37 @@ class Autopilot:
             self.last_depth_m = depth
         if att is None or depth is None:
             return None
+        return att, depth
+
+    def _step_checked(self, t: float, snap: Snapshot, att: Attitude | None, depth: float | None,
+                      events: list[str]) -> tuple[Attitude | None, float | None]:
+        """The heading and depth re-referenced across a step their rate sensors did not see (nav.step_check):
+        the heading against the gyro's Euler rate (Fossen 2011, eq. 2.29), the depth against the DVL's velocity
+        down (the current has no vertical part). New samples go through the checks; a carried-over one gets
+        the output of its sample."""
+        if att is not None:
+            if snap.attitude_new:
+                cf, sf = math.cos(att.roll_rad), math.sin(att.roll_rad)
+                ct = max(math.cos(att.pitch_rad), 1e-3)
+                yaw, step = self.heading_check.update(t, att.yaw_rad, (att.q_rad_s * sf + att.r_rad_s * cf) / ct)
+                if step is not None:
+                    events.append(f"AHRS heading stepped {math.degrees(step):+.1f} deg against the gyro: "
+                                  f"re-referenced (offset {math.degrees(self.heading_check.offset):+.1f} deg)")
+                self._att_checked = replace(att, yaw_rad=yaw) if yaw != att.yaw_rad else att
+            att = self._att_checked
+        if snap.dvl_body is not None:
+            self._dvl_t, self._dvl_checked = t, snap.dvl_body
+        if depth is not None:
+            if snap.pressure_new:
+                rate = None
+                if self._dvl_checked is not None and t - self._dvl_t <= _STEP_MAX_GAP_S and att is not None:
+                    rate = float(body_to_ned(self._dvl_checked, att.roll_rad, att.pitch_rad, att.yaw_rad)[2])
+                checked, step = self.depth_check.update(t, depth, rate)
+                if step is not None:
+                    events.append(f"depth reading stepped {step:+.2f} m against the DVL's heave: "
+                                  f"re-referenced (offset {self.depth_check.offset:+.2f} m)")
+                self._depth_checked = checked
+            depth = self._depth_checked
         return att, depth
 
     def _navigate(self, t: float, snap: Snapshot, att: Attitude, depth: float) -> _Nav | None:

@@ -68,6 +68,7 @@ class Snapshot:
     position_fixes: list[tuple[float, float, float, float]] = field(default_factory=list)  # (t, north, east, sigma)
     rejected: int = 0  # messages with values that make no sense (NaN where not allowed, ...)
     pressure_new: bool = False  # pressure_hpa is a new sample (not carried over from an earlier tick)
+    attitude_new: bool = False  # attitude likewise
 
 
 # the fields of each message type the collector reads, in the order its handlers take them (one source for the
@@ -180,6 +181,7 @@ class InputCollector:
     def take(self) -> Snapshot:
         """The snapshot of this tick; attitude and pressure carry over when no new sample came."""
         s = self._cur
+        s.attitude_new = s.attitude is not None
         if s.attitude is None:
             s.attitude = self.last_attitude
         s.pressure_new = s.pressure_hpa is not None

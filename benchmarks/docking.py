@@ -34,6 +34,9 @@ from harness.families import (
 )
 from harness.inproc import Job
 
+# the autopilot's events of a re-referenced sensor step (autopilot.core, nav.step_check)
+SENSOR_STEP_EVENTS = ("AHRS heading stepped", "depth reading stepped")
+
 
 def _stats(xs: Sequence[float]) -> dict[str, float]:
     """harness.families.spread, NaN when there is nothing (the benchmark's JSON and table print NaN)."""
@@ -65,6 +68,9 @@ def summarise(results: Sequence[dict]) -> dict[str, Any]:
         "attempts_mean": float(np.mean([attempts(r) for r in results])) if n else math.nan,
         "time_to_dock_s": {"mean": t_dock["mean"], "p95": t_dock["p95"]},
         "fin_tv_deg_s": {k: _stats([r["fin_tv_deg_s"][k] for r in results])["mean"] for k in ("rudder", "stern")},
+        # the families schedule no fault: a failsafe or a sensor step found in one of their runs is a false alarm
+        "failsafe_runs": sum(bool(r["failsafes"]) for r in results),
+        "sensor_steps": sum(e.startswith(SENSOR_STEP_EVENTS) for r in results for _, e in r["events"]),
         "misses": [{"index": r["index"], "reason": r["reason"], "detail": r["detail"]}
                    for r in results if not r["docked"]],
     }
@@ -80,7 +86,8 @@ def _row(name: str, f: dict) -> str:
             f"|hdg| {f['heading_err_deg']['mean']:.1f}/{f['heading_err_deg']['p95']:.1f}/"
             f"{f['heading_err_deg']['max']:.1f} deg  attempts {f['attempts_mean']:.2f}  "
             f"t {f['time_to_dock_s']['mean']:.0f}"
-            f" s  fin TV {f['fin_tv_deg_s']['rudder']:.1f}/{f['fin_tv_deg_s']['stern']:.1f} deg/s")
+            f" s  fin TV {f['fin_tv_deg_s']['rudder']:.1f}/{f['fin_tv_deg_s']['stern']:.1f} deg/s"
+            f"  false alarms {f['failsafe_runs']}/{f['sensor_steps']}")
 
 
 def plot_entrance(results: Sequence[dict], path: Path, lateral_window_m: float, heading_tol_deg: float) -> None:

@@ -85,6 +85,9 @@ class FailsafeConfig:
     steer_check_s: float = 0.0  # 0: the rudder's effect is not checked
     steer_min_turn_rad: float = 0.0
     steer_min_speed_m_s: float = 0.7
+    heading_step_rad: float = 0.0  # 0: the step checks are off
+    depth_step_m: float = 0.0
+    step_confirm: int = 5
 
 
 @dataclass(frozen=True)
@@ -258,6 +261,9 @@ def _failsafe(fs: Table) -> FailsafeConfig:
         steer_check_s=fs.number("steer_check_s", 0.0, 600.0),
         steer_min_turn_rad=math.radians(fs.number("steer_min_turn_deg", 0.0, 180.0)),
         steer_min_speed_m_s=fs.number("steer_min_speed_m_s", 0.1, 5.0),
+        heading_step_rad=math.radians(fs.number("heading_step_deg", 0.0, 180.0)),
+        depth_step_m=fs.number("depth_step_m", 0.0, 100.0),
+        step_confirm=fs.integer("step_confirm", 1, 1000),
     )
 
 

@@ -38,7 +38,9 @@ def test_fault_specs_are_checked_at_the_command_line(tmp_path):
 @pytest.mark.parametrize("fault, t0, lo, hi", [
     ("fin_jam@30:fin=1,angle_deg=-10", 30.0, 2.0, 2.4),  # FS_FIN_MISM_S = 2 s, plus the servo's travel
     ("actuator_fault@30", 30.0, 0.0, 0.1),  # the node's own report: at its next status
-], ids=["stern_jammed", "actuator_fault"])
+    # turning it towards obstacle 0, 14.8 m off: at 1200 rpm astern it touched at 59.9 s; full astern stops clear
+    ("fin_jam@30:fin=0,angle_deg=15", 30.0, 2.0, 2.4),
+], ids=["stern_jammed", "actuator_fault", "rudder_jammed_towards_an_obstacle"])
 def test_a_fin_fault_stops_the_vehicle(tmp_path, fault, t0, lo, hi):
     res, ap = fly(tmp_path, fault, time_limit=120.0)
     t_fs = first(ap, "FAILSAFE fin")
@@ -116,6 +118,23 @@ def test_a_usbl_outage_costs_one_approach_and_the_next_docks(tmp_path):
     assert res["docked"], (res["reason"], res["detail"])
 
 
+@pytest.mark.parametrize("fault, kind, t0, err, bound", [
+    ("heading_step@60:step_deg=10", "AHRS heading stepped", 60.0, "lateral_err_m", 0.5),  # before: -1.67 m
+    ("depth_bias@60:bias_m=0.3", "depth reading stepped", 60.0, "vertical_err_m", 0.1),  # before: -0.31 m
+], ids=["heading", "depth"])
+def test_a_sensor_step_is_re_referenced_and_the_vehicle_docks(tmp_path, fault, kind, t0, err, bound):
+    """The AHRS heading steps 10 deg, or the pressure sensor 0.3 m, at 60 s: the step checks (FS_HDG_STEP_DEG,
+    FS_DEPTH_STEP, FS_STEP_CONFIRM 5 samples) find it against the gyro / the DVL's heave and re-reference the
+    reading, and the vehicle docks on the true heading and depth (before: it missed with heading +11.4 deg and
+    lateral -1.67 m; with the depth bias it entered 0.31 m shallow)."""
+    res, ap = fly(tmp_path, fault)
+    found = [(t, e) for t, e in ap["events"] if e.startswith(kind)]
+    assert len(found) == 1 and 0.0 < found[0][0] - t0 <= 0.6, ap["events"]  # 5 samples at 50 Hz / 10 Hz
+    assert res["docked"], (res["reason"], res["detail"])
+    assert ap["failsafes"] == {}, ap["failsafes"]
+    assert abs(res["entrance"][err]) < bound  # as without the fault (lateral -0.12 m, vertical -0.01 m)
+
+
 @pytest.mark.parametrize("fault", ["prop_degraded@30:thrust_factor=0.5", "beacon_dead@0:beacon=1", "dvl_lost@60+60",
                                    "fin_offset@0:fin=0,offset_deg=1.5", "fin_loss@60:fin=1",
                                    "depth_bias@0:bias_m=0.3"])
@@ -125,8 +144,9 @@ def test_degraded_but_docks(tmp_path, fault):
     assert ap["failsafes"] == {}, ap["failsafes"]
     if fault.startswith("prop_degraded"):
         assert res["time_s"] > 285.2 + 60.0  # slower: half the thrust
-    if fault.startswith("depth_bias"):
+    if fault.startswith("depth_bias"):  # biased from the first sample: no step to find, no second depth sensor
         assert -0.4 < res["entrance"]["vertical_err_m"] < -0.2  # it flies 0.3 m shallower than it believes
+        assert not any(e.startswith("depth reading stepped") for _, e in ap["events"])
 
 
 def test_the_depth_limit_trips_and_surfaces(tmp_path):

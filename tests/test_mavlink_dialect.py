@@ -475,6 +475,7 @@ def test_drain_fields_gives_what_drain_and_feed_give(udp_pair):
         snaps, others, bad = results[1]
         assert len(snaps) == 5 and others.count("HEARTBEAT") >= 5 and bad >= 2
         assert snaps[1].rejected == 1 and snaps[1].attitude == snaps[0].attitude  # NaN roll: refused, held
+        assert snaps[0].attitude_new and not snaps[1].attitude_new and snaps[1].pressure_new  # (held, not new)
         assert len(snaps[2].ranges) == 0 and len(snaps[0].ranges) == 1 and snaps[0].dock_reports[0].nodes[2] == (
             9, (30.25, 3.0, 42.5))
         assert [s.t_s for s in snaps] == pytest.approx([0.02, 0.04, 0.06, 0.1, 0.12], abs=1e-12)  # no tick at 0.08

@@ -225,12 +225,15 @@ def test_wilson_interval_and_summary():
     assert hi == 1.0 and 0.98 < lo < 0.985
     runs = [{"docked": i < 3, "reason": "docked" if i < 3 else ("obstacle" if i == 3 else "lateral"),
              "entrance": {"lateral_err_m": 0.1 * i if i != 3 else math.nan, "heading_err_deg": 1.0},
-             "time_s": 300.0, "detail": "", "index": i, "events": [(1.0, "docking abort: x")] if i == 2 else [],
+             "time_s": 300.0, "detail": "", "index": i,
+             "events": [(1.0, "docking abort: x")] if i == 2 else [(5.0, "AHRS heading stepped +5.0 deg")] * (i == 1),
+             "failsafes": {"nav": 90.0} if i == 4 else {},
              "fin_tv_deg_s": {"rudder": 2.0, "stern": 1.0}} for i in range(5)]
     f = summarise(runs)
     assert f["docked"] == 3 and f["obstacle_contacts"] == 1 and f["platform_contacts"] == 0
     assert f["first_attempt_rate"] == pytest.approx(0.4) and f["attempts_mean"] == pytest.approx(1.2)
     assert f["lateral_err_m"]["max"] == pytest.approx(0.4)  # the contact does not count as a crossing
+    assert f["failsafe_runs"] == 1 and f["sensor_steps"] == 1  # false alarms: the families schedule no fault
 
 
 # ------------------------------------------------------------------------------------------------ the start
