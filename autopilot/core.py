@@ -122,7 +122,7 @@ class Autopilot:
         self._dvl_t = -math.inf  # the time and the velocity of the latest valid DVL (bottom-track) sample
         self._dvl_checked: tuple[float, float, float] | None = None
         self._att_checked: Attitude | None = None  # the last attitude and depth out of the step checks
-        self._depth_checked = 0.0
+        self._depth_checked: float | None = None
         self.params = None  # the parameter store, when the daemon has one (autopilot.gcs.params.ParamStore)
         self.armed = False
         self.mode = Mode.MANUAL
@@ -367,7 +367,7 @@ class Autopilot:
         down (the current has no vertical part). New samples go through the checks; a carried-over one gets
         the output of its sample."""
         if att is not None:
-            if snap.attitude_new:
+            if snap.attitude_new or self._att_checked is None:
                 cf, sf = math.cos(att.roll_rad), math.sin(att.roll_rad)
                 ct = max(math.cos(att.pitch_rad), 1e-3)
                 yaw, step = self.heading_check.update(t, att.yaw_rad, (att.q_rad_s * sf + att.r_rad_s * cf) / ct)
@@ -379,7 +379,7 @@ class Autopilot:
         if snap.dvl_body is not None:
             self._dvl_t, self._dvl_checked = t, snap.dvl_body
         if depth is not None:
-            if snap.pressure_new:
+            if snap.pressure_new or self._depth_checked is None:
                 rate = None
                 if self._dvl_checked is not None and t - self._dvl_t <= _STEP_MAX_GAP_S and att is not None:
                     rate = float(body_to_ned(self._dvl_checked, att.roll_rad, att.pitch_rad, att.yaw_rad)[2])

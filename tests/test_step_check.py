@@ -112,3 +112,29 @@ def test_no_rate_restarts_the_check_and_a_zero_gate_turns_it_off():
     gap = StepCheck(0.15, 5, 1.0)
     gap.update(0.0, 5.0, 0.0)
     assert gap.update(5.0, 9.0, 0.0) == (9.0, None)  # 5 s without a sample: a restart, not a step
+
+
+@pytest.mark.parametrize("fault, prefix", [("heading_step@8:step_deg=-12", "AHRS heading stepped -1"),
+                                           ("depth_bias@8:bias_m=0.4", "depth reading stepped +0.")])
+def test_the_autopilot_flies_on_the_re_referenced_reading(fault, prefix):
+    """In the tick (autopilot.core), in process: the step is found within its 5 samples and the heading and
+    depth the autopilot uses stay on the truth across it (the reading itself is 12 deg / 0.4 m off)."""
+    from dataclasses import replace
+
+    from configs.scenario import load_scenario, parse_fault
+    from harness.inproc import run_scenario
+
+    sc = load_scenario()
+    sc = replace(sc, faults=(parse_fault(fault),), run=replace(sc.run, time_limit_s=20.0),
+                 judge=replace(sc.judge, time_limit_s=20.0))
+    worst = [0.0, 0.0]
+
+    def probe(world, ap, out):
+        if world.t_s > 6.0 and ap.last_att is not None and ap.last_depth_m is not None:
+            worst[0] = max(worst[0], abs(math.degrees(wrap_pi(ap.last_att.yaw_rad - world.x[11]))))
+            worst[1] = max(worst[1], abs(ap.last_depth_m - world.x[8]))
+
+    res = run_scenario(sc, probe=probe, truth=False)
+    found = [t for t, e in res["events"] if e.startswith(prefix)]
+    assert len(found) == 1 and 8.0 < found[0] <= 8.6, res["events"]
+    assert worst[0] < 3.0 and worst[1] < 0.12, worst  # the AHRS's noise and turn-on bias, the depth's noise
