@@ -10,9 +10,11 @@ learn their names from AVAILABLE_MODES.
 
 `standard` is the MAV_STANDARD_MODE of the standard-modes protocol (0: none), chosen by the enum's own
 definitions: ALTITUDE_HOLD 4 ("depth hold for submarines": HOLD keeps depth and heading), SAFE_RECOVERY 5 (a
-return to a safe place that may end in a landing: HOMING), MISSION 6 (AUTO), LAND 7 (DOCKING, the landing of an
-AUV). MANUAL, GUIDED and SURFACE have no standard meaning that fits (POSITION_HOLD is a pilot mode that holds
-position when the sticks are centred; this vehicle cannot hover)."""
+return to a safe place that may end in a landing: HOMING), MISSION 6 (AUTO). MANUAL, GUIDED and SURFACE have no
+standard meaning that fits (POSITION_HOLD is a pilot mode that holds position when the sticks are centred; this
+vehicle cannot hover). DOCKING, the landing of an AUV, would be LAND 7, but QGroundControl takes a LAND mode
+off its mode list (it offers a Land button instead: src/Vehicle/StandardModes.cc), so that DOCKING could not be
+chosen there by name; it is left non-standard (docs/ground_station.md)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -35,7 +37,7 @@ MODES: tuple[ModeInfo, ...] = (
     ModeInfo("AUTO", 3, 6, "fly the uploaded mission; with none: homing then docking"),
     ModeInfo("GUIDED", 4, 0, "go to a point at a depth and hold there (DO_REPOSITION, SET_POSITION_TARGET_*)"),
     ModeInfo("HOMING", 6, 5, "potential-field homing around the chart to the dock's approach point"),
-    ModeInfo("DOCKING", 23, 7, "vector-field docking and terminal homing onto the platform"),
+    ModeInfo("DOCKING", 23, 0, "vector-field docking and terminal homing onto the platform"),
     ModeInfo("SURFACE", 9, 0, "rise to the surface and stop the propeller (the failsafe action)"),
 )
 MODE_NUMBERS_BY_NAME: dict[str, int] = {m.name: m.number for m in MODES}

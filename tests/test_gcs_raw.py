@@ -360,7 +360,7 @@ def test_identity_time_standard_modes_and_the_chart_as_fence(tmp_path):
         modes = ask(435, 0, "AVAILABLE_MODES", n=7)
         names = {m.mode_name: (m.custom_mode, m.standard_mode) for m in modes}
         assert names == {"MANUAL": (19, 0), "HOLD": (2, 4), "AUTO": (3, 6), "GUIDED": (4, 0), "HOMING": (6, 5),
-                         "DOCKING": (23, 7), "SURFACE": (9, 0)}
+                         "DOCKING": (23, 0), "SURFACE": (9, 0)}
         assert {m.number_modes for m in modes} == {7} and sorted(m.mode_index for m in modes) == list(range(1, 8))
         c.mav.command_long_send(1, 1, 262, 0, 5, 0, 0, 0, 0, 0, 0)  # DO_SET_STANDARD_MODE SAFE_RECOVERY
         assert wait_ack(c, 262).result == 0
@@ -372,6 +372,8 @@ def test_identity_time_standard_modes_and_the_chart_as_fence(tmp_path):
                 break
         assert cur is not None and cur.standard_mode == 5 and cur.intended_custom_mode == 6  # HOMING, asked for
         c.mav.command_long_send(1, 1, 262, 0, 8, 0, 0, 0, 0, 0, 0)  # TAKEOFF: not a mode of this vehicle
+        assert wait_ack(c, 262).result == 2
+        c.mav.command_long_send(1, 1, 262, 0, 7, 0, 0, 0, 0, 0, 0)  # LAND: DOCKING is not one (QGroundControl)
         assert wait_ack(c, 262).result == 2
         # the fence before any upload: the chart's three circles and one four-vertex polygon
         c.mav.mission_request_list_send(1, 1, 1)

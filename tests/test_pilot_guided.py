@@ -208,11 +208,13 @@ def test_available_modes_enumerate_every_mode_once_with_its_number():
     assert {m[5].decode(): m[3] for m in msgs} == MODE_NUMBERS_BY_NAME
     assert standard_modes.available_modes(3) == [msgs[2]]
     assert standard_modes.available_modes(len(MODES) + 1) == []
-    # the standard ones: AUTO is MISSION, HOMING SAFE_RECOVERY, DOCKING LAND, HOLD ALTITUDE_HOLD
+    # the standard ones: AUTO is MISSION, HOMING SAFE_RECOVERY, HOLD ALTITUDE_HOLD; DOCKING none (as LAND,
+    # QGroundControl would take it off its mode list)
     std = {m[5].decode(): m[2] for m in msgs}
-    assert (std["AUTO"], std["HOMING"], std["DOCKING"], std["HOLD"], std["MANUAL"]) == (6, 5, 7, 4, 0)
+    assert (std["AUTO"], std["HOMING"], std["DOCKING"], std["HOLD"], std["MANUAL"]) == (6, 5, 0, 4, 0)
     assert standard_modes.mode_for_standard(6).name == "AUTO"
     assert standard_modes.mode_for_standard(0) is None and standard_modes.mode_for_standard(8) is None
+    assert standard_modes.mode_for_standard(7) is None
     assert standard_modes.current_mode(6, 3) == (5, 6, 3)
 
 
