@@ -389,7 +389,7 @@ def test_identity_time_standard_modes_and_the_chart_as_fence(tmp_path):
     finally:
         stop(p)
     g = gcs_counters(p, tmp_path)
-    assert g["handler_errors"] == 0 and g["command_refused"] == 1, g
+    assert g["handler_errors"] == 0 and g["command_refused"] == 2, g  # TAKEOFF and LAND
 
 
 @pytest.mark.slow
