@@ -16,7 +16,7 @@ from autopilot.homing_docking import Mission, MissionSettings, Phase
 from autopilot.inputs import Attitude, Snapshot
 from autopilot.nav.dock_estimator import DockEstimator, DockParams, usbl_relative
 from autopilot.nav.ekf import EkfParams, LblEkf, body_to_ned, rpm_for_water_speed, water_speed_from_rpm
-from autopilot.nav.motion_filter import MotionFilter, MotionFilterParams
+from autopilot.nav.motion_filter import MotionFilter, MotionFilterParams, euler_yaw_rate
 from autopilot.nav.step_check import StepCheck
 from autopilot.nav.water_track import WaterTrackCurrent
 from autopilot.pilot import PilotInput, PilotMap, pilot_command
@@ -119,8 +119,6 @@ class Autopilot:
         # a heading or depth reading that steps where the gyro or the DVL's heave says nothing moved: re-referenced
         self.heading_check = StepCheck(f.heading_step_rad, f.step_confirm, _STEP_MAX_GAP_S, angle=True)
         self.depth_check = StepCheck(f.depth_step_m, f.step_confirm, _STEP_MAX_GAP_S)
-        self._dvl_t = -math.inf  # the time and the velocity of the latest valid DVL (bottom-track) sample
-        self._dvl_checked: tuple[float, float, float] | None = None
         self._att_checked: Attitude | None = None  # the last attitude and depth out of the step checks
         self._depth_checked: float | None = None
         self.params = None  # the parameter store, when the daemon has one (autopilot.gcs.params.ParamStore)
@@ -141,7 +139,8 @@ class Autopilot:
         self._guided_arrived = False
         self._guided_weathervane = False  # the last GUIDED tick held into the current (station_keep)
         self.water_track = WaterTrackCurrent(cfg.guided.water_track_tc_s, cfg.guided.water_track_max_age_s)
-        self.last_dvl_body: np.ndarray | None = None
+        self.last_dvl_body: np.ndarray | None = None  # the latest valid DVL (bottom-track) sample, and its time
+        self._dvl_t = -math.inf
         self.u_water: float | None = None  # speed through the water, m/s
         self.usbl_rel: tuple[float, np.ndarray] | None = None  # (time, vehicle minus dock origin, NE)
         # position fixes (the start's prior) received before the filter could take them (no speed yet)
@@ -368,21 +367,20 @@ class Autopilot:
         the output of its sample."""
         if att is not None:
             if snap.attitude_new or self._att_checked is None:
-                cf, sf = math.cos(att.roll_rad), math.sin(att.roll_rad)
-                ct = max(math.cos(att.pitch_rad), 1e-3)
-                yaw, step = self.heading_check.update(t, att.yaw_rad, (att.q_rad_s * sf + att.r_rad_s * cf) / ct)
+                yaw_rate = euler_yaw_rate(att.roll_rad, att.pitch_rad, att.q_rad_s, att.r_rad_s)
+                yaw, step = self.heading_check.update(t, att.yaw_rad, yaw_rate)
                 if step is not None:
                     events.append(f"AHRS heading stepped {math.degrees(step):+.1f} deg against the gyro: "
                                   f"re-referenced (offset {math.degrees(self.heading_check.offset):+.1f} deg)")
                 self._att_checked = replace(att, yaw_rad=yaw) if yaw != att.yaw_rad else att
             att = self._att_checked
-        if snap.dvl_body is not None:
-            self._dvl_t, self._dvl_checked = t, snap.dvl_body
         if depth is not None:
             if snap.pressure_new or self._depth_checked is None:
+                # this tick's DVL sample, else the latest (_navigate keeps it after the checks)
+                dvl, t_dvl = (snap.dvl_body, t) if snap.dvl_body is not None else (self.last_dvl_body, self._dvl_t)
                 rate = None
-                if self._dvl_checked is not None and t - self._dvl_t <= _STEP_MAX_GAP_S and att is not None:
-                    rate = float(body_to_ned(self._dvl_checked, att.roll_rad, att.pitch_rad, att.yaw_rad)[2])
+                if dvl is not None and t - t_dvl <= _STEP_MAX_GAP_S and att is not None:
+                    rate = float(body_to_ned(dvl, att.roll_rad, att.pitch_rad, att.yaw_rad)[2])
                 checked, step = self.depth_check.update(t, depth, rate)
                 if step is not None:
                     events.append(f"depth reading stepped {step:+.2f} m against the DVL's heave: "
@@ -399,7 +397,7 @@ class Autopilot:
         self.t_prev = t
         u_map = water_speed_from_rpm(self.last_command[4], self.vehicle.prop_advance_k_m)
         if snap.dvl_body is not None:
-            self.last_dvl_body = np.array(snap.dvl_body)
+            self.last_dvl_body, self._dvl_t = np.array(snap.dvl_body), t
         if self.u_water is None:  # start from the first speed log sample (the vehicle may already be moving)
             if self.last_dvl_body is None:
                 return None

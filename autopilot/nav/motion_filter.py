@@ -56,6 +56,14 @@ class MotionEstimate(NamedTuple):
     r_rad_s: float
 
 
+def euler_yaw_rate(roll_rad: float, pitch_rad: float, q_rad_s: float, r_rad_s: float) -> float:
+    """psi_dot from the body rates (Fossen 2011, eq. 2.29): (q sin phi + r cos phi) / cos theta, cos theta kept
+    at least 1e-3 from zero."""
+    ct = math.cos(pitch_rad)
+    ct = ct if abs(ct) > 1e-3 else math.copysign(1e-3, ct)
+    return (q_rad_s * math.sin(roll_rad) + r_rad_s * math.cos(roll_rad)) / ct
+
+
 class MotionFilter:
     def __init__(self, params: MotionFilterParams) -> None:
         self.p = params
@@ -80,7 +88,7 @@ class MotionFilter:
         cf, sf = math.cos(roll), math.sin(roll)
         ct, st = math.cos(self._theta), math.sin(self._theta)
         ct = ct if abs(ct) > 1e-3 else math.copysign(1e-3, ct)
-        psi_dot = (q * sf + r * cf) / ct
+        psi_dot = euler_yaw_rate(roll, self._theta, q, r)
         theta_dot = q * cf - r * sf
         z_dot = -u_m_s * st + v_m_s * sf * ct + w_m_s * cf * ct
         # predict with the rates, then correct towards the measurement (the error taken at the prediction,
