@@ -53,6 +53,34 @@ def test_filter_gates_a_gross_fix_and_goes_stale():
     assert not f.update(21.0, [math.nan, 0.0], np.eye(2)) and f.rejected == 2
 
 
+@pytest.mark.parametrize("latency_s", [0.25, 0.5])
+def test_a_late_fix_is_compared_at_its_own_time(latency_s: float):
+    """A fix delivered latency_s after it was measured (the USBL's modem), stamped with its measurement time:
+    the filter carries its position back to that time, so at 1 m/s it does not lag the truth by the
+    latency's 0.25-0.5 m, as it did when such a fix was taken as current."""
+    rng = np.random.default_rng(4)
+    f = RelativeFixFilter(RelativeFixParams())
+    v = np.array([1.0, 0.1])
+    errs = []
+    for k in range(60 * 50):  # 50 Hz, a fix every second, delivered latency_s late
+        t = k * 0.02
+        truth = np.array([-60.0, 2.0]) + v * t
+        f.predict(t, v)
+        if k % 50 == round(latency_s / 0.02):
+            t_meas = t - latency_s
+            z = np.array([-60.0, 2.0]) + v * t_meas + rng.normal(0.0, 0.1, 2)
+            f.predict(t_meas, v)  # a time going back: ignored
+            assert f.update(t_meas, z, 0.01 * np.eye(2))
+            if t > 20.0:
+                p = f.position(t)
+                assert p is not None
+                errs.append(p - truth)
+    mean_err = np.mean(errs, axis=0)
+    assert abs(mean_err[0]) < 0.05 and abs(mean_err[1]) < 0.05  # was -latency_s * 1.0 m/s along
+    assert np.allclose(f.x[2:], 0.0, atol=0.02)  # and no velocity bias made out of the lag
+    assert f.t_fix == pytest.approx(t_meas)
+
+
 def _mission(obstacles=()):
     from autopilot.__main__ import mission_settings
     from autopilot.homing_docking import Mission

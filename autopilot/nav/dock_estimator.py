@@ -541,8 +541,15 @@ class RelativeFixFilter:
             self.accepted += 1
             return True
         self.predict(t)
-        y = z - self.x[:2]
-        s = self.P[:2, :2] + r
+        # a fix older than the state (the sensor's latency: measured on the dock, delivered over its modem up to
+        # 0.5 s later) is compared with the position carried back to its time, r(t_fix) = r - lag (v_rel + b),
+        # as LblEkf.update_position does; taken as current it lagged the vehicle by its speed times the latency
+        # (0.5 m at the docking speed)
+        lag = max(0.0, self.t - float(t))
+        h = np.hstack([np.eye(2), -lag * np.eye(2)])
+        y = z - (self.x[:2] - lag * (self.v_rel + self.x[2:]))
+        r = r + p.velocity_noise_m_s_sqrt_s ** 2 * lag * np.eye(2)  # the velocity's white error over the lag
+        s = h @ self.P @ h.T + r
         try:
             s_inv = np.linalg.inv(s)
         except np.linalg.LinAlgError:
@@ -551,10 +558,9 @@ class RelativeFixFilter:
         if float(y @ s_inv @ y) > p.gate:
             self.rejected += 1
             return False
-        k = self.P[:, :2] @ s_inv
+        k = self.P @ h.T @ s_inv
         self.x = self.x + k @ y
-        a = np.eye(4)
-        a[:, :2] -= k
+        a = np.eye(4) - k @ h
         P = a @ self.P @ a.T + k @ r @ k.T  # Joseph form
         self.P = 0.5 * (P + P.T)
         self.t_fix = max(self.t_fix, float(t))
