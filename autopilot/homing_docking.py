@@ -467,7 +467,8 @@ class Mission:
         else:
             out, self.los_state = los_step(s.los, self.path, self.los_state, t, pos_ne)
         psi_d, xte = out.psi_d_rad, out.xte_m
-        terminal = self.phase is Phase.DOCKING and dist_dock <= s.mission.terminal_distance_m
+        terminal = (self.phase is Phase.DOCKING and dist_dock <= s.mission.terminal_distance_m
+                    and self._line_to_dock_clear(pos_ne, dock))
         if terminal:
             # terminal homing on the live dock estimate, however the dock has yawed since the last plan
             term = self.terminal_heading(pos_ne, psi, dock, rel_dock_ne, current_ne, water_speed_m_s, nose_offset_m)
@@ -477,6 +478,16 @@ class Mission:
             events.append("docking: end of the path reached")
         return MissionOutput(psi_d, depth_d, rpm, self.phase, xte, dist_dock, events, terminal,
                              self.homing_rate_max() if self.phase is Phase.HOMING else None)
+
+    def _line_to_dock_clear(self, pos_ne: np.ndarray, dock: DockEstimate) -> bool:
+        """Terminal homing steers straight for the axis and knows nothing of the chart: it takes over from the
+        docking path (checked clear of it, _plan_docking) only while the line from the vehicle to the dock keeps
+        the homing safety radius from every charted obstacle."""
+        if not self.obstacles:
+            return True
+        a = np.array([[float(pos_ne[0]), float(pos_ne[1])]])
+        b = np.array([[dock.position_ned[0], dock.position_ned[1]]])
+        return float(segments_clearance(a, b, self.obstacles)[0]) >= self.s.safety_radius_m
 
     def _filter_current(self, t: float, current_ne: np.ndarray) -> np.ndarray:
         """The filter's current moves with the hull's sideslip in turns: a first-order low-pass of it."""

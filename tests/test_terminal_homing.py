@@ -211,6 +211,33 @@ def test_an_approach_outside_the_funnel_is_aborted_backed_off_and_homed_again():
     assert late.phase is Phase.ARRIVED
 
 
+def test_terminal_homing_takes_over_only_while_the_line_to_the_dock_clears_the_chart():
+    """DOCKING within terminal_distance_m: the live-axis law (it knows nothing of the chart) steers only while
+    the line from the vehicle to the dock keeps the homing safety radius from every charted obstacle; else the
+    docking path (checked clear of the chart when planned) is flown on."""
+    from autopilot.homing_docking import DockEstimate, Phase
+    from geometry.planar import Circle
+
+    nodes = np.array([[-150.0, -259.8], [-150.0, 259.8], [0.0, 0.0]])
+    dock = DockEstimate((0.0, 0.0, 10.0), 0.0, nodes, 2, 0.0)
+    # the docking path bends round to starboard of an obstacle that sits on the straight line to the dock
+    path = np.array([[-50.0, 20.0], [-30.0, 25.0], [-10.0, 5.0], [0.0, 0.0]])
+    pos = np.array([-50.0, 20.0])
+    outs = {}
+    for name, obstacles in (("clear", ()), ("blocked", (Circle((-25.0, 10.0), 4.0),))):
+        m = _mission(obstacles)
+        assert m.s.mission.terminal_distance_m > math.hypot(*pos)
+        m.phase, m.path, m._docking_path = Phase.DOCKING, path, True
+        m.last_plan_t, m.plan_dock_time = 0.0, dock.time_s  # no replan at this step
+        outs[name] = m.step(0.0, pos, 0.0, 1.0, dock)
+    assert outs["clear"].terminal and not outs["blocked"].terminal
+    # the blocked one follows the path (its first leg heads north-east of the line to the dock) ...
+    path_course = math.atan2(5.0, 20.0)
+    assert abs(math.remainder(outs["blocked"].psi_d_rad - path_course, 2 * math.pi)) < math.radians(15.0)
+    # ... while the clear one steers for the axis, south-east
+    assert outs["clear"].psi_d_rad < -math.radians(10.0)
+
+
 def test_an_approach_the_largest_intercept_cannot_bring_onto_the_axis_is_aborted():
     """With the configuration's open funnel, the nose between the check and the commit distance farther off the
     axis than terminal_max_intercept_deg brings onto it abort_align_m before the entrance aborts; an offset
