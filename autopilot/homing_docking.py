@@ -423,13 +423,9 @@ class Mission:
             self.phase = Phase.HOMING
             events.append("mode HOMING")
             self._plan_homing(t, pos_ne, psi, dock, events)
-        # the funnel's window is a stretch of the axis (abort_check_distance_m to abort_commit_distance_m out),
-        # checked wherever the vehicle flies a docking path, not only within terminal_distance_m of the dock: an
-        # approach from the side (sweep seed 57 #10: the nose 49 m off the axis 28 m out, so 60 m from the dock
-        # all through the window) was never checked, and came in at -27 deg
-        if dock is not None and (self.phase is Phase.ARRIVED or (self.phase is Phase.DOCKING and (
-                self._docking_path or math.hypot(float(pos_ne[0]) - dock.position_ned[0], float(pos_ne[1])
-                                                 - dock.position_ned[1]) <= s.mission.terminal_distance_m))):
+        if dock is not None and (self.phase is Phase.ARRIVED or (
+                self.phase is Phase.DOCKING and math.hypot(float(pos_ne[0]) - dock.position_ned[0], float(pos_ne[1])
+                                                           - dock.position_ned[1]) <= s.mission.terminal_distance_m)):
             along, across = self._relative_nose(pos_ne, psi, dock, rel_dock_ne, nose_offset_m)
             blind = self._blind_reason(t, along)
             why = self._abort_reason(along, across, psi, dock) if blind is None else blind

@@ -238,35 +238,6 @@ def test_terminal_homing_takes_over_only_while_the_line_to_the_dock_clears_the_c
     assert outs["clear"].psi_d_rad < -math.radians(10.0)
 
 
-def test_the_funnel_window_is_checked_beyond_the_terminal_distance():
-    """The abort window is a stretch of the axis: a docking path that brings the nose through it from the side,
-    farther than terminal_distance_m from the dock all the while (sweep seed 57 #10: 49 m off the axis 28 m
-    out, which entered at -27 deg), is checked there too, and aborted when no intercept can bring it onto the
-    axis."""
-    from autopilot.homing_docking import DockEstimate, Phase
-
-    nodes = np.array([[-150.0, -259.8], [-150.0, 259.8], [0.0, 0.0]])
-    dock = DockEstimate((0.0, 0.0, 10.0), 0.0, nodes, 2, 0.0)
-    m = _mission()
-    mc = m.s.mission
-    along = -0.5 * (mc.abort_check_distance_m + mc.abort_commit_distance_m)
-    across = 55.0
-    assert math.hypot(along, across) > mc.terminal_distance_m  # outside the terminal circle
-    m.phase, m.path, m._docking_path = Phase.DOCKING, np.array([[along - 20.0, across], [0.0, 0.0]]), True
-    m.last_plan_t, m.plan_dock_time = 0.0, dock.time_s
-    out = m.step(0.0, np.array([along, across]), -0.5 * math.pi, 1.0, dock)
-    assert any(e.startswith("docking abort (approach 1 of 3)") and "intercept" in e for e in out.events)
-    # already farther off the axis than backoff_lateral_m: homing again to the approach point at once
-    assert across > mc.backoff_lateral_m and out.phase is Phase.HOMING and m.approach == 2
-    assert any("homing again" in e for e in out.events)
-    # outside the window (farther out on the axis) nothing is checked
-    m2 = _mission()
-    m2.phase, m2.path, m2._docking_path = Phase.DOCKING, m.path, True
-    m2.last_plan_t, m2.plan_dock_time = 0.0, dock.time_s
-    far = m2.step(0.0, np.array([-mc.abort_check_distance_m - 10.0, across]), -0.5 * math.pi, 1.0, dock)
-    assert far.phase is Phase.DOCKING and not any("abort" in e for e in far.events)
-
-
 def test_an_approach_the_largest_intercept_cannot_bring_onto_the_axis_is_aborted():
     """With the configuration's open funnel, the nose between the check and the commit distance farther off the
     axis than terminal_max_intercept_deg brings onto it abort_align_m before the entrance aborts; an offset
