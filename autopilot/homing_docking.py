@@ -105,6 +105,7 @@ class Mission:
         self._holding = False  # no clear docking path (the last approach, or at the approach point): holding clear
         self.approach = 1  # the approach to the entrance now flown (1 + aborted ones)
         self._backoff_side = 1.0  # +1: turning away to the axis' starboard side, -1: to port
+        self._line_check = (-math.inf, True)  # terminal homing's clear line to the dock: (time tested, clear)
         self._give_up: str | None = None  # the last approach aborted (no terminal-homing fix): why, for the end
 
     def _fix_params(self) -> RelativeFixParams:
@@ -468,7 +469,7 @@ class Mission:
             out, self.los_state = los_step(s.los, self.path, self.los_state, t, pos_ne)
         psi_d, xte = out.psi_d_rad, out.xte_m
         terminal = (self.phase is Phase.DOCKING and dist_dock <= s.mission.terminal_distance_m
-                    and self._line_to_dock_clear(pos_ne, dock))
+                    and self._line_to_dock_clear(t, pos_ne, dock))
         if terminal:
             # terminal homing on the live dock estimate, however the dock has yawed since the last plan
             term = self.terminal_heading(pos_ne, psi, dock, rel_dock_ne, current_ne, water_speed_m_s, nose_offset_m)
@@ -479,15 +480,19 @@ class Mission:
         return MissionOutput(psi_d, depth_d, rpm, self.phase, xte, dist_dock, events, terminal,
                              self.homing_rate_max() if self.phase is Phase.HOMING else None)
 
-    def _line_to_dock_clear(self, pos_ne: np.ndarray, dock: DockEstimate) -> bool:
+    def _line_to_dock_clear(self, t: float, pos_ne: np.ndarray, dock: DockEstimate) -> bool:
         """Terminal homing steers straight for the axis and knows nothing of the chart: it takes over from the
         docking path (checked clear of it, _plan_docking) only while the line from the vehicle to the dock keeps
         the homing safety radius from every charted obstacle."""
         if not self.obstacles:
             return True
+        if t - self._line_check[0] < 1.0:  # once a second: the exact test costs a third of a tick
+            return self._line_check[1]
         a = np.array([[float(pos_ne[0]), float(pos_ne[1])]])
         b = np.array([[dock.position_ned[0], dock.position_ned[1]]])
-        return float(segments_clearance(a, b, self.obstacles)[0]) >= self.s.safety_radius_m
+        clear = float(segments_clearance(a, b, self.obstacles)[0]) >= self.s.safety_radius_m
+        self._line_check = (t, clear)
+        return clear
 
     def _filter_current(self, t: float, current_ne: np.ndarray) -> np.ndarray:
         """The filter's current moves with the hull's sideslip in turns: a first-order low-pass of it."""
