@@ -106,6 +106,7 @@ class Mission:
         self.approach = 1  # the approach to the entrance now flown (1 + aborted ones)
         self._backoff_side = 1.0  # +1: turning away to the axis' starboard side, -1: to port
         self._line_check = (-math.inf, True)  # terminal homing's clear line to the dock: (time tested, clear)
+        self._terminal_taken = False  # terminal homing has taken over this approach (it keeps it to the entrance)
         self._give_up: str | None = None  # the last approach aborted (no terminal-homing fix): why, for the end
 
     def _fix_params(self) -> RelativeFixParams:
@@ -321,6 +322,7 @@ class Mission:
         self.phase = Phase.BACKOFF
         self.path = None
         self._docking_path = False
+        self._terminal_taken = False
         self.t_switch = None
         self.rel_fix = RelativeFixFilter(self._fix_params())
 
@@ -469,7 +471,10 @@ class Mission:
             out, self.los_state = los_step(s.los, self.path, self.los_state, t, pos_ne)
         psi_d, xte = out.psi_d_rad, out.xte_m
         terminal = (self.phase is Phase.DOCKING and dist_dock <= s.mission.terminal_distance_m
-                    and self._line_to_dock_clear(t, pos_ne, dock))
+                    and self._line_to_dock_clear(t, pos_ne, dock)
+                    and (self._terminal_taken or self._intercept_feasible(pos_ne, psi, dock, rel_dock_ne,
+                                                                          nose_offset_m)))
+        self._terminal_taken = terminal
         if terminal:
             # terminal homing on the live dock estimate, however the dock has yawed since the last plan
             term = self.terminal_heading(pos_ne, psi, dock, rel_dock_ne, current_ne, water_speed_m_s, nose_offset_m)
@@ -493,6 +498,16 @@ class Mission:
         clear = float(segments_clearance(a, b, self.obstacles)[0]) >= self.s.safety_radius_m
         self._line_check = (t, clear)
         return clear
+
+    def _intercept_feasible(self, pos_ne: np.ndarray, psi: float, dock: DockEstimate, rel_dock_ne: np.ndarray | None,
+                            nose_offset_m: float) -> bool:
+        """Terminal homing takes over from the docking path only where its largest intercept
+        (terminal_max_intercept_deg) brings the nose onto the axis abort_align_m before the entrance (the funnel
+        abort's test): sweep seed 57 #10 was 49 m off the axis 27 m out, 59 m from the dock, on a docking path that
+        looped round onto the axis; terminal homing took it straight for the axis and it entered at -27 deg."""
+        m = self.s.mission
+        along, across = self._relative_nose(pos_ne, psi, dock, rel_dock_ne, nose_offset_m)
+        return abs(across) <= max(-along - m.abort_align_m, 0.0) * math.tan(m.terminal_max_intercept_rad)
 
     def _filter_current(self, t: float, current_ne: np.ndarray) -> np.ndarray:
         """The filter's current moves with the hull's sideslip in turns: a first-order low-pass of it."""

@@ -238,6 +238,39 @@ def test_terminal_homing_takes_over_only_while_the_line_to_the_dock_clears_the_c
     assert outs["clear"].psi_d_rad < -math.radians(10.0)
 
 
+def test_terminal_homing_takes_over_only_where_its_largest_intercept_makes_the_axis_and_then_keeps_it():
+    """Sweep seed 57 #10: 59 m from the dock the nose was 49 m off the axis 27 m out, on a docking path that loops
+    round onto the axis; terminal homing took it straight for the axis and it entered at -27 deg. It now takes
+    over only where terminal_max_intercept_deg brings the nose onto the axis abort_align_m before the entrance,
+    and once it has, it keeps the approach to the entrance (where that cone has closed)."""
+    from autopilot.homing_docking import DockEstimate, Phase
+
+    nodes = np.array([[-150.0, -259.8], [-150.0, 259.8], [0.0, 0.0]])
+    dock = DockEstimate((0.0, 0.0, 10.0), 0.0, nodes, 2, 0.0)  # the axis points north: along = north
+    loop = np.array([[-27.4, 48.8], [-60.0, 60.0], [-90.0, 20.0], [-60.0, 0.0], [0.0, 0.0]])
+    m = _mission()
+    mc = m.s.mission
+    m.phase, m.path, m._docking_path = Phase.DOCKING, loop, True
+    m.last_plan_t, m.plan_dock_time = 0.0, dock.time_s  # no replan in these steps
+    wide = np.array([-27.4, 48.8])
+    assert math.hypot(*wide) < mc.terminal_distance_m
+    assert abs(wide[1]) > (-wide[0] - mc.abort_align_m) * math.tan(mc.terminal_max_intercept_rad)
+    out = m.step(0.0, wide, math.radians(-61.0), 0.8, dock)
+    assert not out.terminal  # the loop is flown: its first leg heads north-west, away from the dock
+    loop_course = math.atan2(60.0 - 48.8, -60.0 + 27.4)
+    assert abs(math.remainder(out.psi_d_rad - loop_course, 2 * math.pi)) < math.radians(20.0)
+    # round the loop, 20.6 m off the axis 29.2 m out: a 45 deg intercept makes it, terminal homing takes over
+    inside = np.array([-29.2, 20.6])
+    assert m.step(1.0, inside, math.radians(-90.0), 0.8, dock).terminal
+    # ... and keeps it 3 m out and 2.5 m off the axis, where no intercept would have let it take over
+    near = np.array([-3.0, 2.5])
+    assert m.step(2.0, near, math.radians(-30.0), 0.8, dock).terminal
+    fresh = _mission()
+    fresh.phase, fresh.path, fresh._docking_path = Phase.DOCKING, loop, True
+    fresh.last_plan_t, fresh.plan_dock_time = 0.0, dock.time_s
+    assert not fresh.step(2.0, near, math.radians(-30.0), 0.8, dock).terminal
+
+
 def test_an_approach_the_largest_intercept_cannot_bring_onto_the_axis_is_aborted():
     """With the configuration's open funnel, the nose between the check and the commit distance farther off the
     axis than terminal_max_intercept_deg brings onto it abort_align_m before the entrance aborts; an offset
