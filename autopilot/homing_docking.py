@@ -22,6 +22,8 @@ from guidance.homing import PotentialParams, Workspace, plan_home_from_pose
 from guidance.los import LosParams, LosState, los_repeat, los_step
 from guidance.vector_field import WeightSchedule, decimate, generate_docking_path
 
+_LINE_CHECK_PERIOD_S = 1.0  # terminal homing's clear-line test, at most this often (0.8 m at the docking speed)
+
 
 class Phase(str, Enum):
     WAIT_DOCK = "wait_dock"
@@ -282,7 +284,7 @@ class Mission:
             return None
         if abs(across) > m.abort_lateral_m:
             return f"the nose {across:+.2f} m off the axis {-along:.1f} m out"
-        if abs(across) > (-along - m.abort_align_m) * math.tan(m.terminal_max_intercept_rad):
+        if abs(across) > self._intercept_reach_m(along):
             # even the largest intercept would not have it on the axis abort_align_m before the entrance: it
             # would come in across the axis, turning at the last moment (sweep seed 1 acoustics #12: 39 m off
             # 32 m out after a vector-field path that did not reach the dock, entered at 23 deg and 0.9 m)
@@ -491,7 +493,7 @@ class Mission:
         the homing safety radius from every charted obstacle."""
         if not self.obstacles:
             return True
-        if t - self._line_check[0] < 1.0:  # once a second: the exact test costs a third of a tick
+        if t - self._line_check[0] < _LINE_CHECK_PERIOD_S:  # the exact test costs a third of a tick
             return self._line_check[1]
         a = np.array([[float(pos_ne[0]), float(pos_ne[1])]])
         b = np.array([[dock.position_ned[0], dock.position_ned[1]]])
@@ -505,9 +507,15 @@ class Mission:
         (terminal_max_intercept_deg) brings the nose onto the axis abort_align_m before the entrance (the funnel
         abort's test): sweep seed 57 #10 was 49 m off the axis 27 m out, 59 m from the dock, on a docking path that
         looped round onto the axis; terminal homing took it straight for the axis and it entered at -27 deg."""
-        m = self.s.mission
         along, across = self._relative_nose(pos_ne, psi, dock, rel_dock_ne, nose_offset_m)
-        return abs(across) <= max(-along - m.abort_align_m, 0.0) * math.tan(m.terminal_max_intercept_rad)
+        return abs(across) <= self._intercept_reach_m(along)
+
+    def _intercept_reach_m(self, along: float) -> float:
+        """The farthest off the axis the nose can be, `along` from the entrance plane (< 0 in front of it), for the
+        largest intercept (terminal_max_intercept_deg) to bring it onto the axis abort_align_m before the
+        entrance."""
+        m = self.s.mission
+        return max(-along - m.abort_align_m, 0.0) * math.tan(m.terminal_max_intercept_rad)
 
     def _filter_current(self, t: float, current_ne: np.ndarray) -> np.ndarray:
         """The filter's current moves with the hull's sideslip in turns: a first-order low-pass of it."""
