@@ -42,6 +42,7 @@ from guidance.hold import HoldCircle, hold_circle
 from guidance.los import orbit_heading, orbit_lookahead
 
 _USBL_MAX_AGE_S = 2.5  # a terminal-homing fix older than this is not used for terminal guidance
+_DVL_MAX_AGE_S = 1.0  # a bottom-track sample (5 Hz) older than this is not the vehicle's velocity any more
 _STEP_MAX_GAP_S = 1.0  # the step checks restart after a gap this long between samples (or a DVL sample this old)
 
 
@@ -98,7 +99,8 @@ class Autopilot:
         self.cfg = cfg
         self.vehicle = vehicle
         self.steering = Steering(vehicle, control, law)
-        self.mission = Mission(mission, obstacles)
+        self.mission = Mission(mission, obstacles,
+                               speed_per_rpm_m_s=water_speed_from_rpm(1.0, vehicle.prop_advance_k_m))
         self.fence = Fence(self.mission.obstacles)  # the chart until a fence is uploaded (set_fence)
         self._fence_checked_s = -math.inf
         self.sequencer = Sequencer(mission.los, mission.los.acceptance_radius_m, cfg.mission.loiter_radius_m)
@@ -510,26 +512,39 @@ class Autopilot:
         ground = self.ekf.ground_velocity if nav.ok else np.array([u_w * math.cos(att.yaw_rad),
                                                                    u_w * math.sin(att.yaw_rad)])
         speed = float(np.hypot(*ground))
+        # terminal homing dead-reckons the vehicle relative to the dock on the DVL's bottom track while it is
+        # fresh: it has the hull's sideslip, 0.1-0.2 m/s in a weave, that the filter's velocity (the propeller
+        # map along the heading plus the current) lacks
+        measured = self.last_dvl_body is not None and t - self._dvl_t <= _DVL_MAX_AGE_S
+        v_ground = (body_to_ned(self.last_dvl_body, att.roll_rad, att.pitch_rad, att.yaw_rad)[:2]
+                    if measured and self.last_dvl_body is not None else ground)
         dp = self.dock.pose(t)
-        mdock = v_rel = rel = None
+        mdock = rel = None
         if dp is not None:
             if dp.nodes_ne is not None:  # the docking node last, as the weight sets expect
                 mdock = MissionDock(dp.position_ned, dp.heading_rad, dp.nodes_ne, len(dp.nodes_ne) - 1,
                                     dp.time_valid_s, dp.rate_ne, dp.heading_rate_rad_s)
-            v_rel = ground - np.array(dp.rate_ne)  # the vehicle's velocity relative to the dock
             if self.usbl_rel is not None and t - self.usbl_rel[0] <= _USBL_MAX_AGE_S:
                 # the latest terminal-homing fix, carried forward with the velocity relative to the dock
-                rel = self.usbl_rel[1] + v_rel * (t - self.usbl_rel[0])
-        current = self.ekf.current if nav.ok else None
+                rel = self.usbl_rel[1] + (v_ground - np.array(dp.rate_ne)) * (t - self.usbl_rel[0])
+        # the current terminal homing crabs against, and the speed through the water: the DVL's own (bottom
+        # less water track, nav.water_track) while it has both, else the filter's and the propeller map's
+        current = self.water_track.current(t)
+        water_speed = u_w
+        if current is not None:
+            water_speed = self.water_track.speed(t, u_w)
+        elif nav.ok:
+            current = self.ekf.current
         fixes = []  # this tick's terminal-homing fixes, relative to the dock, for the mission's filter
         for us in snap.usbl:
             fr = usbl_relative(us.range_m, us.bearing_rad, us.elevation_rad, us.sigma_range_m,
                                us.sigma_bearing_rad, us.sigma_elevation_rad)
             if fr is not None:
                 fixes.append((us.time_s, fr[0][:2], fr[1][:2, :2]))
-        out = self.mission.step(t, pos, att.yaw_rad, speed, mdock, rel, current_ne=current, water_speed_m_s=u_w,
-                                nose_offset_m=0.5 * self.vehicle.length_m, usbl_fixes=fixes,
-                                rel_velocity_ne=v_rel)
+        out = self.mission.step(t, pos, att.yaw_rad, speed, mdock, rel, current_ne=current,
+                                water_speed_m_s=water_speed, nose_offset_m=0.5 * self.vehicle.length_m,
+                                usbl_fixes=fixes, ground_velocity_ne=v_ground if dp is not None else None,
+                                ground_velocity_measured=measured)
         events.extend(out.events)
         self.sequencer.step(t, pos, out.phase)  # marks an uploaded homing / docking item reached
         if out.terminal:  # terminal homing runs the heading loop faster

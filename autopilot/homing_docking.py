@@ -84,8 +84,10 @@ class Mission:
     made at the tick that needs it, the plan adopted at the first tick after it is done (the vehicle holds its
     course, or keeps the plan in progress, meanwhile); a result that arrives after homing ended is dropped."""
 
-    def __init__(self, settings: MissionSettings, obstacles: tuple, planner: Any = None) -> None:
+    def __init__(self, settings: MissionSettings, obstacles: tuple, planner: Any = None,
+                 speed_per_rpm_m_s: float | None = None) -> None:
         self.s = settings
+        self.speed_per_rpm_m_s = speed_per_rpm_m_s  # the vehicle's propeller map u = k n; None: no terminal speed-up
         self.obstacles: tuple[Obstacle, ...] = tuple(obstacles)  # geometry.planar's, from the chart or the fence
         self.phase = Phase.WAIT_DOCK
         self.path: np.ndarray | None = None
@@ -117,20 +119,24 @@ class Mission:
                                  m.terminal_fix_initial_bias_sigma_m_s, m.terminal_fix_gate, m.terminal_fix_max_age_s,
                                  m.terminal_fix_sigma_floor_m)
 
-    def _relative_fix(self, t: float, fixes, v_rel_ne: np.ndarray | None) -> np.ndarray | None:
-        """The filtered vehicle-minus-dock position at t from this tick's terminal-homing fixes."""
+    def _relative_fix(self, t: float, fixes, v_ground_ne: np.ndarray | None, measured: bool) -> np.ndarray | None:
+        """The filtered vehicle-minus-dock position at t from this tick's terminal-homing fixes, dead-reckoned on
+        the vehicle's ground velocity (`measured`: the DVL's bottom track, else the navigation filter's)."""
         if self._fix_settings is not self.s:  # new settings (a parameter write)
             self.rel_fix.params, self._fix_settings = self._fix_params(), self.s
+        m = self.s.mission
+        noise = m.terminal_fix_dvl_velocity_noise_m_s_sqrt_s if measured else m.terminal_fix_velocity_noise_m_s_sqrt_s
         f = self.rel_fix
         for t_fix, rel, cov in fixes:
-            f.predict(t_fix, v_rel_ne)
+            f.predict(t_fix, v_ground_ne, noise)
             f.update(t_fix, rel, cov)
-        f.predict(t, v_rel_ne)
+        f.predict(t, v_ground_ne, noise)
         return f.position(t)
 
     def _relative_velocity_bias(self) -> np.ndarray | None:
-        """The relative-fix filter's velocity bias (the vehicle's velocity relative to the dock minus the
-        modelled one: the error of the estimated current and dock drift), while its fixes are fresh."""
+        """The relative-fix filter's velocity bias while its fixes are fresh: the vehicle's velocity relative to
+        the dock less the ground velocity it is dead-reckoned on, so minus the dock's drift (plus that
+        velocity's own error)."""
         f = self.rel_fix
         if f.t is None or f.t_fix is None or f.t - f.t_fix > f.params.max_age_s:
             return None
@@ -360,9 +366,9 @@ class Mission:
         loop can follow (a lookahead shrinking to a few metres makes the loop oscillate across the axis at the
         end), never so long that the correction comes too late. The heading that gives that course is
         chi - asin(w_perp / U), w the flow that carries the vehicle relative to the dock frame (the current,
-        minus the dock's drift, minus the motion of the turning axis at the vehicle, omega x r), U the speed
-        through the water: so the dock's drift and yaw rate and the current are fed forward instead of being
-        left to the cross-track error."""
+        minus the dock's drift (_relative_flow), minus the motion of the turning axis at the vehicle,
+        omega x r), U the speed through the water: so the dock's drift and yaw rate and the current are fed
+        forward instead of being left to the cross-track error."""
         m = self.s.mission
         rx, ry, nx, ny = self._relative_ne(pos_ne, psi, dock, rel_dock_ne, nose_offset_m)
         ax, ay = math.cos(dock.heading_rad), math.sin(dock.heading_rad)
@@ -388,34 +394,61 @@ class Mission:
         chi = heading - max(-lim, min(lim, math.atan(xte / delta)))
         psi_d = chi
         if current_ne is not None and water_speed_m_s is not None and water_speed_m_s > 0.1:
-            wn = float(current_ne[0]) - dock.velocity_ne[0] + om_line * ry
-            we = float(current_ne[1]) - dock.velocity_ne[1] - om_line * rx
-            bias = self._relative_velocity_bias()
-            if bias is not None:  # what the relative fixes say the modelled flow misses (current, dock drift)
-                g = m.terminal_bias_gain
-                wn, we = wn + g * bias[0], we + g * bias[1]
+            wn, we = self._relative_flow(dock, current_ne)
+            wn, we = wn + om_line * ry, we - om_line * rx
             w_perp = -wn * math.sin(chi) + we * math.cos(chi)
             lim_crab = math.sin(m.terminal_max_crab_rad)  # the dock takes the vehicle within a heading tolerance
             psi_d = chi - math.asin(max(-lim_crab, min(lim_crab, w_perp / water_speed_m_s)))
         return wrap_pi(psi_d), xte
 
+    def _relative_flow(self, dock: DockEstimate, current_ne: np.ndarray) -> tuple[float, float]:
+        """The water's velocity relative to the dock's origin (north, east): the current less the dock's drift.
+        The drift is the relative-fix filter's (minus its bias) while its fixes are fresh, weighted by
+        terminal_bias_gain against the rate of the dock's reports (1: the filter's alone: the reports' rate,
+        from 10 s reports with 0.3 m of noise, is 0.01-0.1 m/s off and steps at each report), else the
+        reports'."""
+        dn, de = float(dock.velocity_ne[0]), float(dock.velocity_ne[1])
+        bias = self._relative_velocity_bias()
+        if bias is not None:
+            g = self.s.mission.terminal_bias_gain
+            dn, de = (1.0 - g) * dn - g * float(bias[0]), (1.0 - g) * de - g * float(bias[1])
+        return float(current_ne[0]) - dn, float(current_ne[1]) - de
+
+    def terminal_rpm(self, dock: DockEstimate, current_ne: np.ndarray | None) -> float:
+        """The propeller speed of terminal homing: docking_rpm, raised where the flow across the dock's axis
+        needs more crab than terminal_max_crab_deg at that speed (a crab of asin(w / U) needs
+        U >= |w| / sin(max crab)), up to terminal_max_rpm. At the docking speed (1.0 m/s) the largest crab
+        holds 0.087 m/s of cross-flow; a fixed dock's 0.13-0.16 m/s left the vehicle drifting off the axis and
+        crabbing and intercepting 10-12 deg off it at the entrance (sweep seeds 91 all #5, 129 fixed_dock #10,
+        all #12). Without the vehicle's propeller map (speed_per_rpm_m_s) or a current: docking_rpm."""
+        m = self.s.mission
+        k = self.speed_per_rpm_m_s
+        if k is None or k <= 0.0 or current_ne is None:
+            return m.docking_rpm
+        wn, we = self._relative_flow(dock, current_ne)
+        h = dock.heading_rad
+        w_across = abs(-wn * math.sin(h) + we * math.cos(h))
+        need = w_across / (math.sin(m.terminal_max_crab_rad) * k)
+        return min(m.terminal_max_rpm, max(m.docking_rpm, need))
+
     def step(self, t: float, pos_ne: np.ndarray, psi: float, speed: float, dock: DockEstimate | None,
              rel_dock_ne: np.ndarray | None = None, *, current_ne: np.ndarray | None = None,
              water_speed_m_s: float | None = None, nose_offset_m: float = 0.0, usbl_fixes=(),
-             rel_velocity_ne: np.ndarray | None = None) -> MissionOutput:
+             ground_velocity_ne: np.ndarray | None = None, ground_velocity_measured: bool = False) -> MissionOutput:
         """rel_dock_ne: the vehicle relative to the dock from the terminal-homing sensor (fresher and free of
         the dock report's error), used in the terminal phase when given. usbl_fixes: this tick's fixes of that
-        sensor as (time, relative NE, 2x2 covariance); with rel_velocity_ne (the vehicle's ground velocity
-        minus the dock's drift velocity) they are filtered (RelativeFixFilter) and the filtered position
-        replaces rel_dock_ne while fresh. current_ne (the estimated current) and water_speed_m_s (the speed
-        through the water) let terminal homing compensate the cross-flow; nose_offset_m: the nose ahead of the
-        navigation origin (the point steered into the dock)."""
+        sensor as (time, relative NE, 2x2 covariance); with ground_velocity_ne (the vehicle's velocity over
+        ground; ground_velocity_measured: the DVL's bottom track, not the navigation filter's) they are
+        filtered (RelativeFixFilter) and the filtered position replaces rel_dock_ne while fresh. current_ne
+        (the estimated current) and water_speed_m_s (the speed through the water) let terminal homing
+        compensate the cross-flow; nose_offset_m: the nose ahead of the navigation origin (the point steered
+        into the dock)."""
         s = self.s
         events: list[str] = []
         if current_ne is not None:
             current_ne = self._filter_current(t, current_ne)
-        if rel_velocity_ne is not None:
-            filtered = self._relative_fix(t, usbl_fixes, rel_velocity_ne)
+        if ground_velocity_ne is not None:
+            filtered = self._relative_fix(t, usbl_fixes, ground_velocity_ne, ground_velocity_measured)
             if filtered is not None:
                 rel_dock_ne = filtered
         depth_d, rpm = s.mission.cruise_depth_m, s.mission.cruise_rpm
@@ -443,7 +476,7 @@ class Mission:
         if self.phase is Phase.ARRIVED and dock is not None:  # keep entering along the axis until told to stop
             term = self.terminal_heading(pos_ne, psi, dock, rel_dock_ne, current_ne, water_speed_m_s, nose_offset_m)
             return MissionOutput(dock.heading_rad if term is None else term[0], dock.position_ned[2],
-                                 s.mission.docking_rpm, self.phase, events=events, terminal=True)
+                                 self.terminal_rpm(dock, current_ne), self.phase, events=events, terminal=True)
         if self.phase is Phase.FAILED or self.path is None:
             return MissionOutput(psi, depth_d, rpm, self.phase, events=events)
         if dock is None:  # no estimate of the dock (it is only ever None before the first report): keep clear
@@ -481,6 +514,7 @@ class Mission:
             # terminal homing on the live dock estimate, however the dock has yawed since the last plan
             term = self.terminal_heading(pos_ne, psi, dock, rel_dock_ne, current_ne, water_speed_m_s, nose_offset_m)
             psi_d, xte = (dock.heading_rad, 0.0) if term is None else term
+            rpm = max(rpm, self.terminal_rpm(dock, current_ne))
         if out.done and self.phase is Phase.DOCKING:
             self.phase = Phase.ARRIVED
             events.append("docking: end of the path reached")
@@ -518,7 +552,8 @@ class Mission:
         return max(-along - m.abort_align_m, 0.0) * math.tan(m.terminal_max_intercept_rad)
 
     def _filter_current(self, t: float, current_ne: np.ndarray) -> np.ndarray:
-        """The filter's current moves with the hull's sideslip in turns: a first-order low-pass of it."""
+        """A first-order low-pass of the current (the navigation filter's moves with the hull's sideslip in
+        turns; the DVL's own carries its water track's noise)."""
         c = np.asarray(current_ne, dtype=float)[:2]
         if self.current_lp is None or self._t_current is None:
             self.current_lp = c.copy()

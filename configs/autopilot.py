@@ -34,6 +34,7 @@ class MissionConfig:
     terminal_heading_ref_omega_rad_s: float
     terminal_heading_ref_rate_max_rad_s: float
     terminal_fix_velocity_noise_m_s_sqrt_s: float
+    terminal_fix_dvl_velocity_noise_m_s_sqrt_s: float
     terminal_fix_bias_walk_m_s_sqrt_s: float
     terminal_fix_initial_bias_sigma_m_s: float
     terminal_fix_gate: float
@@ -41,6 +42,7 @@ class MissionConfig:
     terminal_fix_sigma_floor_m: float
     terminal_bias_gain: float
     terminal_max_crab_rad: float
+    terminal_max_rpm: float
     homing_turn_radius_m: float = 25.0
     homing_heading_ref_rate_max_rad_s: float = 0.0  # 0: control.toml's heading rate limit
     homing_replan_shift_m: float = 0.0  # 0: never replan homing
@@ -204,6 +206,7 @@ def _mission(ms: Table, path: Path) -> MissionConfig:
         terminal_heading_ref_omega_rad_s=ms.number("terminal_heading_ref_omega_rad_s", 0.01, 5.0),
         terminal_heading_ref_rate_max_rad_s=math.radians(ms.number("terminal_heading_ref_rate_max_deg_s", 0.1, 90.0)),
         terminal_fix_velocity_noise_m_s_sqrt_s=ms.number("terminal_fix_velocity_noise_m_s_sqrt_s", 0.0, 10.0),
+        terminal_fix_dvl_velocity_noise_m_s_sqrt_s=ms.number("terminal_fix_dvl_velocity_noise_m_s_sqrt_s", 0.0, 10.0),
         terminal_fix_bias_walk_m_s_sqrt_s=ms.number("terminal_fix_bias_walk_m_s_sqrt_s", 0.0, 10.0),
         terminal_fix_initial_bias_sigma_m_s=ms.number("terminal_fix_initial_bias_sigma_m_s", 0.0, 10.0),
         terminal_fix_gate=ms.number("terminal_fix_gate", 0.1, 1e4),
@@ -211,6 +214,7 @@ def _mission(ms: Table, path: Path) -> MissionConfig:
         terminal_fix_sigma_floor_m=ms.number("terminal_fix_sigma_floor_m", 0.0, 100.0),
         terminal_bias_gain=ms.number("terminal_bias_gain", 0.0, 2.0),
         terminal_max_crab_rad=math.radians(ms.number("terminal_max_crab_deg", 0.0, 60.0)),
+        terminal_max_rpm=ms.number("terminal_max_rpm", 100.0, 1500.0),
         homing_turn_radius_m=ms.number("homing_turn_radius_m", 1.0, 500.0),
         homing_heading_ref_rate_max_rad_s=math.radians(ms.number("homing_heading_ref_rate_max_deg_s", 0.0, 90.0)),
         homing_replan_shift_m=ms.number("homing_replan_shift_m", 0.0, 1000.0),
@@ -328,4 +332,6 @@ def load_autopilot(path: Path | str = DEFAULT_AUTOPILOT, data: dict[str, Any] | 
         t.finish()
     if mission.docking_rpm > mission.cruise_rpm:
         raise ConfigError(path, "mission.docking_rpm", "the docking speed must not exceed the cruise speed")
+    if mission.terminal_max_rpm < mission.docking_rpm:
+        raise ConfigError(path, "mission.terminal_max_rpm", "must be >= docking_rpm")
     return cfg

@@ -81,6 +81,31 @@ def test_a_late_fix_is_compared_at_its_own_time(latency_s: float):
     assert f.t_fix == pytest.approx(t_meas)
 
 
+def test_dead_reckoned_on_a_measured_velocity_the_filter_takes_the_docks_drift_as_its_bias():
+    """Fed the vehicle's own ground velocity (the DVL's bottom track, 0.01 m/s of noise), not the velocity
+    relative to the dock: the bias converges on minus the dock's drift, and with the measured velocity's
+    smaller noise the filter averages more fixes than with the modelled one's on the same fixes."""
+    drift = np.array([0.03, -0.02])  # the dock's, which the filter is not told
+    errs = {}
+    for noise in (0.015, 0.05):
+        rng = np.random.default_rng(7)
+        f = RelativeFixFilter(RelativeFixParams())
+        truth = np.array([-50.0, 4.0])
+        err = []
+        for k in range(50 * 50):  # 50 Hz, a fix every second with 0.2 m of noise per axis
+            t = k * 0.02
+            v = np.array([1.0, -0.08])
+            truth = truth + (v - drift) * 0.02
+            f.predict(t, v + rng.normal(0.0, 0.01, 2), noise)
+            if k % 50 == 0:
+                f.update(t, truth + rng.normal(0.0, 0.2, 2), 0.04 * np.eye(2))
+                if t >= 20.0:
+                    err.append(float(np.hypot(*(f.position(t) - truth))))
+        errs[noise] = float(np.sqrt(np.mean(np.square(err))))
+        assert np.allclose(f.x[2:], -drift, atol=0.015)
+    assert errs[0.015] < 0.9 * errs[0.05]  # 0.082 m against 0.095
+
+
 def _mission(obstacles=()):
     from autopilot.__main__ import mission_settings
     from autopilot.homing_docking import Mission
@@ -162,10 +187,46 @@ def test_terminal_heading_crabs_against_the_relative_fix_velocity_bias_within_th
     assert bias is not None and abs(bias[1] - 0.05) < 0.01
     psi_d, _ = m.terminal_heading(np.array([-20.0, 0.0]), 0.0, dock, None, np.zeros(2), 1.0, 0.0)
     assert math.isclose(psi_d, -math.asin(bias[1]), rel_tol=1e-9)  # into the unmodelled drift
+    # a dock's drift in its reports (their rate steps at each 10 s report) gives way to the fixes' (-bias)
+    drifting = dock._replace(velocity_ne=(0.0, 0.05))
+    psi_r, _ = m.terminal_heading(np.array([-20.0, 0.0]), 0.0, drifting, None, np.zeros(2), 1.0, 0.0)
+    assert math.isclose(psi_r, psi_d, rel_tol=1e-12)
+    m.s = replace(m.s, mission=replace(m.s.mission, terminal_bias_gain=0.0))  # the reports' alone
+    psi_0, _ = m.terminal_heading(np.array([-20.0, 0.0]), 0.0, drifting, None, np.zeros(2), 1.0, 0.0)
+    assert math.isclose(psi_0, math.asin(0.05), rel_tol=1e-9)  # the water runs 0.05 m/s to port of the dock
+    m.s = replace(m.s, mission=replace(m.s.mission, terminal_bias_gain=1.0))
     # the crab limit holds whatever the bias says
     f.x[2:] = [0.0, 0.5]
     psi_d, _ = m.terminal_heading(np.array([-20.0, 0.0]), 0.0, dock, None, np.zeros(2), 1.0, 0.0)
     assert math.isclose(psi_d, -m.s.mission.terminal_max_crab_rad)
+
+
+def test_terminal_homing_speeds_up_where_the_cross_flow_needs_more_than_the_largest_crab():
+    """The propeller speed of terminal homing: docking_rpm while the largest crab holds the flow across the
+    axis at the docking speed, |w| / (sin(max crab) k) above it, terminal_max_rpm at most; a flow along the axis
+    needs no crab and changes nothing; without the vehicle's propeller map the docking speed."""
+    from autopilot.homing_docking import DockEstimate, Mission, Phase
+
+    base = _mission()
+    mc = base.s.mission
+    k = 0.012 * 2.0 * math.pi / 60.0  # nps_auv.toml: u = 0.012 n[rad/s], m/s per rpm
+    m = Mission(base.s, (), speed_per_rpm_m_s=k)
+    dock = DockEstimate((0.0, 0.0, 10.0), 0.0, np.zeros((3, 2)), 2, 0.0)  # axis north
+    sin_c = math.sin(mc.terminal_max_crab_rad)
+    held = 0.9 * sin_c * k * mc.docking_rpm  # across, m/s: what the largest crab holds at the docking speed
+    assert m.terminal_rpm(dock, np.array([0.0, held])) == mc.docking_rpm
+    assert m.terminal_rpm(dock, np.array([-0.3, 0.0])) == mc.docking_rpm  # along the axis
+    assert m.terminal_rpm(dock, np.array([0.0, -0.13])) == pytest.approx(0.13 / (sin_c * k))
+    assert 0.13 / (sin_c * k) > 1.4 * mc.docking_rpm  # 1.49 m/s: well above the docking speed
+    assert m.terminal_rpm(dock, np.array([0.0, 0.3])) == mc.terminal_max_rpm
+    assert mc.docking_rpm < mc.terminal_max_rpm <= mc.cruise_rpm
+    assert m.terminal_rpm(dock, None) == mc.docking_rpm
+    assert base.terminal_rpm(dock, np.array([0.0, 0.3])) == mc.docking_rpm  # no propeller map
+    # the mission's output in the terminal phase carries it
+    m.phase, m.path = Phase.ARRIVED, np.array([[-100.0, 0.0], [0.0, 0.0]])
+    out = m.step(0.0, np.array([-20.0, 0.0]), 0.0, 1.0, dock, current_ne=np.array([0.0, 0.12]),
+                 water_speed_m_s=1.0)
+    assert out.terminal and out.rpm == pytest.approx(0.12 / (sin_c * k))
 
 
 def test_an_approach_outside_the_funnel_is_aborted_backed_off_and_homed_again():

@@ -477,11 +477,15 @@ class RelativeFixParams:
 
 class RelativeFixFilter:
     """The vehicle relative to the dock origin (north, east) from the terminal-homing sensor's fixes (USBL,
-    ~1 Hz, bearing noise ~1 deg: 0.35 m sideways at 20 m), dead-reckoned between them on the velocity
-    relative to the dock (the vehicle's ground velocity minus the dock's drift velocity, both estimated) plus
-    a bias state that takes up the slowly varying error of that velocity. A Kalman filter on
-    x = [r_n, r_e, b_n, b_e]: r_dot = v_rel + b, b a random walk; a fix measures r with the fix's own
-    covariance (usbl_relative), gated at `gate`; rejections are counted. Pure numpy, times in seconds."""
+    ~1 Hz, bearing noise ~1 deg: 0.35 m sideways at 20 m), dead-reckoned between them on the vehicle's ground
+    velocity (the DVL's bottom track, or the navigation filter's) plus a bias state that takes up the dock's
+    drift and the slowly varying error of that velocity. (The drift rate from the dock's 10 s reports was
+    0.06-0.1 m/s off in the terminal phase of sweep seed 104 #10, more than the drift itself, and stepped by up
+    to 0.04 m/s at a report; subtracted from the navigation filter's velocity, which lacks the hull's
+    sideslip, it left the estimate 0.3-0.6 m off across the axis in the last 20 m, against 0.1-0.3 m on the
+    bottom track with the drift as the bias.) A Kalman filter on x = [r_n, r_e, b_n, b_e]:
+    r_dot = v + b, b a random walk; a fix measures r with the fix's own covariance (usbl_relative), gated at
+    `gate`; rejections are counted. Pure numpy, times in seconds."""
 
     def __init__(self, params: RelativeFixParams | None = None) -> None:
         self.params = params if params is not None else RelativeFixParams()
@@ -500,9 +504,11 @@ class RelativeFixFilter:
     def reset(self) -> None:
         self.t = self.t_fix = None
 
-    def predict(self, t: float, v_rel_ne: Sequence[float] | np.ndarray | None = None) -> None:
+    def predict(self, t: float, v_rel_ne: Sequence[float] | np.ndarray | None = None,
+                velocity_noise_m_s_sqrt_s: float | None = None) -> None:
         """Carry the estimate to time t on v_rel_ne (the last velocity given when None); a time going back is
-        ignored."""
+        ignored. velocity_noise_m_s_sqrt_s: that velocity's white error, when not the params' (a measured
+        velocity is better than a modelled one)."""
         if v_rel_ne is not None:
             v = np.asarray(v_rel_ne, dtype=float).reshape(2)
             v0, v1 = v.tolist()
@@ -515,7 +521,8 @@ class RelativeFixFilter:
         self.x[:2] += (self.v_rel + self.x[2:]) * dt
         f = np.eye(4)
         f[0, 2] = f[1, 3] = dt
-        q = np.diag([p.velocity_noise_m_s_sqrt_s ** 2 * dt] * 2 + [p.bias_walk_m_s_sqrt_s ** 2 * dt] * 2)
+        vn = p.velocity_noise_m_s_sqrt_s if velocity_noise_m_s_sqrt_s is None else velocity_noise_m_s_sqrt_s
+        q = np.diag([vn ** 2 * dt] * 2 + [p.bias_walk_m_s_sqrt_s ** 2 * dt] * 2)
         self.P = f @ self.P @ f.T + q
         self.t = t
 
