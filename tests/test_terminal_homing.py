@@ -35,22 +35,30 @@ def test_filter_averages_the_fix_noise_and_learns_the_velocity_bias():
     f, raw, filt = _run_filter(1, 0.35, np.array([0.03, -0.04]))
     assert filt < 0.6 * raw  # 0.35 m per axis fixes (1 deg of bearing at 20 m)
     assert np.allclose(f.x[2:], [0.03, -0.04], atol=0.02)
-    assert f.accepted == 40 and f.rejected == 0
+    assert f.accepted == 39 and f.held == 1 and f.rejected == 0  # the first fix waits for one that agrees
 
 
 def test_filter_gates_a_gross_fix_and_goes_stale():
     f = RelativeFixFilter(RelativeFixParams(max_age_s=5.0))
     for k in range(10):
         f.predict(float(k), [1.0, 0.0])
-        assert f.update(float(k), [-30.0 + k, 0.0], 0.01 * np.eye(2))
+        assert f.update(float(k), [-30.0 + k, 0.0], 0.01 * np.eye(2)) == (k > 0)  # started by the second
     assert not f.update(10.0, [-10.0, 25.0], 0.01 * np.eye(2))  # 25 m off: rejected and counted
     assert f.rejected == 1
     p = f.position(10.0)
     assert p is not None and abs(p[0] + 20.0) < 0.1 and abs(p[1]) < 0.1
     assert f.position(9.0 + 5.1) is None  # no accepted fix for longer than max_age_s
-    assert f.update(20.0, [-5.0, 1.0], 0.01 * np.eye(2))  # a stale filter restarts from the next fix
-    assert np.allclose(f.position(20.0), [-5.0, 1.0])
-    assert not f.update(21.0, [math.nan, 0.0], np.eye(2)) and f.rejected == 2
+    # a stale filter restarts from two fixes that agree (1 m/s north between them), not from an outlier
+    assert not f.update(20.0, [-5.0, 1.0], 0.01 * np.eye(2))
+    assert f.position(20.0) is None and f.held == 2
+    assert f.update(21.0, [-4.0, 1.0], 0.01 * np.eye(2))
+    assert np.allclose(f.position(21.0), [-4.0, 1.0])
+    assert not f.update(21.5, [math.nan, 0.0], np.eye(2)) and f.rejected == 2
+    f2 = RelativeFixFilter(RelativeFixParams(max_age_s=5.0))
+    f2.predict(0.0, [1.0, 0.0])
+    for k, (fix, started) in enumerate((([-26.0, 4.0], False), ([-29.0, 0.0], False), ([-28.0, 0.0], True))):
+        assert f2.update(float(k), fix, 0.01 * np.eye(2)) == started  # an outlier 4 m off first: not taken
+    assert np.allclose(f2.position(2.0), [-28.0, 0.0]) and f2.accepted == 1 and f2.held == 2
 
 
 @pytest.mark.parametrize("latency_s", [0.25, 0.5])
@@ -70,7 +78,7 @@ def test_a_late_fix_is_compared_at_its_own_time(latency_s: float):
             t_meas = t - latency_s
             z = np.array([-60.0, 2.0]) + v * t_meas + rng.normal(0.0, 0.1, 2)
             f.predict(t_meas, v)  # a time going back: ignored
-            assert f.update(t_meas, z, 0.01 * np.eye(2))
+            assert f.update(t_meas, z, 0.01 * np.eye(2)) == (k > 50)  # the first waits for the second
             if t > 20.0:
                 p = f.position(t)
                 assert p is not None

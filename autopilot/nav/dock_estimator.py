@@ -485,7 +485,8 @@ class RelativeFixFilter:
     sideslip, it left the estimate 0.3-0.6 m off across the axis in the last 20 m, against 0.1-0.3 m on the
     bottom track with the drift as the bias.) A Kalman filter on x = [r_n, r_e, b_n, b_e]:
     r_dot = v + b, b a random walk; a fix measures r with the fix's own covariance (usbl_relative), gated at
-    `gate`; rejections are counted. Pure numpy, times in seconds."""
+    `gate`; rejections are counted. It starts, and restarts when stale, from two fixes that agree (_start), not
+    from one that may be an outlier. Pure numpy, times in seconds."""
 
     def __init__(self, params: RelativeFixParams | None = None) -> None:
         self.params = params if params is not None else RelativeFixParams()
@@ -496,6 +497,8 @@ class RelativeFixFilter:
         self.v_rel = np.zeros(2)  # the last relative-velocity input
         self.accepted = 0
         self.rejected = 0
+        self.held = 0  # fixes held as the candidate of a start (_start) and not used
+        self._candidate: tuple[float, np.ndarray, np.ndarray] | None = None  # (time, fix, covariance)
 
     @property
     def initialised(self) -> bool:
@@ -503,6 +506,7 @@ class RelativeFixFilter:
 
     def reset(self) -> None:
         self.t = self.t_fix = None
+        self._candidate = None
 
     def predict(self, t: float, v_rel_ne: Sequence[float] | np.ndarray | None = None,
                 velocity_noise_m_s_sqrt_s: float | None = None) -> None:
@@ -528,7 +532,7 @@ class RelativeFixFilter:
 
     def update(self, t: float, rel_ne: Sequence[float], cov: np.ndarray) -> bool:
         """One fix valid at t (relative position and its 2x2 covariance); True when accepted. A stale or
-        uninitialised filter starts from the fix."""
+        uninitialised filter starts from it when it agrees with the fix before (_start)."""
         p = self.params
         try:
             z = np.asarray(rel_ne, dtype=float).reshape(2)
@@ -540,13 +544,7 @@ class RelativeFixFilter:
             self.rejected += 1
             return False
         if self.t is None or self.t_fix is None or t - self.t_fix > p.max_age_s:
-            self.x = np.concatenate([z, np.zeros(2)])
-            self.P = np.zeros((4, 4))
-            self.P[:2, :2] = r
-            self.P[2, 2] = self.P[3, 3] = p.initial_bias_sigma_m_s ** 2
-            self.t = self.t_fix = float(t)
-            self.accepted += 1
-            return True
+            return self._start(float(t), z, r)
         self.predict(t)
         # a fix older than the state (the sensor's latency: measured on the dock, delivered over its modem up to
         # 0.5 s later) is compared with the position carried back to its time, r(t_fix) = r - lag (v_rel + b),
@@ -573,6 +571,36 @@ class RelativeFixFilter:
         self.t_fix = max(self.t_fix, float(t))
         self.accepted += 1
         return True
+
+    def _start(self, t: float, z: np.ndarray, r: np.ndarray) -> bool:
+        """Start (or restart) from the fix z at t when it agrees with the candidate, the fix before it carried
+        on the last velocity: within `gate` of it, with both fixes' covariances, the velocity's white error and
+        the unknown drift (initial_bias_sigma) over the time between them; else z becomes the candidate.
+        Started from any one fix, the filter of sweep seed 223 all #26 (acoustics with outliers) restarted on an
+        outlier 4 m off after a 5 s gap, gated out the good fixes after it for 6 s, and the nose entered 1.4 m
+        off the axis."""
+        p = self.params
+        cand, self._candidate = self._candidate, (t, z, r)
+        if cand is not None and 0.0 < t - cand[0] <= p.max_age_s:
+            tc, zc, rc = cand
+            dt = t - tc
+            y = z - (zc + self.v_rel * dt)
+            s = r + rc + (p.velocity_noise_m_s_sqrt_s ** 2 * dt + (p.initial_bias_sigma_m_s * dt) ** 2) * np.eye(2)
+            try:
+                agree = float(y @ np.linalg.solve(s, y)) <= p.gate
+            except np.linalg.LinAlgError:
+                agree = False
+            if agree:
+                self.x = np.concatenate([z, np.zeros(2)])
+                self.P = np.zeros((4, 4))
+                self.P[:2, :2] = r
+                self.P[2, 2] = self.P[3, 3] = p.initial_bias_sigma_m_s ** 2
+                self.t = self.t_fix = t
+                self._candidate = None
+                self.accepted += 1
+                return True
+        self.held += 1
+        return False
 
     def position(self, t: float) -> np.ndarray | None:
         """The relative position at t (carried on from the state's time on the last velocity), or None when
