@@ -71,6 +71,7 @@ def load_navigation(path: Path | str = DEFAULT_NAVIGATION) -> NavigationConfig:
     ekf["reinit_window_s"] = init.number("reinit_window_s", 1.0, 600.0)
     ekf["reinit_min_rejected"] = init.integer("reinit_min_rejected", 1, 10000)
     ekf["reinit_max_outliers"] = init.integer("reinit_max_outliers", 0, 10)
+    ekf["reinit_gate"] = init.number("reinit_gate", 0.1, 1e4)
     init.finish()
 
     health = root.table("health")

@@ -520,6 +520,28 @@ def test_ekf_recovers_from_a_prior_far_in_its_tail(nav_cfg):
     assert len(passed) < len(res) and ekf.reinits == 1 and t_reinit < 10.0 and err < 2.0
 
 
+@pytest.mark.slow
+def test_a_prior_16_m_off_is_reset_in_flight_and_the_vehicle_keeps_clear_of_the_obstacle():
+    """Sweep seed 277 fixed_dock #22: the start prior 16 m off (3.2 sigma of the sweep's 5 m) with 0.27 m/s of
+    current. The range check's fit (0.3 m from the truth) disagreed with the filter by d^2 10-11, under the fix
+    gate's 13.8, so nothing reset it, and the plan made from a position 14 m off took the hull into obstacle 0
+    at 32 s. With reinit_gate (95 %) the filter is reset within the first seconds and the run docks."""
+    from harness.families import load_families
+    from harness.inproc import Job, job_scenario, run_scenario
+
+    sc, sw = load_families()["fixed_dock"]
+    seen: dict[str, float] = {}
+
+    def probe(world, ap, out):
+        if world.t_s <= 30.0:
+            seen["err_30"] = float(np.hypot(ap.ekf.position[0] - world.x[6], ap.ekf.position[1] - world.x[7]))
+        seen["reinits"] = ap.ekf.reinits
+
+    res = run_scenario(job_scenario(Job("fixed_dock", 277, 22, str(sc), str(sw))), probe=probe, truth=False)
+    assert res["docked"], res["reason"]
+    assert seen["reinits"] >= 1 and seen["err_30"] < 2.0
+
+
 # ---------------------------------------------------------------------------------------------- against sitl
 
 

@@ -48,10 +48,12 @@ pass; it never recovers by itself. So when, within reinit_window_s, at least rei
 the gate and more failed than passed, every range of that window (accepted or not; not an earlier fit's
 outliers) is trilaterated (up to reinit_max_outliers dropped) and, if the fit is good (>= 4 ranges kept,
 sigma <= init_max_sigma_m) and disagrees with the filter (d^2 of the difference over P + C_fit above
-position_gate), the position is reset to it (counted in `reinits`); a fit that agrees with the filter leaves it
-alone (the rejections were outliers). The ranges are combined by the motion between their midpoints and now,
-taken from the filter's position less every correction the ranges and fixes have made (what the dead
-reckoning alone moved), so that a correction between two ranges is not mistaken for motion.
+reinit_gate, 95 % rather than the fix gate's 99.9 %: the rejections already say the filter is wrong, and its
+P is the confidence it should not have), the position is reset to it (counted in `reinits`); a fit that
+agrees with the filter leaves it alone (the rejections were outliers). The ranges are combined by the motion
+between their midpoints and now, taken from the filter's position less every correction the ranges and fixes
+have made (what the dead reckoning alone moved), so that a correction between two ranges is not mistaken for
+motion.
 
 DVL: a valid sample (NED ground velocity) measures v_w + c, R = (sigma_dvl^2 + water_velocity_sigma_m_s^2) I,
 gated at dvl_gate (2 dof); after dvl_reset_count samples in a row fail the gate (the current, or the speed
@@ -177,6 +179,7 @@ class EkfParams:
     reinit_window_s: float = 10.0
     reinit_min_rejected: int = 4
     reinit_max_outliers: int = 2
+    reinit_gate: float = 5.99
     # health
     health_window_s: float = 10.0
     max_silence_s: float = 30.0
@@ -192,7 +195,7 @@ class EkfParams:
                 raise ValueError(f"EkfParams.{name} must be an integer")
         for name in ("sound_speed_m_s", "range_gate", "dvl_gate", "position_gate", "init_window_s",
                      "health_window_s", "max_range_m", "max_range_age_s", "init_w_max", "range_sigma_floor_m",
-                     "reinit_window_s"):
+                     "reinit_window_s", "reinit_gate"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"EkfParams.{name} must be > 0")
 
@@ -657,7 +660,7 @@ class LblEkf:
             return None
         diff = fit.position - self.x[:2]
         d2 = float(diff @ np.linalg.solve(self.P[:2, :2] + self._fit_covariance(fit, span), diff))
-        if d2 <= p.position_gate:
+        if d2 <= p.reinit_gate:
             return None
         self._adopt_fit(fit, entries, span, t_rx)
         self.reinits += 1
