@@ -504,6 +504,14 @@ class Autopilot:
             return self._homing_docking(t, snap, att, pos, nav, events)
         return _Setpoints(psi_d, depth_d, rpm)
 
+    def _current(self, t: float, filter_ok: bool) -> np.ndarray | None:
+        """The current (north, east): the DVL's own (bottom less water track, nav.water_track) while it has
+        both tracks, else the navigation filter's when `filter_ok`, else None."""
+        current = self.water_track.current(t)
+        if current is None and filter_ok:
+            current = self.ekf.current
+        return current
+
     def _homing_docking(self, t: float, snap: Snapshot, att: Attitude, pos: np.ndarray, nav: _Nav,
                         events: list[str]) -> _Setpoints:
         """AUTO, HOMING and DOCKING: the homing-and-docking mission's step on the dock estimate and this tick's
@@ -515,9 +523,8 @@ class Autopilot:
         # terminal homing dead-reckons the vehicle relative to the dock on the DVL's bottom track while it is
         # fresh: it has the hull's sideslip, 0.1-0.2 m/s in a weave, that the filter's velocity (the propeller
         # map along the heading plus the current) lacks
-        measured = self.last_dvl_body is not None and t - self._dvl_t <= _DVL_MAX_AGE_S
-        v_ground = (body_to_ned(self.last_dvl_body, att.roll_rad, att.pitch_rad, att.yaw_rad)[:2]
-                    if measured and self.last_dvl_body is not None else ground)
+        dvl = self.last_dvl_body if t - self._dvl_t <= _DVL_MAX_AGE_S else None
+        v_ground = ground if dvl is None else body_to_ned(dvl, att.roll_rad, att.pitch_rad, att.yaw_rad)[:2]
         dp = self.dock.pose(t)
         mdock = rel = None
         if dp is not None:
@@ -527,14 +534,10 @@ class Autopilot:
             if self.usbl_rel is not None and t - self.usbl_rel[0] <= _USBL_MAX_AGE_S:
                 # the latest terminal-homing fix, carried forward with the velocity relative to the dock
                 rel = self.usbl_rel[1] + (v_ground - np.array(dp.rate_ne)) * (t - self.usbl_rel[0])
-        # the current terminal homing crabs against, and the speed through the water: the DVL's own (bottom
-        # less water track, nav.water_track) while it has both, else the filter's and the propeller map's
-        current = self.water_track.current(t)
-        water_speed = u_w
-        if current is not None:
-            water_speed = self.water_track.speed(t, u_w)
-        elif nav.ok:
-            current = self.ekf.current
+        # the current terminal homing crabs against, and the speed through the water: the DVL's own while it has
+        # both tracks, else the filter's and the propeller map's
+        current = self._current(t, nav.ok)
+        water_speed = self.water_track.speed(t, u_w)
         fixes = []  # this tick's terminal-homing fixes, relative to the dock, for the mission's filter
         for us in snap.usbl:
             fr = usbl_relative(us.range_m, us.bearing_rad, us.elevation_rad, us.sigma_range_m,
@@ -544,7 +547,7 @@ class Autopilot:
         out = self.mission.step(t, pos, att.yaw_rad, speed, mdock, rel, current_ne=current,
                                 water_speed_m_s=water_speed, nose_offset_m=0.5 * self.vehicle.length_m,
                                 usbl_fixes=fixes, ground_velocity_ne=v_ground if dp is not None else None,
-                                ground_velocity_measured=measured)
+                                ground_velocity_measured=dvl is not None)
         events.extend(out.events)
         self.sequencer.step(t, pos, out.phase)  # marks an uploaded homing / docking item reached
         if out.terminal:  # terminal homing runs the heading loop faster
@@ -609,9 +612,7 @@ class Autopilot:
         assert self.guided_target is not None  # set just above when it was not
         n, e, depth_d = self.guided_target
         dist = math.hypot(n - pos[0], e - pos[1])
-        current = self.water_track.current(t)
-        if current is None and self.ekf.initialised:
-            current = self.ekf.current
+        current = self._current(t, self.ekf.initialised)
         in_current = current is not None and math.hypot(current[0], current[1]) >= g.station_current_m_s
         into = current is None or not in_current or upstream_off_rad(psi, current) <= g.station_arrive_off_rad
         if not self._guided_arrived and dist <= g.accept_radius_m and into:
