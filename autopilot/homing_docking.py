@@ -508,7 +508,7 @@ class Mission:
         terminal = (self.phase is Phase.DOCKING and dist_dock <= s.mission.terminal_distance_m
                     and self._line_to_dock_clear(t, pos_ne, dock)
                     and (self._terminal_taken or self._intercept_feasible(pos_ne, psi, dock, rel_dock_ne,
-                                                                          nose_offset_m)))
+                                                                          nose_offset_m, water_speed_m_s)))
         self._terminal_taken = terminal
         if terminal:
             # terminal homing on the live dock estimate, however the dock has yawed since the last plan
@@ -536,13 +536,32 @@ class Mission:
         return clear
 
     def _intercept_feasible(self, pos_ne: np.ndarray, psi: float, dock: DockEstimate, rel_dock_ne: np.ndarray | None,
-                            nose_offset_m: float) -> bool:
+                            nose_offset_m: float, water_speed_m_s: float | None = None) -> bool:
         """Terminal homing takes over from the docking path only where its largest intercept
         (terminal_max_intercept_deg) brings the nose onto the axis abort_align_m before the entrance (the funnel
         abort's test): sweep seed 57 #10 was 49 m off the axis 27 m out, 59 m from the dock, on a docking path that
-        looped round onto the axis; terminal homing took it straight for the axis and it entered at -27 deg."""
+        looped round onto the axis; terminal homing took it straight for the axis and it entered at -27 deg.
+
+        A vehicle heading for the axis more steeply than that intercept (beta, from the axis towards it) takes
+        over only with room to turn onto the axis: R (1 - cos beta) off it, R = U / r_max the radius at the
+        terminal heading reference's rate limit (the line of sight eases the intercept as the axis nears, so the
+        turn runs on down to the axis, not to the largest intercept). Taken over with less, the vehicle crossed
+        the axis still turning: sweep seed 419 nominal #26, 28 m out, 16.6 m off, heading 94 deg off the axis
+        (24.5 m of turn at 1 m/s and 2.5 deg/s; on the inner turn of a docking path that looped round twice),
+        overshot 7.8 m the other side and entered at -37 deg, 2.2 m off; seed 57 #10, 28 m out, 23.1 m off,
+        91 deg (23.3 m of turn), overshot 6.5 m and entered at +13 deg, 0.54 m off. Both now fly the path on,
+        are aborted by the funnel's test and dock on their second approach."""
         along, across = self._relative_nose(pos_ne, psi, dock, rel_dock_ne, nose_offset_m)
-        return abs(across) <= self._intercept_reach_m(along)
+        if abs(across) > self._intercept_reach_m(along):
+            return False
+        m = self.s.mission
+        beta = -math.copysign(1.0, across) * wrap_pi(psi - dock.heading_rad)  # > 0: heading towards the axis
+        if beta <= m.terminal_max_intercept_rad:
+            return True
+        u = water_speed_m_s if water_speed_m_s is not None and water_speed_m_s > 0.1 else m.docking_rpm * (
+            self.speed_per_rpm_m_s or 0.0)
+        radius = u / m.terminal_heading_ref_rate_max_rad_s
+        return abs(across) >= radius * (1.0 - math.cos(beta))
 
     def _intercept_reach_m(self, along: float) -> float:
         """The farthest off the axis the nose can be, `along` from the entrance plane (< 0 in front of it), for the

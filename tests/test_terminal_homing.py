@@ -494,3 +494,30 @@ def test_a_refused_docking_path_at_the_approach_point_costs_no_approach():
     starts = [t for t, e in res["events"] if e.startswith("docking abort")]
     assert len(starts) >= 1 and (len(starts) < 2 or starts[1] - starts[0] > 10.0), res["events"]
     assert any("holding clear" in e for _, e in res["events"])
+
+
+def test_terminal_homing_does_not_take_over_a_vehicle_too_steep_to_turn_onto_the_axis_in_the_room_left():
+    """Sweep seed 419 nominal #26: 28 m out, 16.6 m off the axis, heading 94 deg off it towards the axis, within
+    the 45 deg intercept's reach; taken over, it crossed the axis still turning (at 1 m/s and the terminal
+    reference's 2.5 deg/s a turn onto the axis takes R (1 - cos 94 deg) = 24.5 m) and entered at -37 deg. It
+    takes over there only heading within the largest intercept, or with the room for that turn."""
+    from autopilot.homing_docking import DockEstimate, Phase
+
+    nodes = np.array([[-150.0, -259.8], [-150.0, 259.8], [0.0, 0.0]])
+    dock = DockEstimate((0.0, 0.0, 10.0), 0.0, nodes, 2, 0.0)  # the axis points north: along = north
+    path = np.array([[-60.0, -60.0], [-30.0, -20.0], [-10.0, -2.0], [0.0, 0.0]])
+
+    def terminal(pos, heading_deg: float) -> bool:
+        m = _mission()
+        m.phase, m.path, m._docking_path = Phase.DOCKING, path, True
+        m.last_plan_t, m.plan_dock_time = 0.0, dock.time_s  # no replan at this step
+        return m.step(0.0, np.array(pos), math.radians(heading_deg), 1.0, dock, water_speed_m_s=1.0).terminal
+
+    mc = _mission().s.mission
+    radius = 1.0 / mc.terminal_heading_ref_rate_max_rad_s
+    assert radius * (1.0 - math.cos(math.radians(94.0))) == pytest.approx(24.5, abs=0.1)
+    assert not terminal((-28.0, -16.6), 94.0)  # 16.6 m of room for 24.5 m of turn
+    assert terminal((-28.0, -16.6), 40.0)  # within the largest intercept: as before
+    assert terminal((-28.0, 16.6), -94.0) is False and terminal((-28.0, 16.6), -40.0)  # the mirror image
+    assert terminal((-35.0, -26.0), 94.0)  # room for the turn (and within the intercept's reach)
+    assert terminal((-35.0, -26.0), -60.0)  # heading away from the axis: the reach test alone, as before
