@@ -90,6 +90,7 @@ class _Setpoints(NamedTuple):
     depth_d: float
     rpm: float
     planes: bool = True  # False: the stern planes neutral (GUIDED's weathervane hold, below their authority)
+    psi_d_rate: float = 0.0  # the set-point's own rate (rad/s), fed forward to the heading reference
 
 
 class Autopilot:
@@ -562,7 +563,7 @@ class Autopilot:
         if phase_mode is not None and self.mode is not phase_mode and self.mode in (Mode.AUTO, Mode.HOMING,
                                                                                       Mode.DOCKING):
             self.mode = phase_mode
-        return _Setpoints(out.psi_d_rad, out.depth_d_m, out.rpm)
+        return _Setpoints(out.psi_d_rad, out.depth_d_m, out.rpm, psi_d_rate=out.psi_d_rate_rad_s)
 
     def _control(self, t: float, snap: Snapshot, att: Attitude, depth: float, u_w: float,
                  sp: _Setpoints) -> Command:
@@ -584,7 +585,7 @@ class Autopilot:
             est = self.motion.update(t, att.roll_rad, theta, psi, q, r, z, u_r, v_r, w_r)
             psi, theta, z, v_r, w_r, q, r = est
         st = self.steering.step(t, sp.psi_d, sp.depth_d, psi=psi, r=r, theta=theta, q=q, depth=z, v_r=v_r,
-                                w_r=w_r, u_r=u_r)
+                                w_r=w_r, u_r=u_r, psi_d_rate=sp.psi_d_rate)
         self.last_steering = st
         self.last_psi_d_rad, self.last_depth_d_m = sp.psi_d, sp.depth_d
         if not sp.planes:  # the depth law starts afresh when the planes are its again

@@ -73,6 +73,7 @@ class MissionOutput:
     events: list[str] = field(default_factory=list)
     terminal: bool = False  # terminal homing steers (the heading loop may then run faster: MissionConfig)
     heading_rate_max_rad_s: float | None = None  # else: the heading reference's turn-rate limit for this phase
+    psi_d_rate_rad_s: float = 0.0  # the rate of psi_d the path's curve asks for (fed forward to the reference)
 
 
 class Mission:
@@ -518,8 +519,31 @@ class Mission:
         if out.done and self.phase is Phase.DOCKING:
             self.phase = Phase.ARRIVED
             events.append("docking: end of the path reached")
+        rate = self._path_turn_rate(out.leg, speed) if self._docking_path and not terminal else 0.0
+        # a docking path flown at cruise speed (outside slow_down_distance_m) turns at homing's rate: at control.toml's
+        # 3 deg/s the vehicle could not hold the field's 35 m loops over ground with a 0.3 m/s current behind it
+        # (1.8 m/s: 2.9 deg/s), and the lag it built in the turn did not come back (sweep seed 613 nominal #26)
+        cruising = self.phase is Phase.DOCKING and not terminal and dist_dock > s.mission.slow_down_distance_m
         return MissionOutput(psi_d, depth_d, rpm, self.phase, xte, dist_dock, events, terminal,
-                             self.homing_rate_max() if self.phase is Phase.HOMING else None)
+                             self.homing_rate_max() if self.phase is Phase.HOMING or cruising else None, rate)
+
+    def _path_turn_rate(self, leg: int, speed_m_s: float) -> float:
+        """The heading rate that following the docking path's curve at the active leg takes: the speed over ground
+        times the curvature there (the turn from this leg to the next over this leg's length; the vector field's
+        path is a polyline of ~10 m legs, its loops at turn_radius_m). Fed forward to the heading reference: its
+        rate is otherwise omega (target - psi_ref), so a steady turn left the reference rate / omega behind the
+        line of sight (16 deg at 2.5 deg/s and control.toml's 0.15 rad/s), and the vehicle ran 7-9 m outside the
+        field's 35 m loop and touched an obstacle 10.7 m beyond it (sweep seed 613 nominal #26)."""
+        path = self.path
+        if path is None or leg + 2 >= len(path):
+            return 0.0
+        a, b, c = path[leg], path[leg + 1], path[leg + 2]
+        length = math.hypot(float(b[0] - a[0]), float(b[1] - a[1]))
+        if length <= 1e-6:
+            return 0.0
+        turn = wrap_pi(math.atan2(float(c[1] - b[1]), float(c[0] - b[0]))
+                       - math.atan2(float(b[1] - a[1]), float(b[0] - a[0])))
+        return speed_m_s * turn / length
 
     def _line_to_dock_clear(self, t: float, pos_ne: np.ndarray, dock: DockEstimate) -> bool:
         """Terminal homing steers straight for the axis and knows nothing of the chart: it takes over from the

@@ -95,3 +95,32 @@ def test_the_vehicle_follows_a_turning_reference_closely(plant: dict, max_err_de
             x = sim.step(x, cmd, env, dt / 2)
     assert abs(math.degrees(x[11]) - 30.0) < 0.5  # it gets there
     assert math.degrees(max(errs)) < max_err_deg
+
+
+@pytest.mark.parametrize("law", ["sdre_hosmc", "hosmc"])
+def test_a_set_point_turning_steadily_is_tracked_by_the_heading_reference_without_lag_when_its_rate_is_given(
+        law: str) -> None:
+    """The heading reference's rate command is omega (target - y) within its rate limit: a set-point turning at
+    2 deg/s (a docking path's 35 m loop at 1.2 m/s) leaves it rate / omega behind (13 deg at control.toml's
+    0.15 rad/s), which the vehicle then flew outside the loop (sweep seed 613 nominal #26). With the
+    set-point's rate fed forward (Steering.step's psi_d_rate) the lag is gone; a set-point that stands still is
+    unchanged by a zero rate (the compiled and the Python reference alike)."""
+    from autopilot.steering import Steering
+    from configs.control import load_control
+
+    control = load_control()
+    assert control.heading.ref_omega == pytest.approx(0.15) and math.degrees(control.heading.ref_rate_max) >= 2.5
+    rate, dt = math.radians(2.0), 0.02
+    lags = {}
+    for ff in (0.0, rate):
+        steering = Steering(load_vehicle(), control, law)
+        for i in range(int(80.0 / dt)):
+            t = i * dt
+            ref = steering.ref_h
+            psi = 0.0 if ref is None else ref.y  # the vehicle on its reference: only the reference matters here
+            steering.step(t, math.remainder(rate * t, 2 * math.pi), 8.0, psi=psi, r=rate, theta=0.0, q=0.0,
+                          depth=8.0, v_r=0.0, w_r=0.0, u_r=1.2, psi_d_rate=ff)
+        lags[ff] = math.degrees(math.remainder(rate * (int(80.0 / dt) - 1) * dt - steering.ref_h.y, 2 * math.pi))
+        assert math.degrees(steering.ref_h.y_dot) == pytest.approx(2.0, abs=0.05)
+    assert lags[0.0] == pytest.approx(math.degrees(rate / control.heading.ref_omega), abs=0.5)  # 13.3 deg
+    assert abs(lags[rate]) < 0.1

@@ -521,3 +521,44 @@ def test_terminal_homing_does_not_take_over_a_vehicle_too_steep_to_turn_onto_the
     assert terminal((-28.0, 16.6), -94.0) is False and terminal((-28.0, 16.6), -40.0)  # the mirror image
     assert terminal((-35.0, -26.0), 94.0)  # room for the turn (and within the intercept's reach)
     assert terminal((-35.0, -26.0), -60.0)  # heading away from the axis: the reach test alone, as before
+
+
+def test_a_docking_path_s_curve_is_fed_forward_and_flown_at_homing_s_turn_rate_outside_the_slow_down_distance():
+    """The vector field's loop (a polyline of 10.4 m legs on its 35 m turning radius): Mission.step in DOCKING gives
+    the heading rate that following it takes at the speed over ground (U / R) for the heading reference's feed
+    forward, and, at cruise speed outside slow_down_distance_m, homing's turn-rate limit (at control.toml's
+    3 deg/s the loop's 2.9 deg/s over ground at 1.8 m/s left no margin: sweep seed 613 nominal #26 ran 8.7 m
+    outside it into an obstacle). A straight leg gives no rate; inside the slow-down distance the limit is
+    control.toml's (None), and terminal homing gives neither."""
+    from autopilot.homing_docking import DockEstimate, Phase
+
+    radius, leg = 35.0, 10.4
+    step = 2.0 * math.asin(0.5 * leg / radius)
+    angles = np.arange(12) * step
+    loop = np.column_stack((-200.0 + radius * np.sin(angles), 100.0 - radius * np.cos(angles)))  # to starboard
+    nodes = np.array([[-150.0, -259.8], [-150.0, 259.8], [0.0, 0.0]])
+    dock = DockEstimate((0.0, 0.0, 10.0), 0.0, nodes, 2, 0.0)
+    m = _mission()
+    mc = m.s.mission
+    m.phase, m.path, m._docking_path = Phase.DOCKING, loop, True
+    m.last_plan_t, m.plan_dock_time = 0.0, dock.time_s  # no replan in these steps
+    pos = 0.5 * (loop[2] + loop[3])
+    assert math.hypot(*pos) > mc.slow_down_distance_m
+    course = math.atan2(*(loop[3] - loop[2])[::-1])
+    out = m.step(0.0, pos, course, 1.8, dock)
+    assert not out.terminal and out.phase is Phase.DOCKING
+    assert out.psi_d_rate_rad_s == pytest.approx(1.8 * step / leg, rel=1e-6)
+    assert out.psi_d_rate_rad_s == pytest.approx(1.8 / radius, rel=0.01)  # 2.9 deg/s
+    assert out.heading_rate_max_rad_s == pytest.approx(mc.homing_heading_ref_rate_max_rad_s)
+    # a straight leg: no rate
+    m.path, m.los_state = np.array([[-200.0, 100.0], [-150.0, 100.0], [-100.0, 100.0]]), type(m.los_state)()
+    straight = m.step(1.0, np.array([-180.0, 100.0]), 0.0, 1.8, dock)
+    assert straight.psi_d_rate_rad_s == 0.0
+    # inside the slow-down distance (40 m off the axis 20 m out, beyond the intercept's reach: no terminal
+    # homing): control.toml's limit, the curve's rate still fed forward at the docking speed
+    near = loop - loop[2] + np.array([-20.0, 40.0])
+    m.path, m.los_state = near, type(m.los_state)()
+    out_near = m.step(2.0, near[2] + 0.5 * (near[3] - near[2]), course, 1.0, dock)
+    assert math.hypot(-20.0, 40.0) < mc.slow_down_distance_m and not out_near.terminal
+    assert out_near.heading_rate_max_rad_s is None
+    assert out_near.psi_d_rate_rad_s == pytest.approx(1.0 / radius, rel=0.01)
