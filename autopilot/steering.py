@@ -99,7 +99,8 @@ class Steering:
         """One step of both subsystems. psi_d_rate: the heading set-point's own rate (a path's curve), fed forward
         to the heading reference through its target: the reference's rate command is omega (target - y) within
         its rate limit, so psi_d + psi_d_rate / omega makes it omega (psi_d - y) + psi_d_rate, and a set-point
-        turning steadily is tracked without the lag psi_d_rate / omega."""
+        turning steadily is tracked without the lag psi_d_rate / omega. The rate is held within the reference's
+        rate limit (more means nothing to it, and a kink's rate would shift the target by radians)."""
         g = self.control
         rh, rd = self._ref_h, self._ref_d
         if rh is None or rd is None:  # both or neither: they are set together
@@ -109,7 +110,7 @@ class Steering:
         om = g.heading.ref_omega if self.heading_ref_omega is None else self.heading_ref_omega
         rmax = g.heading.ref_rate_max if self.heading_ref_rate_max is None else self.heading_ref_rate_max
         if psi_d_rate != 0.0:
-            psi_d = psi_d + psi_d_rate / om
+            psi_d = psi_d + max(-rmax, min(rmax, psi_d_rate)) / om
         hs, ds = self._hs, self._ds
         if self._compiled:
             # (fin, sigma, nu, e_int, *reference state); fin None: the kernel declined the law step

@@ -124,3 +124,20 @@ def test_a_set_point_turning_steadily_is_tracked_by_the_heading_reference_withou
         assert math.degrees(steering.ref_h.y_dot) == pytest.approx(2.0, abs=0.05)
     assert lags[0.0] == pytest.approx(math.degrees(rate / control.heading.ref_omega), abs=0.5)  # 13.3 deg
     assert abs(lags[rate]) < 0.1
+
+
+def test_a_set_point_rate_beyond_the_reference_s_rate_limit_is_held_to_it() -> None:
+    """A kink's rate (90 deg over a 10 m leg at 1.5 m/s: 13.5 deg/s) fed forward unbounded would shift the
+    reference's target by 90 deg; it is held within the rate limit, so the target moves by rate_max / omega."""
+    from autopilot.steering import Steering
+    from configs.control import load_control
+
+    control = load_control()
+    refs = []
+    for ff in (control.heading.ref_rate_max, math.radians(13.5)):
+        steering = Steering(load_vehicle(), control, "hosmc")
+        for i in range(200):
+            steering.step(i * 0.02, 0.0, 8.0, psi=0.0, r=0.0, theta=0.0, q=0.0, depth=8.0, v_r=0.0, w_r=0.0,
+                          u_r=1.5, psi_d_rate=ff)
+        refs.append(steering.ref_h)
+    assert refs[0] == refs[1]
