@@ -560,7 +560,7 @@ class Mission:
         return clear
 
     def _intercept_feasible(self, pos_ne: np.ndarray, psi: float, dock: DockEstimate, rel_dock_ne: np.ndarray | None,
-                            nose_offset_m: float, water_speed_m_s: float | None = None) -> bool:
+                            nose_offset_m: float, water_speed_m_s: float | None) -> bool:
         """Terminal homing takes over from the docking path only where its largest intercept
         (terminal_max_intercept_deg) brings the nose onto the axis abort_align_m before the entrance (the funnel
         abort's test): sweep seed 57 #10 was 49 m off the axis 27 m out, 59 m from the dock, on a docking path that

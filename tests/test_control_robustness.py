@@ -103,8 +103,8 @@ def test_a_set_point_turning_steadily_is_tracked_by_the_heading_reference_withou
     """The heading reference's rate command is omega (target - y) within its rate limit: a set-point turning at
     2 deg/s (a docking path's 35 m loop at 1.2 m/s) leaves it rate / omega behind (13 deg at control.toml's
     0.15 rad/s), which the vehicle then flew outside the loop (sweep seed 613 nominal #26). With the
-    set-point's rate fed forward (Steering.step's psi_d_rate) the lag is gone; a set-point that stands still is
-    unchanged by a zero rate (the compiled and the Python reference alike)."""
+    set-point's rate fed forward (Steering.step's psi_d_rate) the lag is gone, on the compiled SDRE-HOSMC step
+    and on the Python path alike."""
     from autopilot.steering import Steering
     from configs.control import load_control
 
@@ -114,13 +114,14 @@ def test_a_set_point_turning_steadily_is_tracked_by_the_heading_reference_withou
     lags = {}
     for ff in (0.0, rate):
         steering = Steering(load_vehicle(), control, law)
+        t = 0.0
         for i in range(int(80.0 / dt)):
             t = i * dt
             ref = steering.ref_h
             psi = 0.0 if ref is None else ref.y  # the vehicle on its reference: only the reference matters here
             steering.step(t, math.remainder(rate * t, 2 * math.pi), 8.0, psi=psi, r=rate, theta=0.0, q=0.0,
                           depth=8.0, v_r=0.0, w_r=0.0, u_r=1.2, psi_d_rate=ff)
-        lags[ff] = math.degrees(math.remainder(rate * (int(80.0 / dt) - 1) * dt - steering.ref_h.y, 2 * math.pi))
+        lags[ff] = math.degrees(math.remainder(rate * t - steering.ref_h.y, 2 * math.pi))
         assert math.degrees(steering.ref_h.y_dot) == pytest.approx(2.0, abs=0.05)
     assert lags[0.0] == pytest.approx(math.degrees(rate / control.heading.ref_omega), abs=0.5)  # 13.3 deg
     assert abs(lags[rate]) < 0.1

@@ -529,7 +529,7 @@ def test_a_docking_path_s_curve_is_fed_forward_and_flown_at_homing_s_turn_rate_o
     forward, and, at cruise speed outside slow_down_distance_m, homing's turn-rate limit (at control.toml's
     3 deg/s the loop's 2.9 deg/s over ground at 1.8 m/s left no margin: sweep seed 613 nominal #26 ran 8.7 m
     outside it into an obstacle). A straight leg gives no rate; inside the slow-down distance the limit is
-    control.toml's (None), and terminal homing gives neither."""
+    control.toml's (None)."""
     from autopilot.homing_docking import DockEstimate, Phase
 
     radius, leg = 35.0, 10.4
