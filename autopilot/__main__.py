@@ -45,7 +45,8 @@ def mission_settings(objects: dict):
         potential=PotentialParams(**hom.potential_kwargs()), schedule=WeightSchedule(**dock.schedule_args()),
         turn_radius_m=dock.turn_radius_m, path_step_s=dock.step_s, arrive_radius_m=dock.arrive_radius_m,
         path_max_time_s=dock.max_time_s, capture_radius_m=dock.capture_radius_m,
-        waypoint_spacing_m=dock.waypoint_spacing_m, los=LosParams(**objects["los"]))
+        waypoint_spacing_m=dock.waypoint_spacing_m, align_distance_m=dock.align_distance_m,
+        los=LosParams(**objects["los"]))
 
 
 def param_store(args: argparse.Namespace):

@@ -18,6 +18,8 @@ from autopilot.nav.dock_estimator import RelativeFixFilter, RelativeFixParams
 from configs.autopilot import MissionConfig
 from geometry.angles import wrap_pi
 from geometry.planar import Circle, Obstacle, segments_clearance
+from guidance.dubins import dubins_paths
+from guidance.dubins import sample as dubins_sample
 from guidance.homing import PotentialParams, Workspace, plan_home_from_pose
 from guidance.los import LosParams, LosState, los_repeat, los_step
 from guidance.vector_field import WeightSchedule, decimate, generate_docking_path
@@ -59,6 +61,7 @@ class MissionSettings:
     path_max_time_s: float
     capture_radius_m: float
     waypoint_spacing_m: float
+    align_distance_m: float
     los: LosParams
 
 
@@ -106,7 +109,8 @@ class Mission:
         self.homing_plan_t = -math.inf
         self.planner = planner
         self._homing_job: tuple[Future, np.ndarray] | None = None  # a background plan and its goal
-        self._docking_path = False  # the path flown is a docking (vector-field) path, not homing's
+        self._docking_path = False  # the path flown is a docking (vector-field or aligning) path, not homing's
+        self._aligning = False  # this approach flies an aligning path (_plan_aligning), not the field's
         self._holding = False  # no clear docking path (the last approach, or at the approach point): holding clear
         self.approach = 1  # the approach to the entrance now flown (1 + aborted ones)
         self._backoff_side = 1.0  # +1: turning away to the axis' starboard side, -1: to port
@@ -229,41 +233,81 @@ class Mission:
             return
         self.path = plan.waypoints
         self.homing_goal = goal
-        self._docking_path = False
+        self._docking_path = self._aligning = False
         self.los_state = LosState()
         events.append(f"homing: {len(plan.waypoints)} waypoints, {plan.length_m:.0f} m, clearance "
                       f"{plan.min_clearance_m:.1f} m")
 
     def _plan_docking(self, t: float, pos: np.ndarray, psi: float, speed: float, dock: DockEstimate,
                       events: list[str]) -> bool:
-        """Plan (or replan) the docking path from the vehicle's pose; False when the field path does not reach
-        the dock or comes within the safety radius of a charted obstacle (the plan in progress, if any, is
-        kept)."""
+        """Plan (or replan) the docking path from the vehicle's pose: the vector field's (paper V.C), else, where
+        that does not reach the dock or comes within the safety radius of a charted obstacle, an aligning path
+        (_plan_aligning), which the rest of the approach then keeps. False when neither is there (the plan in
+        progress, if any, is kept)."""
+        self.plans += 1
+        self.last_plan_t, self.plan_dock_time = t, dock.time_s
         since = None if self.t_switch is None else t - self.t_switch
         path = generate_docking_path(tuple(pos), psi, dock.nodes_ne, self.s.schedule, dock.dock_index,
                                      dock.heading_rad, max(speed, 0.5), self.s.path_step_s, self.s.turn_radius_m,
                                      self.s.path_max_time_s, self.s.arrive_radius_m, t_since_switch_s=since,
                                      capture_radius_m=self.s.capture_radius_m)
-        self.plans += 1
-        self.last_plan_t, self.plan_dock_time = t, dock.time_s
         if not path.reached:
-            events.append("docking: the field path does not reach the dock from here; keeping the last plan")
-            return False
+            if not self._aligning:
+                events.append("docking: the field path does not reach the dock from here")
+            return self._plan_aligning(pos, psi, dock, events)
         pts = decimate(path.points, self.s.waypoint_spacing_m)
         # the vector field knows the nodes, not the chart: a path that passes a charted obstacle closer than
         # the homing safety radius (a loop to turn round, say) is not flown
         if self.obstacles and len(pts) > 1:
             clear = float(segments_clearance(pts[:-1], pts[1:], self.obstacles).min())
             if clear < self.s.safety_radius_m:
-                events.append(f"docking: the field path passes {clear:.1f} m from a charted obstacle; keeping the "
-                              "last plan")
-                return False
+                events.append(f"docking: the field path passes {clear:.1f} m from a charted obstacle")
+                return self._plan_aligning(pos, psi, dock, events)
         if path.switch_index is not None and self.t_switch is None:
             self.t_switch = t + path.times[path.switch_index]  # when the plan reaches the valley
+        if self._aligning:
+            events.append("docking: the field path reaches the dock from here")
         self.path = pts
-        self._docking_path = True
+        self._docking_path, self._aligning = True, False
         self.los_state = LosState(y_int=self.los_state.y_int)
         return True
+
+    def _plan_aligning(self, pos: np.ndarray, psi: float, dock: DockEstimate, events: list[str]) -> bool:
+        """The docking path where the field's does not reach the dock: the shortest Dubins path at turn_radius_m
+        (guidance.dubins) onto the dock's axis align_distance_m out, heading along it, then the axis to the
+        docking node; of the six words, the shortest that keeps the safety radius from the chart, and from the
+        platform until it is on the axis. False when none does (the plan in progress, if any, is kept).
+
+        Cause: the field's unicycle, turning at most at turn_radius_m, is drawn to the docking node, and the
+        capture's line of sight onto the axis shortens its lookahead to the dock; a path that comes into the
+        capture circle far off the axis cannot make the turn it asks for, passes the dock and settles on a
+        circle round it, never within arrive_radius_m (sweep seed 919 #0: 74 m off the axis 73 m out, heading
+        14 deg off it, on a dock yawing +-22 deg; all three approaches, and the run timed out)."""
+        s = self.s
+        h = dock.heading_rad
+        dock_xy = dock.nodes_ne[dock.dock_index]
+        dx, dy = float(dock_xy[0]), float(dock_xy[1])
+        goal = (dx - s.align_distance_m * math.cos(h), dy - s.align_distance_m * math.sin(h))
+        platform = (Circle((dx, dy), s.safety_radius_m),)
+        for cand in dubins_paths((float(pos[0]), float(pos[1])), psi, goal, h, s.turn_radius_m):
+            turn, _ = dubins_sample(cand, 1.0)
+            line = np.linspace(goal, (dx, dy), max(2, math.ceil(s.align_distance_m) + 1))
+            pts = decimate(np.vstack([turn, line[1:]]), s.waypoint_spacing_m)
+            if len(turn) > 1 and float(segments_clearance(turn[:-1], turn[1:], platform).min()) < s.safety_radius_m:
+                continue
+            if self.obstacles and float(segments_clearance(pts[:-1], pts[1:], self.obstacles).min()) \
+                    < s.safety_radius_m:
+                continue
+            if not self._aligning:
+                events.append(f"docking: an aligning path onto the axis {s.align_distance_m:.0f} m out instead "
+                              f"({cand.word}, {cand.length_m + s.align_distance_m:.0f} m)")
+            self.path = pts
+            self._docking_path = self._aligning = True
+            self.los_state = LosState(y_int=self.los_state.y_int)
+            return True
+        events.append("docking: no aligning path clear of the chart and the platform from here either; keeping "
+                      "the last plan")
+        return False
 
     @staticmethod
     def _relative_ne(pos_ne: np.ndarray, psi: float, dock: DockEstimate, rel_dock_ne: np.ndarray | None,
@@ -330,7 +374,7 @@ class Mission:
         self._backoff_side = 1.0 if across >= 0.0 else -1.0
         self.phase = Phase.BACKOFF
         self.path = None
-        self._docking_path = False
+        self._docking_path = self._aligning = False
         self._terminal_taken = False
         self.t_switch = None
         self.rel_fix = RelativeFixFilter(self._fix_params())

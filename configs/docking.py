@@ -25,6 +25,7 @@ class DockingConfig:
     max_time_s: float
     waypoint_spacing_m: float
     capture_radius_m: float
+    align_distance_m: float
 
     def schedule_args(self) -> dict[str, Any]:
         """Keyword arguments of guidance.vector_field.WeightSchedule: `WeightSchedule(**cfg.schedule_args())`.
@@ -69,6 +70,7 @@ def load_docking(path: Path | str = DEFAULT_DOCKING, data: dict[str, Any] | None
         max_time_s=pt.number("max_time_s", 1.0, 86400.0),
         waypoint_spacing_m=pt.number("waypoint_spacing_m", 0.5, 500.0),
         capture_radius_m=pt.number("capture_radius_m", 0.0, 5000.0),
+        align_distance_m=pt.number("align_distance_m", 1.0, 5000.0),
     )
     if cfg.arrive_radius_m >= cfg.valley_radius_m:
         raise ConfigError(path, sw.key("valley_radius_m"), "must be larger than path.arrive_radius_m")

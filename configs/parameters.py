@@ -41,6 +41,7 @@ _TABLE: tuple[tuple[str, str, str], ...] = (
     ("DCK_MAX_T", "docking", "path.max_time_s"),
     ("DCK_CAPTURE_R", "docking", "path.capture_radius_m"),
     ("DCK_WP_SPACING", "docking", "path.waypoint_spacing_m"),
+    ("DCK_ALIGN_D", "docking", "path.align_distance_m"),
     ("HOM_RES", "homing", "resolution_m"),
     ("HOM_SAFETY_R", "homing", "safety_radius_m"),
     ("HOM_K_ATT", "homing", "k_att"),

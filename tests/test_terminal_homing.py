@@ -362,22 +362,6 @@ def test_an_approach_the_largest_intercept_cannot_bring_onto_the_axis_is_aborted
     assert reach + 1.0 > mc.backoff_lateral_m and out.phase is Phase.HOMING and m.approach == 2
 
 
-@pytest.mark.slow
-@pytest.mark.e2e
-def test_a_failed_first_approach_is_retried_and_docks():
-    """Sweep seed 2, variation 18 (a tuning seed): homing ends 45 m off the dock's axis, where the vector field
-    has no docking path (the approach point moved with the dock's yaw after the last allowed homing replan).
-    The approach is given up and the vehicle homes again; it docks on a later approach, clear of everything
-    (before: it entered along the axis from 45 m off it and ran out of time beside the dock)."""
-    from benchmarks.docking import attempts
-    from benchmarks.inproc import run_scenario, sweep_scenario
-
-    res = run_scenario(sweep_scenario(2, 18), truth=False)
-    assert res["docked"], res["detail"]
-    assert attempts(res) >= 2
-    assert any("no docking path from here" in e for _, e in res["events"])
-
-
 def test_a_docking_path_through_a_charted_obstacle_is_not_flown():
     """The vector field knows the nodes, not the chart: a field path passing a charted obstacle closer than the
     homing safety radius is refused like one that does not reach the dock (sweep seed 13 variation 37 looped
@@ -405,6 +389,92 @@ def test_a_docking_path_through_a_charted_obstacle_is_not_flown():
     assert any("from a charted obstacle" in e for e in ev)
     clear = Mission(mission_settings(objs), (CircleObstacle((float(mid[0]), float(mid[1]) + 40.0), 5.0),))
     assert clear._plan_docking(0.0, start, 0.0, 1.0, dock, [])  # 35 m off: flown
+
+
+def _919_0_at_194_s():
+    """Sweep seed 919 nominal #0 at 194.5 s, where homing ended: the dock estimate (the docking node at the
+    origin, its axis at 76.9 deg) and the vehicle 72.8 m out, 73.7 m off the axis, heading 13.7 deg off it."""
+    from autopilot.homing_docking import DockEstimate
+
+    h = math.radians(76.9)
+    nodes = np.array([[130.5, -270.1], [-299.2, 22.1], [0.0, 0.0]])
+    ax, cr = np.array([math.cos(h), math.sin(h)]), np.array([-math.sin(h), math.cos(h)])
+    return DockEstimate((0.0, 0.0, 10.0), h, nodes, 2, 0.0), -72.8 * ax + 73.7 * cr, h + math.radians(13.7), ax, cr
+
+
+def test_where_the_field_path_does_not_reach_the_dock_an_aligning_path_brings_the_vehicle_onto_the_axis():
+    """Sweep seed 919 nominal #0: the field's path from where homing ended circles the dock (never nearer than
+    15 m in path_max_time_s), and so did the re-homes' (three approaches, a time limit). The docking path is
+    then the shortest Dubins path at turn_radius_m onto the axis align_distance_m out, heading along it, and
+    the axis on to the docking node, clear of the platform; a later plan the field reaches is the field's."""
+    from guidance.vector_field import generate_docking_path
+
+    m = _mission()
+    s = m.s
+    dock, start, psi, ax, cr = _919_0_at_194_s()
+    field = generate_docking_path(tuple(start), psi, dock.nodes_ne, s.schedule, 2, dock.heading_rad, 1.24,
+                                  s.path_step_s, s.turn_radius_m, s.path_max_time_s, s.arrive_radius_m,
+                                  capture_radius_m=s.capture_radius_m)
+    assert not field.reached and float(np.hypot(*field.points.T).min()) > 15.0
+    ev: list[str] = []
+    assert m._plan_docking(0.0, start, psi, 1.24, dock, ev) and m._aligning and m._docking_path
+    assert any("the field path does not reach" in e for e in ev) and any("aligning path" in e for e in ev)
+    p = m.path
+    assert np.allclose(p[0], start) and np.allclose(p[-1], (0.0, 0.0))
+    along, across = p @ ax, p @ cr
+    on = np.zeros(len(p), dtype=bool)  # the waypoints on the axis at the path's end
+    for k in range(len(p) - 1, -1, -1):
+        if abs(across[k]) > 1e-6:
+            break
+        on[k] = True
+    first = int(np.argmax(on))
+    assert -s.align_distance_m - 1e-6 <= along[first] <= -s.align_distance_m + s.waypoint_spacing_m
+    assert np.all(np.diff(along[on]) > 0.0)  # along the axis, towards the dock
+    # no sharper turn than turn_radius_m: two chords l1, l2 of it turn by at most asin(l1 / 2R) + asin(l2 / 2R)
+    legs = np.diff(p, axis=0)
+    length = np.hypot(*legs.T)
+    turn = np.abs(np.angle(np.exp(1j * np.diff(np.arctan2(legs[:, 1], legs[:, 0])))))
+    half = np.arcsin(length / (2.0 * s.turn_radius_m))
+    assert np.all(turn <= half[:-1] + half[1:] + 1e-6) and turn.max() > 0.25  # turning, at the radius
+    assert float(np.hypot(*p[~on].T).min()) >= s.safety_radius_m  # clear of the platform until on the axis
+    # the vehicle on the axis 100 m out heading in: the field reaches the dock, and its path is flown again
+    ev = []
+    assert m._plan_docking(10.0, -100.0 * ax, dock.heading_rad, 1.0, dock, ev) and not m._aligning
+    assert ev == ["docking: the field path reaches the dock from here"]
+
+
+def test_an_aligning_path_through_a_charted_obstacle_is_not_flown_either():
+    """The aligning path keeps the safety radius from the chart like the field's: with an obstacle on the axis
+    40 m out neither is flown, and the plan in progress (none here) is kept."""
+    from geometry.planar import Circle as CircleObstacle
+
+    dock, start, psi, ax, _ = _919_0_at_194_s()
+    ob = -40.0 * ax
+    m = _mission([CircleObstacle((float(ob[0]), float(ob[1])), 3.0)])
+    ev: list[str] = []
+    assert not m._plan_docking(0.0, start, psi, 1.24, dock, ev) and m.path is None and not m._aligning
+    assert any("no aligning path clear of the chart" in e for e in ev)
+    assert _mission()._plan_docking(0.0, start, psi, 1.24, dock, [])  # without the obstacle: an aligning path
+
+
+def test_where_homing_ends_with_neither_path_clear_the_vehicle_homes_again():
+    """Homing's path ends away from the approach point (it moved with the dock) where neither the field's path
+    nor an aligning path is clear of the chart: the approach is given up and the vehicle homes again to where
+    the approach point is now (an approach counted), rather than entering along the axis from far off it."""
+    from autopilot.homing_docking import Phase
+    from geometry.planar import Circle as CircleObstacle
+
+    dock, start, psi, ax, _ = _919_0_at_194_s()
+    ob = -40.0 * ax
+    m = _mission([CircleObstacle((float(ob[0]), float(ob[1])), 3.0)])
+    heading = np.array([math.cos(psi), math.sin(psi)])
+    m.phase, m.path = Phase.HOMING, np.array([start - 30.0 * heading, start])
+    m.homing_goal = m.approach_point(dock)
+    assert float(np.hypot(*(start - m.homing_goal))) > m.s.mission.approach_radius_m  # not at the approach point
+    out = m.step(0.0, start, psi, 1.24, dock)
+    assert any("no aligning path clear of the chart" in e for e in out.events)
+    assert any("no docking path from here -> homing again" in e for e in out.events)
+    assert out.phase is Phase.HOMING and m.approach == 2 and not m._docking_path and m.path is not None
 
 
 def test_waiting_for_the_dock_slows_down_and_turns_away_from_a_charted_obstacle():
@@ -451,6 +521,7 @@ def test_the_last_approach_without_a_clear_docking_path_holds_instead_of_arrivin
     m.homing_goal = m.approach_point(dock)
     out = m.step(0.0, start, 0.0, 1.0, dock)
     assert out.phase is Phase.DOCKING and out.rpm == mc.docking_rpm
+    assert any("no aligning path clear of the chart" in e for e in out.events)  # on the axis: blocked as well
     assert any("holding clear" in e for e in out.events) and not m._docking_path
     for k in range(1, 30):  # the homing path's end is long passed: no arrival
         out = m.step(0.5 * k, start + np.array([0.5 * k, 0.0]), 0.0, 1.0, dock)
@@ -464,36 +535,23 @@ def test_the_last_approach_without_a_clear_docking_path_holds_instead_of_arrivin
 
 @pytest.mark.slow
 @pytest.mark.e2e
-def test_the_last_approach_after_refused_docking_paths_holds_and_docks_clear_of_the_chart():
-    """Sweep seed 23 variation 9 (nominal): homing ended where the vector field had no docking path, and the
-    re-home reached the approach point heading away from the dock, twice, where the field's turn-round loop
-    came 3.3 m from obstacle 3. On the last approach the mission took the end of homing's path for arrival 100 m
-    out and touched obstacle 3 on its way in; it now holds clear of the chart, plans again, and docks. (At the
-    approach point itself a refused path no longer costs an approach: two, not three.)"""
+@pytest.mark.parametrize("seed, index", [(2, 18), (23, 9), (29, 10)])
+def test_where_homing_ends_without_a_field_path_the_aligning_path_docks_on_the_first_approach(seed, index):
+    """Sweep runs (tuning seeds) where homing ended where the vector field had no docking path: seed 2 #18 45 m
+    off the axis (the approach point moved with the dock's yaw), seed 23 #9 at the approach point heading away
+    from the dock (the field's turn-round loop came 3.3 m from obstacle 3), seed 29 #10 at the approach point
+    square to the axis. Before the aligning path they homed again (2 #18: docked on a later approach), held
+    clear of the chart (23 #9, 29 #10: the second; before the hold 23 #9 took homing's end for arrival and
+    touched obstacle 3, 29 #10 spent its approaches in 40 ms and ran into the platform's side). Now each flies
+    the aligning path onto the axis and docks on its first approach."""
     from benchmarks.docking import attempts
     from benchmarks.inproc import run_scenario, sweep_scenario
 
-    res = run_scenario(sweep_scenario(23, 9), truth=False)
+    res = run_scenario(sweep_scenario(seed, index), truth=False)
     assert res["docked"], res["detail"]
-    assert attempts(res) == 2
-    assert any("holding clear" in e for _, e in res["events"])
-    assert not any("end of the path reached" in e and t < 400.0 for t, e in res["events"])
-
-
-@pytest.mark.slow
-@pytest.mark.e2e
-def test_a_refused_docking_path_at_the_approach_point_costs_no_approach():
-    """Sweep seed 29 variation 10 (nominal): homing ended at the approach point square to the axis, where the
-    vector field had no path; each re-home ended at once, the three approaches went in 40 ms, and the last one
-    (flown whatever it predicts) followed a field path round into the platform's side. Holding at the approach
-    point and planning again keeps the approaches, and the funnel's abort sees the next bad path off."""
-    from benchmarks.inproc import run_scenario, sweep_scenario
-
-    res = run_scenario(sweep_scenario(29, 10), truth=False)
-    assert res["docked"], res["detail"]
-    starts = [t for t, e in res["events"] if e.startswith("docking abort")]
-    assert len(starts) >= 1 and (len(starts) < 2 or starts[1] - starts[0] > 10.0), res["events"]
-    assert any("holding clear" in e for _, e in res["events"])
+    assert attempts(res) == 1
+    assert any("an aligning path onto the axis" in e for _, e in res["events"])
+    assert not any("end of the path reached" in e and t < 250.0 for t, e in res["events"])
 
 
 def test_terminal_homing_does_not_take_over_a_vehicle_too_steep_to_turn_onto_the_axis_in_the_room_left():
