@@ -110,7 +110,7 @@ class Mission:
         self.planner = planner
         self._homing_job: tuple[Future, np.ndarray] | None = None  # a background plan and its goal
         self._docking_path = False  # the path flown is a docking (vector-field or aligning) path, not homing's
-        self._aligning = False  # this approach flies an aligning path (_plan_aligning), not the field's
+        self._aligning = False  # the docking path flown is an aligning path (_plan_aligning), not the field's
         self._holding = False  # no clear docking path (the last approach, or at the approach point): holding clear
         self.approach = 1  # the approach to the entrance now flown (1 + aborted ones)
         self._backoff_side = 1.0  # +1: turning away to the axis' starboard side, -1: to port
@@ -242,7 +242,10 @@ class Mission:
                       events: list[str]) -> bool:
         """Plan (or replan) the docking path from the vehicle's pose: the vector field's (paper V.C), else, where
         that does not reach the dock or comes within the safety radius of a charted obstacle, an aligning path
-        (_plan_aligning), which the rest of the approach then keeps. False when neither is there (the plan in
+        (_plan_aligning), also when a field path is in progress: a fresh aligning path for the dock as it is
+        now did better than the last field plan kept (sweep seed 29 #10 docked at +0.9 deg against +8.2, 57 #10
+        with no abort against one). Every replan tries the field first, so an aligning path is flown only until
+        the field's reaches the dock (near the axis, heading in). False when neither is there (the plan in
         progress, if any, is kept)."""
         self.plans += 1
         self.last_plan_t, self.plan_dock_time = t, dock.time_s
@@ -617,13 +620,22 @@ class Mission:
         the axis still turning: sweep seed 419 nominal #26, 28 m out, 16.6 m off, heading 94 deg off the axis
         (24.5 m of turn at 1 m/s and 2.5 deg/s; on the inner turn of a docking path that looped round twice),
         overshot 7.8 m the other side and entered at -37 deg, 2.2 m off; seed 57 #10, 28 m out, 23.1 m off,
-        91 deg (23.3 m of turn), overshot 6.5 m and entered at +13 deg, 0.54 m off. Both now fly the path on,
-        are aborted by the funnel's test and dock on their second approach."""
+        91 deg (23.3 m of turn), overshot 6.5 m and entered at +13 deg, 0.54 m off. Both now fly the path on
+        and dock.
+
+        A vehicle heading away from the axis more steeply than that intercept (it is crossing the axis at a
+        steep angle, beta < -intercept) is not taken over either: terminal homing would turn it back at 2.5 deg/s
+        from beyond the axis, where the path in hand turns it round on its own radius. Sweep seed 1047 plant #37
+        (a dock yawing 0.6 deg/s: the aligning path's goal swung towards the vehicle) was taken over crossing the
+        axis 57 m out at 63 deg, ran out 23 m the other side and came back in at a 40 deg intercept, +0.57 m and
+        -11.2 deg at the entrance."""
         along, across = self._relative_nose(pos_ne, psi, dock, rel_dock_ne, nose_offset_m)
         if abs(across) > self._intercept_reach_m(along):
             return False
         m = self.s.mission
         beta = -math.copysign(1.0, across) * wrap_pi(psi - dock.heading_rad)  # > 0: heading towards the axis
+        if beta < -m.terminal_max_intercept_rad:
+            return False
         if beta <= m.terminal_max_intercept_rad:
             return True
         u = water_speed_m_s if water_speed_m_s is not None and water_speed_m_s > 0.1 else m.docking_rpm * (
