@@ -682,7 +682,9 @@ class Mission:
             self._plan_homing(t, pos_ne, psi, dock, events)
         near = float(np.hypot(px - gx, py - gy)) <= s.mission.approach_radius_m
         assert self.path is not None  # step() returns before this without a path
-        out, self.los_state = los_step(s.los, self.path, self.los_state, t, pos_ne)
+        # homing's corners are turned from their wheel-over point at the planner's turning radius (los_step)
+        out, self.los_state = los_step(s.los, self.path, self.los_state, t, pos_ne,
+                                       turn_radius_m=s.mission.homing_turn_radius_m)
         if near or out.done:
             self.phase = Phase.DOCKING
             events.append("mode DOCKING")

@@ -82,9 +82,28 @@ def _leg_geometry(x0: float, y0: float, x1: float, y1: float, x: float,
     return alpha, px * ca + py * sa, -px * sa + py * ca, length
 
 
+def wheel_over_m(path: np.ndarray, leg: int, turn_radius_m: float) -> float:
+    """How far before the end of leg `leg` a turn onto the next one at turn_radius_m starts so as to fly the arc
+    tangent to both legs (the wheel-over point of marine track keeping): R tan(|turn| / 2), at most half of
+    either leg (0 for the last leg)."""
+    if leg + 2 >= len(path):
+        return 0.0
+    (x0, y0), (x1, y1), (x2, y2) = np.asarray(path, dtype=float)[leg:leg + 3].tolist()
+    a = math.atan2(y1 - y0, x1 - x0)
+    b = math.atan2(y2 - y1, x2 - x1)
+    d = turn_radius_m * math.tan(0.5 * abs(wrap_pi(b - a)))
+    return min(d, 0.5 * math.hypot(x1 - x0, y1 - y0), 0.5 * math.hypot(x2 - x1, y2 - y1))
+
+
 def los_step(params: LosParams, path: np.ndarray, state: LosState, t_s: float,
-             pos_xy: np.ndarray) -> tuple[LosOutput, LosState]:
-    """One guidance step: leg switching, cross-track error and the (integral) LoS heading of eq. (24)."""
+             pos_xy: np.ndarray, turn_radius_m: float | None = None) -> tuple[LosOutput, LosState]:
+    """One guidance step: leg switching, cross-track error and the (integral) LoS heading of eq. (24).
+
+    turn_radius_m (along-track switching only): the next leg is taken at the wheel-over point of a turn at
+    that radius when it lies farther before the waypoint than the acceptance radius (wheel_over_m), so that a
+    sharp corner is turned inside it rather than overshot: switched at the corner, a vehicle turning at 3.3
+    deg/s at 1.5 m/s (26 m) ran 23 m on past a 63 deg corner and 11 m outside the next leg, into the obstacle
+    it passed 10 m from (sweep seed 1061 plant #31, homing)."""
     path = np.asarray(path, dtype=float)
     if path.ndim != 2 or path.shape[1] != 2 or len(path) < 2:
         raise ValueError("a path needs at least two (x, y) waypoints")
@@ -103,7 +122,11 @@ def los_step(params: LosParams, path: np.ndarray, state: LosState, t_s: float,
         if leg == last:
             done = done or s >= length
             break
-        reached = dist <= R if params.switching == "circle" else s >= length - R
+        if params.switching == "circle":
+            reached = dist <= R
+        else:
+            ahead = R if turn_radius_m is None else max(R, wheel_over_m(path, leg, turn_radius_m))
+            reached = s >= length - ahead
         if not (reached or s >= length):
             break
         leg += 1

@@ -120,3 +120,46 @@ def test_los_repeat_is_a_second_step_at_the_same_time():
         if state.done:
             break
     assert state.done and state.leg == len(path) - 2 and checked > 200 and differs > 100
+
+
+def _turning_vehicle(path: np.ndarray, turn_radius_m: float | None) -> tuple[float, float]:
+    """A kinematic vehicle at 1.5 m/s whose heading follows psi_d at most at 3.3 deg/s (a 26 m turning circle:
+    a weak rudder, sweep seed 1061 plant #31) along `path`: the farthest it gets outside (to starboard of) the
+    leg after the corner, and off that leg (either side) once 20 m along it."""
+    p = LosParams(lookahead_m=20.0, acceptance_radius_m=8.0)
+    pos, psi, st, dt = path[0].astype(float).copy(), math.atan2(*(path[1] - path[0])[::-1]), LosState(), 0.1
+    rate = math.radians(3.3)
+    outside = off = 0.0
+    for i in range(2000):
+        out, st = los_step(p, path, st, i * dt, pos, turn_radius_m=turn_radius_m)
+        err = (out.psi_d_rad - psi + math.pi) % (2.0 * math.pi) - math.pi
+        psi += max(-rate * dt, min(rate * dt, err))
+        pos = pos + dt * 1.5 * np.array([math.cos(psi), math.sin(psi)])
+        if out.leg == 1:
+            outside = max(outside, out.xte_m)
+            if out.along_track_m >= 20.0:
+                off = max(off, abs(out.xte_m))
+        if out.done:
+            break
+    return outside, off
+
+
+def test_a_sharp_corner_is_turned_from_its_wheel_over_point_inside_it_not_overshot():
+    from guidance.los import wheel_over_m
+
+    a = math.radians(-63.0)  # a port turn of 63 deg after 100 m due east
+    corner = np.array([0.0, 100.0])
+    path = np.array([[0.0, 0.0], corner, corner + 80.0 * np.array([math.cos(0.5 * math.pi + a),
+                                                                  math.sin(0.5 * math.pi + a)])])
+    assert wheel_over_m(path, 0, 25.0) == pytest.approx(25.0 * math.tan(math.radians(31.5)))  # 15.3 m
+    assert wheel_over_m(path, 1, 25.0) == 0.0  # the last leg ends at the last waypoint
+    assert wheel_over_m(path, 0, 500.0) == pytest.approx(40.0)  # at most half of either leg
+    late_out, late_off = _turning_vehicle(path, None)
+    early_out, early_off = _turning_vehicle(path, 25.0)
+    # switched at the corner (8 m before it) the vehicle runs on past it and 7.1 m outside the next leg; from
+    # the wheel-over point it turns inside the corner and crosses the leg by 0.6 m
+    assert late_out > 6.0 and early_out < 1.5, (late_out, early_out)
+    assert early_off < 1.5 < late_off, (early_off, late_off)  # on the leg 20 m past the corner
+    # a gentle corner is switched as before: its wheel-over point lies within the acceptance radius
+    gentle = np.array([[0.0, 0.0], [0.0, 100.0], [10.0, 180.0]])
+    assert wheel_over_m(gentle, 0, 25.0) < 8.0
