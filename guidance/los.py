@@ -17,7 +17,8 @@ Integral LoS (Borhaug, Pavlov and Pettersen 2008) removes the steady cross-track
 (kappa = 0 gives plain LoS). y_int is bounded (anti-windup). It is a cross-track quantity of the active leg, so
 at a leg switch it is carried over projected onto the new leg's normal (times cos of the course change): the
 current does not change when the leg does, but its cross-track share does. Waypoint switching: circle of
-acceptance (|p - p_i+1| <= R) or along-track (s >= L_i - R); in both modes a leg whose end has been passed
+acceptance (|p - p_i+1| <= R) or along-track (s >= L_i - R, or from the wheel-over point of a turn at a given
+radius where that lies farther out: wheel_over_m); in both modes a leg whose end has been passed
 (s >= L_i) is left. The last waypoint is reached only when its perpendicular plane is crossed (s >= L): the end
 of a docking path is the dock's entrance, to be met, not cut short. Pure: state in, state out.
 """
