@@ -621,21 +621,14 @@ class Mission:
         (24.5 m of turn at 1 m/s and 2.5 deg/s; on the inner turn of a docking path that looped round twice),
         overshot 7.8 m the other side and entered at -37 deg, 2.2 m off; seed 57 #10, 28 m out, 23.1 m off,
         91 deg (23.3 m of turn), overshot 6.5 m and entered at +13 deg, 0.54 m off. Both now fly the path on
-        and dock.
-
-        A vehicle heading away from the axis more steeply than that intercept (it is crossing the axis at a
-        steep angle, beta < -intercept) is not taken over either: terminal homing would turn it back at 2.5 deg/s
-        from beyond the axis, where the path in hand turns it round on its own radius. Sweep seed 1047 plant #37
-        (a dock yawing 0.6 deg/s: the aligning path's goal swung towards the vehicle) was taken over crossing the
-        axis 57 m out at 63 deg, ran out 23 m the other side and came back in at a 40 deg intercept, +0.57 m and
-        -11.2 deg at the entrance."""
+        and dock. (A vehicle heading away from the axis, crossing it, is taken over within the reach test alone:
+        refusing it beyond the largest intercept docked sweep seed 1047 plant #37 but cost the USBL-outage
+        fault test its second approach, the field's loop taking the vehicle 47 m off the axis 32 m out.)"""
         along, across = self._relative_nose(pos_ne, psi, dock, rel_dock_ne, nose_offset_m)
         if abs(across) > self._intercept_reach_m(along):
             return False
         m = self.s.mission
         beta = -math.copysign(1.0, across) * wrap_pi(psi - dock.heading_rad)  # > 0: heading towards the axis
-        if beta < -m.terminal_max_intercept_rad:
-            return False
         if beta <= m.terminal_max_intercept_rad:
             return True
         u = water_speed_m_s if water_speed_m_s is not None and water_speed_m_s > 0.1 else m.docking_rpm * (

@@ -558,8 +558,7 @@ def test_terminal_homing_does_not_take_over_a_vehicle_too_steep_to_turn_onto_the
     """Sweep seed 419 nominal #26: 28 m out, 16.6 m off the axis, heading 94 deg off it towards the axis, within
     the 45 deg intercept's reach; taken over, it crossed the axis still turning (at 1 m/s and the terminal
     reference's 2.5 deg/s a turn onto the axis takes R (1 - cos 94 deg) = 24.5 m) and entered at -37 deg. It
-    takes over there only heading within the largest intercept, or with the room for that turn; heading away
-    from the axis, only within the largest intercept."""
+    takes over there only heading within the largest intercept, or with the room for that turn."""
     from autopilot.homing_docking import DockEstimate, Phase
 
     nodes = np.array([[-150.0, -259.8], [-150.0, 259.8], [0.0, 0.0]])
@@ -579,10 +578,7 @@ def test_terminal_homing_does_not_take_over_a_vehicle_too_steep_to_turn_onto_the
     assert terminal((-28.0, -16.6), 40.0)  # within the largest intercept: as before
     assert terminal((-28.0, 16.6), -94.0) is False and terminal((-28.0, 16.6), -40.0)  # the mirror image
     assert terminal((-35.0, -26.0), 94.0)  # room for the turn (and within the intercept's reach)
-    # heading away from the axis (crossing it): within the largest intercept taken over, more steeply not
-    # (sweep seed 1047 plant #37 crossed the axis at 63 deg, was taken over and ran out 23 m the other side)
-    assert terminal((-35.0, -26.0), -40.0) and not terminal((-35.0, -26.0), -60.0)
-    assert terminal((-35.0, 26.0), 40.0) and not terminal((-35.0, 26.0), 60.0)  # the mirror image
+    assert terminal((-35.0, -26.0), -60.0)  # heading away from the axis: the reach test alone, as before
 
 
 def test_a_docking_path_s_curve_is_fed_forward_and_flown_at_homing_s_turn_rate_outside_the_slow_down_distance():
