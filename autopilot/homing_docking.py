@@ -21,7 +21,7 @@ from geometry.planar import Circle, Obstacle, segments_clearance
 from guidance.dubins import dubins_paths
 from guidance.dubins import sample as dubins_sample
 from guidance.homing import PotentialParams, Workspace, plan_home_from_pose
-from guidance.los import LosParams, LosState, los_repeat, los_step
+from guidance.los import LosParams, LosState, corner, los_repeat, los_step
 from guidance.vector_field import WeightSchedule, decimate, generate_docking_path
 
 _LINE_CHECK_PERIOD_S = 1.0  # terminal homing's clear-line test, at most this often (0.8 m at the docking speed)
@@ -292,12 +292,12 @@ class Mission:
         dx, dy = float(dock_xy[0]), float(dock_xy[1])
         goal = (dx - s.align_distance_m * math.cos(h), dy - s.align_distance_m * math.sin(h))
         platform = (Circle((dx, dy), s.safety_radius_m),)
+        line = np.linspace(goal, (dx, dy), max(2, math.ceil(s.align_distance_m) + 1))  # the axis, 1 m apart
         for cand in dubins_paths((float(pos[0]), float(pos[1])), psi, goal, h, s.turn_radius_m):
             turn, _ = dubins_sample(cand, 1.0)
-            line = np.linspace(goal, (dx, dy), max(2, math.ceil(s.align_distance_m) + 1))
-            pts = decimate(np.vstack([turn, line[1:]]), s.waypoint_spacing_m)
             if len(turn) > 1 and float(segments_clearance(turn[:-1], turn[1:], platform).min()) < s.safety_radius_m:
                 continue
+            pts = decimate(np.vstack([turn, line[1:]]), s.waypoint_spacing_m)
             if self.obstacles and float(segments_clearance(pts[:-1], pts[1:], self.obstacles).min()) \
                     < s.safety_radius_m:
                 continue
@@ -581,16 +581,10 @@ class Mission:
         rate is otherwise omega (target - psi_ref), so a steady turn left the reference rate / omega behind the
         line of sight (16 deg at 2.5 deg/s and control.toml's 0.15 rad/s), and the vehicle ran 7-9 m outside the
         field's 35 m loop and touched an obstacle 10.7 m beyond it (sweep seed 613 nominal #26)."""
-        path = self.path
-        if path is None or leg + 2 >= len(path):
+        c = None if self.path is None else corner(self.path, leg)
+        if c is None or c[1] <= 1e-6:
             return 0.0
-        a, b, c = path[leg], path[leg + 1], path[leg + 2]
-        length = math.hypot(float(b[0] - a[0]), float(b[1] - a[1]))
-        if length <= 1e-6:
-            return 0.0
-        turn = wrap_pi(math.atan2(float(c[1] - b[1]), float(c[0] - b[0]))
-                       - math.atan2(float(b[1] - a[1]), float(b[0] - a[0])))
-        return speed_m_s * turn / length
+        return speed_m_s * c[0] / c[1]
 
     def _line_to_dock_clear(self, t: float, pos_ne: np.ndarray, dock: DockEstimate) -> bool:
         """Terminal homing steers straight for the axis and knows nothing of the chart: it takes over from the

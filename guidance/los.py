@@ -83,17 +83,25 @@ def _leg_geometry(x0: float, y0: float, x1: float, y1: float, x: float,
     return alpha, px * ca + py * sa, -px * sa + py * ca, length
 
 
+def corner(path: np.ndarray, leg: int) -> tuple[float, float, float] | None:
+    """The waypoint at the end of leg `leg`: (the turn onto the next leg, wrapped to (-pi, pi], this leg's length,
+    the next leg's length), or None for the last leg."""
+    if leg + 2 >= len(path):
+        return None
+    (x0, y0), (x1, y1), (x2, y2) = np.asarray(path, dtype=float)[leg:leg + 3].tolist()
+    turn = wrap_pi(math.atan2(y2 - y1, x2 - x1) - math.atan2(y1 - y0, x1 - x0))
+    return turn, math.hypot(x1 - x0, y1 - y0), math.hypot(x2 - x1, y2 - y1)
+
+
 def wheel_over_m(path: np.ndarray, leg: int, turn_radius_m: float) -> float:
     """How far before the end of leg `leg` a turn onto the next one at turn_radius_m starts so as to fly the arc
     tangent to both legs (the wheel-over point of marine track keeping): R tan(|turn| / 2), at most half of
     either leg (0 for the last leg)."""
-    if leg + 2 >= len(path):
+    c = corner(path, leg)
+    if c is None:
         return 0.0
-    (x0, y0), (x1, y1), (x2, y2) = np.asarray(path, dtype=float)[leg:leg + 3].tolist()
-    a = math.atan2(y1 - y0, x1 - x0)
-    b = math.atan2(y2 - y1, x2 - x1)
-    d = turn_radius_m * math.tan(0.5 * abs(wrap_pi(b - a)))
-    return min(d, 0.5 * math.hypot(x1 - x0, y1 - y0), 0.5 * math.hypot(x2 - x1, y2 - y1))
+    turn, length, next_length = c
+    return min(turn_radius_m * math.tan(0.5 * abs(turn)), 0.5 * length, 0.5 * next_length)
 
 
 def los_step(params: LosParams, path: np.ndarray, state: LosState, t_s: float,
