@@ -545,8 +545,12 @@ class Autopilot:
                                us.sigma_bearing_rad, us.sigma_elevation_rad)
             if fr is not None:
                 fixes.append((us.time_s, fr[0][:2], fr[1][:2, :2]))
+        # the heading the laws see (gyro-fused), for the nose terminal homing steers: the AHRS's own samples
+        # carry 0.5 deg of noise, 2.3 cm at the nose 2.65 m ahead
+        fused = None if self.motion is None else self.motion.heading_at(t, att.roll_rad, att.q_rad_s, att.r_rad_s)
         out = self.mission.step(t, pos, att.yaw_rad, speed, mdock, rel, current_ne=current,
                                 water_speed_m_s=water_speed, nose_offset_m=0.5 * self.vehicle.length_m,
+                                nose_heading_rad=fused,
                                 usbl_fixes=fixes, ground_velocity_ne=v_ground if dp is not None else None,
                                 ground_velocity_measured=dvl is not None)
         events.extend(out.events)

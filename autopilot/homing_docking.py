@@ -22,6 +22,7 @@ from guidance.dubins import dubins_paths
 from guidance.dubins import sample as dubins_sample
 from guidance.homing import PotentialParams, Workspace, plan_home_from_pose
 from guidance.los import LosParams, LosState, corner, los_repeat, los_step
+from guidance.terminal import TerminalLaw, terminal_course
 from guidance.vector_field import WeightSchedule, decimate, generate_docking_path
 
 _LINE_CHECK_PERIOD_S = 1.0  # terminal homing's clear-line test, at most this often (0.8 m at the docking speed)
@@ -117,6 +118,17 @@ class Mission:
         self._line_check = (-math.inf, True)  # terminal homing's clear line to the dock: (time tested, clear)
         self._terminal_taken = False  # terminal homing has taken over this approach (it keeps it to the entrance)
         self._give_up: str | None = None  # the last approach aborted (no terminal-homing fix): why, for the end
+        self._law: tuple[MissionSettings, TerminalLaw] | None = None  # terminal homing's law, for these settings
+
+    def terminal_law(self) -> TerminalLaw:
+        """Terminal homing's law (guidance.terminal) from the settings in force (a parameter write replaces them)."""
+        if self._law is None or self._law[0] is not self.s:
+            m = self.s.mission
+            self._law = (self.s, TerminalLaw(m.terminal_lookahead_min_m, m.terminal_lookahead_max_m,
+                                             m.terminal_lookahead_gain, m.terminal_pursuit_margin_m,
+                                             m.terminal_max_intercept_rad, m.terminal_predict_max_s,
+                                             m.terminal_max_crab_rad))
+        return self._law[1]
 
     def _fix_params(self) -> RelativeFixParams:
         m = self.s.mission
@@ -417,37 +429,10 @@ class Mission:
         minus the dock's drift (_relative_flow), minus the motion of the turning axis at the vehicle,
         omega x r), U the speed through the water: so the dock's drift and yaw rate and the current are fed
         forward instead of being left to the cross-track error."""
-        m = self.s.mission
         rx, ry, nx, ny = self._relative_ne(pos_ne, psi, dock, rel_dock_ne, nose_offset_m)
-        ax, ay = math.cos(dock.heading_rad), math.sin(dock.heading_rad)
-        along = nx * ax + ny * ay
-        if along >= 0.0:
-            return None
-        # the axis where it will be when the nose arrives (the dock yaws at up to a degree per second): its
-        # heading predicted over the time to go, at most terminal_predict_max_s ahead; within that horizon the
-        # predicted line stands still, beyond it it turns with the dock
-        u = water_speed_m_s if water_speed_m_s is not None and water_speed_m_s > 0.1 else 1.0
-        t_go = -along / u
-        om = dock.heading_rate_rad_s
-        heading = dock.heading_rad + om * min(t_go, m.terminal_predict_max_s)
-        om_line = om if t_go > m.terminal_predict_max_s else 0.0
-        ax, ay = math.cos(heading), math.sin(heading)
-        along, xte = nx * ax + ny * ay, -nx * ay + ny * ax
-        delta = max(m.terminal_lookahead_min_m, min(m.terminal_lookahead_max_m, -m.terminal_lookahead_gain * along))
-        # at the end, aim at a point at most terminal_pursuit_margin_m beyond the entrance (pure pursuit of it):
-        # a lookahead point short of the entrance lies off the true axis by (distance to go - lookahead) times
-        # the axis heading's error (~1 deg rms from the dock's reports), which the entrance window cannot take
-        delta = min(delta, -along + m.terminal_pursuit_margin_m)
-        lim = m.terminal_max_intercept_rad
-        chi = heading - max(-lim, min(lim, math.atan(xte / delta)))
-        psi_d = chi
-        if current_ne is not None and water_speed_m_s is not None and water_speed_m_s > 0.1:
-            wn, we = self._relative_flow(dock, current_ne)
-            wn, we = wn + om_line * ry, we - om_line * rx
-            w_perp = -wn * math.sin(chi) + we * math.cos(chi)
-            lim_crab = math.sin(m.terminal_max_crab_rad)  # the dock takes the vehicle within a heading tolerance
-            psi_d = chi - math.asin(max(-lim_crab, min(lim_crab, w_perp / water_speed_m_s)))
-        return wrap_pi(psi_d), xte
+        flow = None if current_ne is None else self._relative_flow(dock, current_ne)
+        return terminal_course(self.terminal_law(), nx, ny, rx, ry, dock.heading_rad, dock.heading_rate_rad_s, flow,
+                               water_speed_m_s)
 
     def _relative_flow(self, dock: DockEstimate, current_ne: np.ndarray) -> tuple[float, float]:
         """The water's velocity relative to the dock's origin (north, east): the current less the dock's drift.
@@ -463,26 +448,30 @@ class Mission:
         return float(current_ne[0]) - dn, float(current_ne[1]) - de
 
     def terminal_rpm(self, dock: DockEstimate, current_ne: np.ndarray | None) -> float:
-        """The propeller speed of terminal homing: docking_rpm, raised where the flow across the dock's axis
+        """The propeller speed of terminal homing: terminal_rpm, raised where the flow across the dock's axis
         needs more crab than terminal_max_crab_deg at that speed (a crab of asin(w / U) needs
         U >= |w| / sin(max crab)), up to terminal_max_rpm. At the docking speed (1.0 m/s) the largest crab
-        holds 0.087 m/s of cross-flow; a fixed dock's 0.13-0.16 m/s left the vehicle drifting off the axis and
-        crabbing and intercepting 10-12 deg off it at the entrance (sweep seeds 91 all #5, 129 fixed_dock #10,
-        all #12). Without the vehicle's propeller map (speed_per_rpm_m_s) or a current: docking_rpm."""
+        held 0.087 m/s of cross-flow (0.11 at terminal_rpm's 1.25 m/s); a fixed dock's 0.13-0.16 m/s left the
+        vehicle drifting off the axis and crabbing and intercepting 10-12 deg off it at the entrance (sweep
+        seeds 91 all #5, 129 fixed_dock #10, all #12). terminal_rpm above docking_rpm: a yawing dock's turning
+        axis asks atan(omega r / U) of heading off it, and at 1.0 m/s a dock turning 0.6-0.85 deg/s left the
+        heading 10-11 deg off at the entrance (sweep seeds 613 #25, 1151 #3, 223 #28; configs/autopilot.toml).
+        Without the vehicle's propeller map (speed_per_rpm_m_s) or a current: terminal_rpm."""
         m = self.s.mission
         k = self.speed_per_rpm_m_s
         if k is None or k <= 0.0 or current_ne is None:
-            return m.docking_rpm
+            return m.terminal_rpm
         wn, we = self._relative_flow(dock, current_ne)
         h = dock.heading_rad
         w_across = abs(-wn * math.sin(h) + we * math.cos(h))
         need = w_across / (math.sin(m.terminal_max_crab_rad) * k)
-        return min(m.terminal_max_rpm, max(m.docking_rpm, need))
+        return min(m.terminal_max_rpm, max(m.terminal_rpm, need))
 
     def step(self, t: float, pos_ne: np.ndarray, psi: float, speed: float, dock: DockEstimate | None,
              rel_dock_ne: np.ndarray | None = None, *, current_ne: np.ndarray | None = None,
              water_speed_m_s: float | None = None, nose_offset_m: float = 0.0, usbl_fixes=(),
-             ground_velocity_ne: np.ndarray | None = None, ground_velocity_measured: bool = False) -> MissionOutput:
+             ground_velocity_ne: np.ndarray | None = None, ground_velocity_measured: bool = False,
+             nose_heading_rad: float | None = None) -> MissionOutput:
         """rel_dock_ne: the vehicle relative to the dock from the terminal-homing sensor (fresher and free of
         the dock report's error), used in the terminal phase when given. usbl_fixes: this tick's fixes of that
         sensor as (time, relative NE, 2x2 covariance); with ground_velocity_ne (the vehicle's velocity over
@@ -493,6 +482,7 @@ class Mission:
         into the dock)."""
         s = self.s
         events: list[str] = []
+        psi_nose = psi if nose_heading_rad is None else nose_heading_rad
         if current_ne is not None:
             current_ne = self._filter_current(t, current_ne)
         if ground_velocity_ne is not None:
@@ -522,7 +512,8 @@ class Mission:
             if back is not None:
                 return back
         if self.phase is Phase.ARRIVED and dock is not None:  # keep entering along the axis until told to stop
-            term = self.terminal_heading(pos_ne, psi, dock, rel_dock_ne, current_ne, water_speed_m_s, nose_offset_m)
+            term = self.terminal_heading(pos_ne, psi_nose, dock, rel_dock_ne, current_ne, water_speed_m_s,
+                                         nose_offset_m)
             return MissionOutput(dock.heading_rad if term is None else term[0], dock.position_ned[2],
                                  self.terminal_rpm(dock, current_ne), self.phase, events=events, terminal=True)
         if self.phase is Phase.FAILED or self.path is None:
@@ -560,7 +551,8 @@ class Mission:
         self._terminal_taken = terminal
         if terminal:
             # terminal homing on the live dock estimate, however the dock has yawed since the last plan
-            term = self.terminal_heading(pos_ne, psi, dock, rel_dock_ne, current_ne, water_speed_m_s, nose_offset_m)
+            term = self.terminal_heading(pos_ne, psi_nose, dock, rel_dock_ne, current_ne, water_speed_m_s,
+                                         nose_offset_m)
             psi_d, xte = (dock.heading_rad, 0.0) if term is None else term
             rpm = max(rpm, self.terminal_rpm(dock, current_ne))
         if out.done and self.phase is Phase.DOCKING:

@@ -43,6 +43,7 @@ class MissionConfig:
     terminal_bias_gain: float
     terminal_max_crab_rad: float
     terminal_max_rpm: float
+    terminal_rpm: float
     homing_turn_radius_m: float = 25.0
     homing_heading_ref_rate_max_rad_s: float = 0.0  # 0: control.toml's heading rate limit
     homing_replan_shift_m: float = 0.0  # 0: never replan homing
@@ -215,6 +216,7 @@ def _mission(ms: Table, path: Path) -> MissionConfig:
         terminal_bias_gain=ms.number("terminal_bias_gain", 0.0, 2.0),
         terminal_max_crab_rad=math.radians(ms.number("terminal_max_crab_deg", 0.0, 60.0)),
         terminal_max_rpm=ms.number("terminal_max_rpm", 100.0, 1500.0),
+        terminal_rpm=ms.number("terminal_rpm", 100.0, 1500.0),
         homing_turn_radius_m=ms.number("homing_turn_radius_m", 1.0, 500.0),
         homing_heading_ref_rate_max_rad_s=math.radians(ms.number("homing_heading_ref_rate_max_deg_s", 0.0, 90.0)),
         homing_replan_shift_m=ms.number("homing_replan_shift_m", 0.0, 1000.0),
@@ -334,4 +336,6 @@ def load_autopilot(path: Path | str = DEFAULT_AUTOPILOT, data: dict[str, Any] | 
         raise ConfigError(path, "mission.docking_rpm", "the docking speed must not exceed the cruise speed")
     if mission.terminal_max_rpm < mission.docking_rpm:
         raise ConfigError(path, "mission.terminal_max_rpm", "must be >= docking_rpm")
+    if not mission.docking_rpm <= mission.terminal_rpm <= mission.terminal_max_rpm:
+        raise ConfigError(path, "mission.terminal_rpm", "must be within [docking_rpm, terminal_max_rpm]")
     return cfg

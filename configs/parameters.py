@@ -88,6 +88,7 @@ _TABLE: tuple[tuple[str, str, str], ...] = (
     ("TRM_BIAS_GAIN", "autopilot", "mission.terminal_bias_gain"),
     ("TRM_MAX_CRAB_DEG", "autopilot", "mission.terminal_max_crab_deg"),
     ("TRM_MAX_RPM", "autopilot", "mission.terminal_max_rpm"),
+    ("TRM_RPM", "autopilot", "mission.terminal_rpm"),
     ("FS_NAV_SILENCE", "autopilot", "failsafe.nav_silence_s"),
     ("FS_NAV_SIGMA", "autopilot", "failsafe.nav_sigma_m"),
     ("FS_FIN_TIMEOUT", "autopilot", "failsafe.fin_status_timeout_s"),

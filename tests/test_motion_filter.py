@@ -47,6 +47,32 @@ def test_gyro_bias_leaves_bias_over_gain_and_the_wrap_is_seamless():
     assert np.abs(err).max() < math.radians(0.5)
 
 
+def test_heading_at_carries_the_estimate_on_the_gyro_between_updates_without_changing_it():
+    """The heading terminal homing steers the nose by (autopilot.core gives the mission the filter's, not the
+    AHRS sample's 0.5 deg of noise): the last estimate carried on the body rates to the tick's time."""
+    f = MotionFilter(P)
+    assert f.heading_at(0.0, 0.0, 0.0, 0.1) is None  # nothing yet
+    rng = np.random.default_rng(2)
+    r0 = math.radians(2.0)
+    samples, carried = [], []
+    for k in range(3000):
+        t = k * DT
+        truth = r0 * t
+        if k > 500:
+            h = f.heading_at(t, 0.0, 0.0, r0)
+            assert h is not None
+            carried.append(h - truth)
+        meas = truth + math.radians(0.5) * rng.standard_normal()
+        samples.append(meas - truth)
+        f.update(t, 0.0, 0.0, meas, 0.0, r0, 10.0, 1.5, 0.0, 0.0)
+    assert np.degrees(np.std(samples)) == pytest.approx(0.5, rel=0.1)
+    assert np.degrees(np.std(carried)) < 0.06 and abs(np.degrees(np.mean(carried))) < 0.02
+    before = f.update(60.0, 0.0, 0.0, 2.0, 0.0, 0.0, 10.0, 1.5, 0.0, 0.0)
+    assert f.heading_at(60.1, 0.0, 0.0, 0.5) == pytest.approx(before.psi_rad + 0.05)
+    assert f.heading_at(60.1, 0.0, 0.0, 0.5) == f.heading_at(60.1, 0.0, 0.0, 0.5)  # no state changed
+    assert f.heading_at(60.0 + 2 * P.max_step_s, 0.0, 0.0, 0.5) is None  # a gap: no estimate
+
+
 def test_restarts_from_the_measurements_after_a_gap():
     f = MotionFilter(P)
     f.update(0.0, 0.0, 0.1, 0.2, 0.0, 0.0, 5.0, 1.5, 0.1, 0.0)

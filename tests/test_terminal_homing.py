@@ -210,9 +210,9 @@ def test_terminal_heading_crabs_against_the_relative_fix_velocity_bias_within_th
 
 
 def test_terminal_homing_speeds_up_where_the_cross_flow_needs_more_than_the_largest_crab():
-    """The propeller speed of terminal homing: docking_rpm while the largest crab holds the flow across the
-    axis at the docking speed, |w| / (sin(max crab) k) above it, terminal_max_rpm at most; a flow along the axis
-    needs no crab and changes nothing; without the vehicle's propeller map the docking speed."""
+    """The propeller speed of terminal homing: terminal_rpm (above the docking speed) while the largest crab
+    holds the flow across the axis at that speed, |w| / (sin(max crab) k) above it, terminal_max_rpm at most; a
+    flow along the axis needs no crab and changes nothing; without the vehicle's propeller map terminal_rpm."""
     from autopilot.homing_docking import DockEstimate, Mission, Phase
 
     base = _mission()
@@ -221,15 +221,15 @@ def test_terminal_homing_speeds_up_where_the_cross_flow_needs_more_than_the_larg
     m = Mission(base.s, (), speed_per_rpm_m_s=k)
     dock = DockEstimate((0.0, 0.0, 10.0), 0.0, np.zeros((3, 2)), 2, 0.0)  # axis north
     sin_c = math.sin(mc.terminal_max_crab_rad)
-    held = 0.9 * sin_c * k * mc.docking_rpm  # across, m/s: what the largest crab holds at the docking speed
-    assert m.terminal_rpm(dock, np.array([0.0, held])) == mc.docking_rpm
-    assert m.terminal_rpm(dock, np.array([-0.3, 0.0])) == mc.docking_rpm  # along the axis
+    held = 0.9 * sin_c * k * mc.terminal_rpm  # across, m/s: what the largest crab holds at terminal_rpm
+    assert m.terminal_rpm(dock, np.array([0.0, held])) == mc.terminal_rpm
+    assert m.terminal_rpm(dock, np.array([-0.3, 0.0])) == mc.terminal_rpm  # along the axis
     assert m.terminal_rpm(dock, np.array([0.0, -0.13])) == pytest.approx(0.13 / (sin_c * k))
-    assert 0.13 / (sin_c * k) > 1.4 * mc.docking_rpm  # 1.49 m/s: well above the docking speed
+    assert 0.13 / (sin_c * k) > 1.15 * mc.terminal_rpm  # 1.49 m/s: well above terminal homing's 1.26 m/s
     assert m.terminal_rpm(dock, np.array([0.0, 0.3])) == mc.terminal_max_rpm
-    assert mc.docking_rpm < mc.terminal_max_rpm <= mc.cruise_rpm
-    assert m.terminal_rpm(dock, None) == mc.docking_rpm
-    assert base.terminal_rpm(dock, np.array([0.0, 0.3])) == mc.docking_rpm  # no propeller map
+    assert mc.docking_rpm < mc.terminal_rpm < mc.terminal_max_rpm <= mc.cruise_rpm
+    assert m.terminal_rpm(dock, None) == mc.terminal_rpm
+    assert base.terminal_rpm(dock, np.array([0.0, 0.3])) == mc.terminal_rpm  # no propeller map
     # the mission's output in the terminal phase carries it
     m.phase, m.path = Phase.ARRIVED, np.array([[-100.0, 0.0], [0.0, 0.0]])
     out = m.step(0.0, np.array([-20.0, 0.0]), 0.0, 1.0, dock, current_ne=np.array([0.0, 0.12]),

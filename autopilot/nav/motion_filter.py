@@ -73,6 +73,13 @@ class MotionFilter:
     def reset(self) -> None:
         self._t = None
 
+    def heading_at(self, t: float, roll: float, q: float, r: float) -> float | None:
+        """The heading estimate carried from the last update to t on this tick's body rates (the prediction of
+        update, without its correction: no state changes); None before the first update or after a gap."""
+        if self._t is None or not 0.0 <= t - self._t <= self.p.max_step_s:
+            return None
+        return wrap_pi(self._psi + (t - self._t) * euler_yaw_rate(roll, self._theta, q, r))
+
     def update(self, t: float, roll: float, pitch: float, yaw: float, q: float, r: float, depth_m: float,
                u_m_s: float, v_m_s: float, w_m_s: float) -> MotionEstimate:
         """One step with this tick's measurements (angles and rates of the AHRS, the depth, the body
