@@ -116,7 +116,7 @@ def kill_loop(kills: int, seed: int, folder: Path) -> dict:
         problem = check(folder, done, writing)
         if problem is not None:
             bad.append(problem)
-        done = writing = _loaded_generation(folder)  # where the next start resumes (a killed write may have landed)
+        done, writing = _resume(folder)  # where the next start resumes (a killed write may have landed)
     stale = sorted(p.name for p in folder.glob(".*.tmp"))
     return {"kills": kills, "writes_completed": done, "kills_inside_a_write": inside,
             "corrupt_or_mixed": len(bad), "problems": bad[:10], "stale_temporary_files": len(stale),
@@ -126,6 +126,15 @@ def kill_loop(kills: int, seed: int, folder: Path) -> dict:
 def _loaded_generation(folder: Path) -> int:
     _, ms = _stores(folder)
     return round(ms.items[0].param1) if ms.items else 0
+
+
+def _resume(folder: Path) -> tuple[int, int]:
+    """(done, writing) for the next child: the mission's generation k, and k + 1 where the parameter already
+    holds it (a write killed between its two stores, each atomic on its own: the next child writes k + 1
+    again, and a child killed before its first report leaves the stores so)."""
+    k = _loaded_generation(folder)
+    ps, _ = _stores(folder)
+    return k, (k + 1 if ps.value("MIS_CRUISE_DEPTH") == depth_of(k + 1) else k)
 
 
 def main(argv: list[str] | None = None) -> int:
