@@ -22,7 +22,7 @@ from guidance.dubins import dubins_paths
 from guidance.dubins import sample as dubins_sample
 from guidance.homing import PotentialParams, Workspace, plan_home_from_pose
 from guidance.los import LosParams, LosState, corner, los_repeat, los_step
-from guidance.terminal import TerminalLaw, terminal_course
+from guidance.terminal import SetpointShaper, TerminalLaw, shape_setpoint, terminal_course
 from guidance.vector_field import WeightSchedule, decimate, generate_docking_path
 
 _LINE_CHECK_PERIOD_S = 1.0  # terminal homing's clear-line test, at most this often (0.8 m at the docking speed)
@@ -119,6 +119,7 @@ class Mission:
         self._terminal_taken = False  # terminal homing has taken over this approach (it keeps it to the entrance)
         self._give_up: str | None = None  # the last approach aborted (no terminal-homing fix): why, for the end
         self._law: tuple[MissionSettings, TerminalLaw] | None = None  # terminal homing's law, for these settings
+        self._shaper: SetpointShaper | None = None  # terminal homing's set-point shaping (None: not terminal last tick)
 
     def terminal_law(self) -> TerminalLaw:
         """Terminal homing's law (guidance.terminal) from the settings in force (a parameter write replaces them)."""
@@ -434,6 +435,13 @@ class Mission:
         return terminal_course(self.terminal_law(), nx, ny, rx, ry, dock.heading_rad, dock.heading_rate_rad_s, flow,
                                water_speed_m_s)
 
+    def _shape(self, t: float, psi_d: float, shaper: SetpointShaper | None) -> float:
+        """Terminal homing's heading set-point shaped (guidance.terminal.shape_setpoint: its once-a-second steps
+        smoothed, its steady turning kept) from the last terminal tick's state; this tick's state kept."""
+        m = self.s.mission
+        out, self._shaper = shape_setpoint(shaper, t, psi_d, m.terminal_setpoint_tau_s, m.terminal_setpoint_rate_tau_s)
+        return out
+
     def _relative_flow(self, dock: DockEstimate, current_ne: np.ndarray) -> tuple[float, float]:
         """The water's velocity relative to the dock's origin (north, east): the current less the dock's drift.
         The drift is the relative-fix filter's (minus its bias) while its fixes are fresh, weighted by
@@ -483,6 +491,7 @@ class Mission:
         s = self.s
         events: list[str] = []
         psi_nose = psi if nose_heading_rad is None else nose_heading_rad
+        shaper, self._shaper = self._shaper, None  # kept only by a terminal tick (_shape): a break restarts it
         if current_ne is not None:
             current_ne = self._filter_current(t, current_ne)
         if ground_velocity_ne is not None:
@@ -514,8 +523,9 @@ class Mission:
         if self.phase is Phase.ARRIVED and dock is not None:  # keep entering along the axis until told to stop
             term = self.terminal_heading(pos_ne, psi_nose, dock, rel_dock_ne, current_ne, water_speed_m_s,
                                          nose_offset_m)
-            return MissionOutput(dock.heading_rad if term is None else term[0], dock.position_ned[2],
-                                 self.terminal_rpm(dock, current_ne), self.phase, events=events, terminal=True)
+            psi_t = self._shape(t, dock.heading_rad if term is None else term[0], shaper)
+            return MissionOutput(psi_t, dock.position_ned[2], self.terminal_rpm(dock, current_ne), self.phase,
+                                 events=events, terminal=True)
         if self.phase is Phase.FAILED or self.path is None:
             return MissionOutput(psi, depth_d, rpm, self.phase, events=events)
         if dock is None:  # no estimate of the dock (it is only ever None before the first report): keep clear
@@ -554,6 +564,7 @@ class Mission:
             term = self.terminal_heading(pos_ne, psi_nose, dock, rel_dock_ne, current_ne, water_speed_m_s,
                                          nose_offset_m)
             psi_d, xte = (dock.heading_rad, 0.0) if term is None else term
+            psi_d = self._shape(t, psi_d, shaper)
             rpm = max(rpm, self.terminal_rpm(dock, current_ne))
         if out.done and self.phase is Phase.DOCKING:
             self.phase = Phase.ARRIVED

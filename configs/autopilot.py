@@ -33,6 +33,8 @@ class MissionConfig:
     terminal_current_filter_s: float
     terminal_heading_ref_omega_rad_s: float
     terminal_heading_ref_rate_max_rad_s: float
+    terminal_setpoint_tau_s: float
+    terminal_setpoint_rate_tau_s: float
     terminal_fix_velocity_noise_m_s_sqrt_s: float
     terminal_fix_dvl_velocity_noise_m_s_sqrt_s: float
     terminal_fix_bias_walk_m_s_sqrt_s: float
@@ -206,6 +208,8 @@ def _mission(ms: Table, path: Path) -> MissionConfig:
         terminal_current_filter_s=ms.number("terminal_current_filter_s", 0.01, 3600.0),
         terminal_heading_ref_omega_rad_s=ms.number("terminal_heading_ref_omega_rad_s", 0.01, 5.0),
         terminal_heading_ref_rate_max_rad_s=math.radians(ms.number("terminal_heading_ref_rate_max_deg_s", 0.1, 90.0)),
+        terminal_setpoint_tau_s=ms.number("terminal_setpoint_tau_s", 0.0, 5.0),
+        terminal_setpoint_rate_tau_s=ms.number("terminal_setpoint_rate_tau_s", 0.0, 30.0),
         terminal_fix_velocity_noise_m_s_sqrt_s=ms.number("terminal_fix_velocity_noise_m_s_sqrt_s", 0.0, 10.0),
         terminal_fix_dvl_velocity_noise_m_s_sqrt_s=ms.number("terminal_fix_dvl_velocity_noise_m_s_sqrt_s", 0.0, 10.0),
         terminal_fix_bias_walk_m_s_sqrt_s=ms.number("terminal_fix_bias_walk_m_s_sqrt_s", 0.0, 10.0),

@@ -78,6 +78,8 @@ _TABLE: tuple[tuple[str, str, str], ...] = (
     ("TRM_CURRENT_TC_S", "autopilot", "mission.terminal_current_filter_s"),
     ("TRM_HDG_OMEGA", "autopilot", "mission.terminal_heading_ref_omega_rad_s"),
     ("TRM_HDG_RATE", "autopilot", "mission.terminal_heading_ref_rate_max_deg_s"),
+    ("TRM_SP_TAU", "autopilot", "mission.terminal_setpoint_tau_s"),
+    ("TRM_SP_RATE_TAU", "autopilot", "mission.terminal_setpoint_rate_tau_s"),
     ("TRM_FIX_VEL_NS", "autopilot", "mission.terminal_fix_velocity_noise_m_s_sqrt_s"),
     ("TRM_FIX_DVL_NS", "autopilot", "mission.terminal_fix_dvl_velocity_noise_m_s_sqrt_s"),
     ("TRM_FIX_BIAS_RW", "autopilot", "mission.terminal_fix_bias_walk_m_s_sqrt_s"),

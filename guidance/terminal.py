@@ -4,6 +4,9 @@
 the reasoning): the nose steered onto the axis as predicted for its arrival, chi = axis - atan(e / Delta), and
 the heading chi - asin(w_perp / U) that crabs against the flow relative to the dock frame.
 
+`shape_setpoint` smooths the set-point's steps at the rate its inputs are updated (the dock's compass and the
+USBL fix, 1 Hz) without a lag on its steady turning.
+
 Pure: state in, numbers out.
 """
 from __future__ import annotations
@@ -13,7 +16,7 @@ from dataclasses import dataclass
 
 from geometry.angles import wrap_pi
 
-__all__ = ["TerminalLaw", "terminal_course"]
+__all__ = ["SetpointShaper", "TerminalLaw", "shape_setpoint", "terminal_course"]
 
 
 @dataclass(frozen=True)
@@ -72,3 +75,42 @@ def terminal_course(law: TerminalLaw, nx: float, ny: float, rx: float, ry: float
         lim_crab = math.sin(law.max_crab_rad)  # the dock takes the vehicle within a heading tolerance
         psi_d = chi - math.asin(max(-lim_crab, min(lim_crab, w_perp / water_speed_m_s)))
     return wrap_pi(psi_d), xte
+
+
+@dataclass(frozen=True)
+class SetpointShaper:
+    """State of shape_setpoint: the low-passed heading set-point, its slow rate, and the time of the sample."""
+
+    psi_lp_rad: float
+    rate_rad_s: float
+    t_s: float
+
+
+def shape_setpoint(state: SetpointShaper | None, t_s: float, psi_rad: float, tau_s: float,
+                   rate_tau_s: float) -> tuple[float, SetpointShaper]:
+    """(shaped heading set-point, next state) for terminal_course's set-point psi_rad at t_s.
+
+    psi_lp = psi low-passed with tau_s (first order, the shortest way round), its rate low-passed again with
+    rate_tau_s, and the output psi_lp + tau_s * rate: H(s) = (1 + (tau + tau_r) s) / ((1 + tau s)(1 + tau_r s)),
+    unity at rest and on a steady turn (no lag on a ramp: the compensation takes back the low-pass's rate * tau),
+    rolling off as (tau + tau_r) / (tau tau_r s) above ~(tau + tau_r) / (tau tau_r) rad/s (1.9 rad/s with 0.7 and
+    2 s). The set-point steps by 0.3-3.5 deg once a second (the dock's compass heading and its yaw rate, which
+    the axis is predicted on, and the USBL fix's correction of the relative position, all at 1 Hz), and
+    terminal homing's heading reference (omega 0.6 rad/s, four times the cruise one: its jerk answers a step
+    with 32 omega^3, 64 times as much) turned each step into a yaw acceleration that the feed-forward of the
+    SDRE-HOSMC law (u_ff = B^+ (x_d_dot - A x_d), eq. 19) asked of the rudder: full rudder one way and back
+    within a second, 12-18 deg/s of the rudder's total variation in terminal homing against 2 elsewhere.
+    tau_s 0: the set-point unchanged. None state (the first terminal sample): starts at psi_rad, at rest."""
+    if state is None or tau_s <= 0.0:
+        return psi_rad, SetpointShaper(psi_rad, 0.0, t_s)
+    dt = t_s - state.t_s
+    if dt <= 0.0:
+        return wrap_pi(state.psi_lp_rad + tau_s * state.rate_rad_s), state
+    step = (1.0 - math.exp(-dt / tau_s)) * wrap_pi(psi_rad - state.psi_lp_rad)
+    rate = state.rate_rad_s
+    if rate_tau_s > 0.0:
+        rate += (1.0 - math.exp(-dt / rate_tau_s)) * (step / dt - rate)
+    else:
+        rate = step / dt
+    lp = wrap_pi(state.psi_lp_rad + step)
+    return wrap_pi(lp + tau_s * rate), SetpointShaper(lp, rate, t_s)
