@@ -135,7 +135,7 @@ class Mission:
         m = self.s.mission
         return RelativeFixParams(m.terminal_fix_velocity_noise_m_s_sqrt_s, m.terminal_fix_bias_walk_m_s_sqrt_s,
                                  m.terminal_fix_initial_bias_sigma_m_s, m.terminal_fix_gate, m.terminal_fix_max_age_s,
-                                 m.terminal_fix_sigma_floor_m)
+                                 m.terminal_fix_sigma_floor_m, m.terminal_fix_coast_sigma_m)
 
     def _relative_fix(self, t: float, fixes, v_ground_ne: np.ndarray | None, measured: bool) -> np.ndarray | None:
         """The filtered vehicle-minus-dock position at t from this tick's terminal-homing fixes, dead-reckoned on

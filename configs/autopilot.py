@@ -42,6 +42,7 @@ class MissionConfig:
     terminal_fix_gate: float
     terminal_fix_max_age_s: float
     terminal_fix_sigma_floor_m: float
+    terminal_fix_coast_sigma_m: float
     terminal_bias_gain: float
     terminal_max_crab_rad: float
     terminal_max_rpm: float
@@ -217,6 +218,7 @@ def _mission(ms: Table, path: Path) -> MissionConfig:
         terminal_fix_gate=ms.number("terminal_fix_gate", 0.1, 1e4),
         terminal_fix_max_age_s=ms.number("terminal_fix_max_age_s", 0.1, 600.0),
         terminal_fix_sigma_floor_m=ms.number("terminal_fix_sigma_floor_m", 0.0, 100.0),
+        terminal_fix_coast_sigma_m=ms.number("terminal_fix_coast_sigma_m", 0.0, 10.0),
         terminal_bias_gain=ms.number("terminal_bias_gain", 0.0, 2.0),
         terminal_max_crab_rad=math.radians(ms.number("terminal_max_crab_deg", 0.0, 60.0)),
         terminal_max_rpm=ms.number("terminal_max_rpm", 100.0, 1500.0),

@@ -87,6 +87,7 @@ _TABLE: tuple[tuple[str, str, str], ...] = (
     ("TRM_FIX_GATE", "autopilot", "mission.terminal_fix_gate"),
     ("TRM_FIX_MAX_AGE", "autopilot", "mission.terminal_fix_max_age_s"),
     ("TRM_FIX_SIG_MIN", "autopilot", "mission.terminal_fix_sigma_floor_m"),
+    ("TRM_FIX_COAST", "autopilot", "mission.terminal_fix_coast_sigma_m"),
     ("TRM_BIAS_GAIN", "autopilot", "mission.terminal_bias_gain"),
     ("TRM_MAX_CRAB_DEG", "autopilot", "mission.terminal_max_crab_deg"),
     ("TRM_MAX_RPM", "autopilot", "mission.terminal_max_rpm"),

@@ -39,7 +39,7 @@ def test_filter_averages_the_fix_noise_and_learns_the_velocity_bias():
 
 
 def test_filter_gates_a_gross_fix_and_goes_stale():
-    f = RelativeFixFilter(RelativeFixParams(max_age_s=5.0))
+    f = RelativeFixFilter(RelativeFixParams(max_age_s=5.0, coast_sigma_m=0.0))  # stale: no coasting
     for k in range(10):
         f.predict(float(k), [1.0, 0.0])
         assert f.update(float(k), [-30.0 + k, 0.0], 0.01 * np.eye(2)) == (k > 0)  # started by the second
@@ -59,6 +59,41 @@ def test_filter_gates_a_gross_fix_and_goes_stale():
     for k, (fix, started) in enumerate((([-26.0, 4.0], False), ([-29.0, 0.0], False), ([-28.0, 0.0], True))):
         assert f2.update(float(k), fix, 0.01 * np.eye(2)) == started  # an outlier 4 m off first: not taken
     assert np.allclose(f2.position(2.0), [-28.0, 0.0]) and f2.accepted == 1 and f2.held == 2
+
+
+def test_a_stale_filter_coasts_on_its_dead_reckoning_and_never_hands_on_an_outlier():
+    """Sweep seed 1259 acoustics #6: 5 s without a fix, then an outlier 6 m off. The stale filter keeps giving
+    its dead-reckoned position (0.35 m fixes at 1 Hz, then 1 m/s north for the gap) while its sigma is within
+    coast_sigma_m; the outlier changes nothing; once the sigma passes the bound, None; and two fixes that agree
+    restart it."""
+    p = RelativeFixParams(max_age_s=5.0, coast_sigma_m=0.5)
+    f = RelativeFixFilter(p)
+    cov = 0.35 ** 2 * np.eye(2)
+    for k in range(20):
+        f.predict(float(k), [1.0, 0.0], 0.015)
+        f.update(float(k), [-40.0 + k, 0.0], cov)
+    assert f.accepted == 19
+    t, coasted = 19.0, []
+    while True:
+        t = round(t + 0.1, 1)
+        f.predict(t, [1.0, 0.0], 0.015)
+        if t == 25.0:
+            assert not f.update(t, [-40.0 + t, -6.0], cov)  # stale: held as a restart candidate, not used
+        pos = f.position(t)
+        if pos is None:
+            break
+        coasted.append(t)
+        assert abs(pos[0] - (-40.0 + t)) < 0.3 and abs(pos[1]) < 0.3  # on the dead-reckoned track, not 6 m off
+    sig = math.sqrt(max(np.linalg.eigvalsh(f.P[:2, :2])))
+    assert coasted[-1] > 19.0 + p.max_age_s + 2.0 and 0.5 < sig < 0.52  # coasted past max_age until the bound
+    assert f.update(t + 1.0, [-40.0 + t + 1.0, 0.0], cov) is False  # the candidate at 25 s is too old to agree
+    assert f.update(t + 2.0, [-40.0 + t + 2.0, 0.0], cov) and f.position(t + 2.0) is not None
+    f0 = RelativeFixFilter(RelativeFixParams(max_age_s=5.0, coast_sigma_m=0.0))
+    for k in range(20):
+        f0.predict(float(k), [1.0, 0.0], 0.015)
+        f0.update(float(k), [-40.0 + k, 0.0], cov)
+    f0.predict(24.1, [1.0, 0.0], 0.015)
+    assert f0.position(24.1) is None  # without coasting: stale at max_age_s
 
 
 @pytest.mark.parametrize("latency_s", [0.25, 0.5])

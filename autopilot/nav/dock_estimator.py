@@ -473,6 +473,7 @@ class RelativeFixParams:
     gate: float = 13.8  # chi-square gate of a fix (2 dof)
     max_age_s: float = 5.0  # no accepted fix for this long: the estimate is stale and the next fix restarts it
     sigma_floor_m: float = 0.05  # a fix is never taken as more precise than this per axis
+    coast_sigma_m: float = 0.5  # stale, the dead-reckoned estimate is still given while its sigma is within this
 
 
 class RelativeFixFilter:
@@ -604,8 +605,19 @@ class RelativeFixFilter:
 
     def position(self, t: float) -> np.ndarray | None:
         """The relative position at t (carried on from the state's time on the last velocity), or None when
-        stale (no accepted fix within max_age_s) or never started."""
-        if self.t is None or self.t_fix is None or t - self.t_fix > self.params.max_age_s:
+        never started, or stale (no accepted fix within max_age_s) with its position sigma (the larger axis of
+        P's) past coast_sigma_m. A stale filter coasts on its dead reckoning (it restarts only from two fixes
+        that agree, _start) rather than hand terminal homing a raw fix: in sweep seed 1259 acoustics #6 it went
+        stale 15 m out after 5 s of dropouts, at the tick an outlier 6 m off arrived (gated out by the filter
+        itself), and that raw fix, carried 2 s, swung the set-point 26 deg and the nose entered 0.52 m across.
+        Coasting there on the bottom track, its sigma grew 0.26 -> 0.41 m in the 8 s to the next fix (docked at
+        +0.17 m)."""
+        if self.t is None or self.t_fix is None:
             return None
+        if t - self.t_fix > self.params.max_age_s:
+            p = self.P
+            var = 0.5 * (p[0, 0] + p[1, 1]) + math.hypot(0.5 * (p[0, 0] - p[1, 1]), p[0, 1])
+            if not var <= self.params.coast_sigma_m ** 2:
+                return None
         dt = max(0.0, t - self.t)
         return self.x[:2] + (self.v_rel + self.x[2:]) * dt
