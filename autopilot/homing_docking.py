@@ -343,7 +343,8 @@ class Mission:
         ax, ay = math.cos(dock.heading_rad), math.sin(dock.heading_rad)
         return nx * ax + ny * ay, -nx * ay + ny * ax
 
-    def _abort_reason(self, along: float, across: float, psi: float, dock: DockEstimate) -> str | None:
+    def _abort_reason(self, along: float, across: float, psi: float, dock: DockEstimate,
+                      water_speed_m_s: float | None = None) -> str | None:
         """Why this approach should be given up (the nose outside the funnel between abort_check_distance_m and
         abort_commit_distance_m of the entrance plane), or None."""
         m = self.s.mission
@@ -351,11 +352,17 @@ class Mission:
             return None
         if abs(across) > m.abort_lateral_m:
             return f"the nose {across:+.2f} m off the axis {-along:.1f} m out"
-        if abs(across) > self._intercept_reach_m(along):
-            # even the largest intercept would not have it on the axis abort_align_m before the entrance: it
-            # would come in across the axis, turning at the last moment (sweep seed 1 acoustics #12: 39 m off
-            # 32 m out after a vector-field path that did not reach the dock, entered at 23 deg and 0.9 m)
-            return (f"the nose {across:+.1f} m off the axis {-along:.1f} m out: more than a "
+        if (abs(across) > self._intercept_reach_m(along)
+                or self._intercept_room_m(across, psi, dock, water_speed_m_s) > -along - m.abort_align_m):
+            # even the largest intercept, turned onto from the heading it has, would not have it on the axis
+            # abort_align_m before the entrance: it would come in across the axis, turning at the last moment
+            # (sweep seed 1 acoustics #12: 39 m off 32 m out after a vector-field path that did not reach the dock,
+            # entered at 23 deg and 0.9 m). The reach alone took the turn as made at once: unseen seeds 1259 plant
+            # #1 (23.5 m off 40 m out heading 22 deg away from the axis: 48 m of room needed, 35 m left) and 1047
+            # plant #37 (22.2 m off 39.8 m out, 9 deg away: 39 m needed) were flown on and entered at -27.6 deg,
+            # 1.45 m off and -18 deg, 1.05 m off
+            return (f"the nose {across:+.1f} m off the axis {-along:.1f} m out, heading "
+                    f"{math.degrees(wrap_pi(psi - dock.heading_rad)):+.0f} deg: more than a "
                     f"{math.degrees(m.terminal_max_intercept_rad):.0f} deg intercept can take")
         err = wrap_pi(psi - dock.heading_rad)
         if abs(err) > m.abort_heading_rad:
@@ -513,7 +520,7 @@ class Mission:
                                                            - dock.position_ned[1]) <= s.mission.terminal_distance_m)):
             along, across = self._relative_nose(pos_ne, psi, dock, rel_dock_ne, nose_offset_m)
             blind = self._blind_reason(t, along)
-            why = self._abort_reason(along, across, psi, dock) if blind is None else blind
+            why = self._abort_reason(along, across, psi, dock, water_speed_m_s) if blind is None else blind
             if why is not None:  # this approach would miss: back off (below), or already clear, home again
                 self._abort(why, across, events)
         if self.phase is Phase.BACKOFF and dock is not None:
@@ -632,6 +639,30 @@ class Mission:
             self.speed_per_rpm_m_s or 0.0)
         radius = u / m.terminal_heading_ref_rate_max_rad_s
         return abs(across) >= radius * (1.0 - math.cos(beta))
+
+    def _intercept_room_m(self, across: float, psi: float, dock: DockEstimate,
+                          water_speed_m_s: float | None) -> float:
+        """The distance along the axis the nose needs to reach it from |across| off, turning towards it at the
+        terminal heading reference's rate limit (an arc of radius R = U / r_max) from its heading beta0 (from the
+        axis, towards it: negative heading away) onto the largest intercept beta1 (terminal_max_intercept_deg),
+        then straight: the arc gains R (cos beta0 - cos beta1) towards the axis in R (sin beta1 - sin beta0)
+        along it (reaching the axis on the arc where cos beta = cos beta0 - |across| / R), the line the rest at
+        1 / tan(beta1). A vehicle already steeper than the intercept, or without a speed (no propeller map):
+        the line alone, as reach."""
+        m = self.s.mission
+        b1 = m.terminal_max_intercept_rad
+        d = abs(across)
+        u = water_speed_m_s if water_speed_m_s is not None and water_speed_m_s > 0.1 else m.terminal_rpm * (
+            self.speed_per_rpm_m_s or 0.0)
+        b0 = -math.copysign(1.0, across) * wrap_pi(psi - dock.heading_rad)
+        if u <= 0.0 or b0 >= b1:
+            return d / math.tan(b1)
+        r = u / m.terminal_heading_ref_rate_max_rad_s
+        gain = r * (math.cos(b0) - math.cos(b1))
+        if gain >= d:  # on the axis before the turn is done
+            b = math.acos(max(-1.0, min(1.0, math.cos(b0) - d / r)))
+            return r * (math.sin(b) - math.sin(b0))
+        return r * (math.sin(b1) - math.sin(b0)) + (d - gain) / math.tan(b1)
 
     def _intercept_reach_m(self, along: float) -> float:
         """The farthest off the axis the nose can be, `along` from the entrance plane (< 0 in front of it), for the

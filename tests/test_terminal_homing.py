@@ -397,6 +397,43 @@ def test_an_approach_the_largest_intercept_cannot_bring_onto_the_axis_is_aborted
     assert reach + 1.0 > mc.backoff_lateral_m and out.phase is Phase.HOMING and m.approach == 2
 
 
+def test_an_approach_is_judged_with_the_turn_onto_the_intercept_from_the_heading_it_has():
+    """Unseen sweep seeds 1259 plant #1 (23.5 m off the axis 40 m out, heading 22 deg away from it) and 1047
+    plant #37 (22.2 m off 39.8 m out, 9 deg away): the reach test alone (the 45 deg intercept taken at once:
+    34.5 m of reach) flew both on, and they entered at -27.6 deg, 1.45 m off and -18 deg, 1.05 m off. Turning
+    onto the intercept at the terminal reference's rate limit (R = U / r_max, 28.6 m at 1.25 m/s and 2.5 deg/s)
+    first, they need 48 m and 39 m of the 34.5 m left: aborted. The same offset heading towards the axis needs
+    26.7 m, and a vehicle near the axis reaches it on the turn (1.9 m off, 8 deg away: 14.9 m): not aborted."""
+    from autopilot.homing_docking import DockEstimate, Phase
+
+    nodes = np.array([[-150.0, -259.8], [-150.0, 259.8], [0.0, 0.0]])
+    dock = DockEstimate((0.0, 0.0, 10.0), 0.0, nodes, 2, 0.0)
+
+    def aborted(across_m: float, heading_deg: float) -> bool:
+        m = _mission()
+        m.phase, m.path = Phase.ARRIVED, np.array([[-100.0, 0.0], [0.0, 0.0]])
+        psi = math.radians(heading_deg)
+        nose = np.array([-39.5, across_m])
+        out = m.step(0.0, nose - 2.65 * np.array([math.cos(psi), math.sin(psi)]), psi, 1.25, dock,
+                     nose_offset_m=2.65, water_speed_m_s=1.25)
+        return any("docking abort" in e for e in out.events)
+
+    m = _mission()
+    mc = m.s.mission
+    assert mc.terminal_heading_ref_rate_max_rad_s == pytest.approx(math.radians(2.5))
+    assert (39.5 - mc.abort_align_m) * math.tan(mc.terminal_max_intercept_rad) == pytest.approx(34.5)
+
+    def room(across_m: float, heading_deg: float) -> float:
+        return m._intercept_room_m(across_m, math.radians(heading_deg), dock, 1.25)
+
+    assert room(23.5, 22.0) == pytest.approx(48.1, abs=0.1) and room(22.2, 9.0) == pytest.approx(38.9, abs=0.1)
+    assert room(23.5, -22.0) == pytest.approx(26.7, abs=0.1) and room(-1.9, -8.0) == pytest.approx(14.9, abs=0.1)
+    assert room(23.5, -60.0) == pytest.approx(23.5)  # steeper than the intercept: the line alone
+    assert aborted(23.5, 22.0) and aborted(-23.5, -22.0) and aborted(22.2, 9.0)  # away, either side
+    assert not aborted(23.5, -22.0) and not aborted(-23.5, 22.0)  # towards the axis
+    assert not aborted(15.0, 0.0) and not aborted(-1.9, -8.0)  # along it, nearer; near the axis, slightly away
+
+
 def test_a_docking_path_through_a_charted_obstacle_is_not_flown():
     """The vector field knows the nodes, not the chart: a field path passing a charted obstacle closer than the
     homing safety radius is refused like one that does not reach the dock (sweep seed 13 variation 37 looped
@@ -613,7 +650,9 @@ def test_terminal_homing_does_not_take_over_a_vehicle_too_steep_to_turn_onto_the
     assert terminal((-28.0, -16.6), 40.0)  # within the largest intercept: as before
     assert terminal((-28.0, 16.6), -94.0) is False and terminal((-28.0, 16.6), -40.0)  # the mirror image
     assert terminal((-35.0, -26.0), 94.0)  # room for the turn (and within the intercept's reach)
-    assert terminal((-35.0, -26.0), -60.0)  # heading away from the axis: the reach test alone, as before
+    assert terminal((-45.0, -26.0), -60.0)  # heading away from the axis: the reach test alone, as before
+    # inside the funnel's window the abort's room test (the turn back onto the intercept) gives that one up
+    assert not terminal((-35.0, -26.0), -60.0)
 
 
 def test_a_docking_path_s_curve_is_fed_forward_and_flown_at_homing_s_turn_rate_outside_the_slow_down_distance():
