@@ -352,12 +352,12 @@ class Mission:
             return None
         if abs(across) > m.abort_lateral_m:
             return f"the nose {across:+.2f} m off the axis {-along:.1f} m out"
-        if (abs(across) > self._intercept_reach_m(along)
-                or self._intercept_room_m(across, psi, dock, water_speed_m_s) > -along - m.abort_align_m):
+        if self._intercept_room_m(across, psi, dock, water_speed_m_s) > -along - m.abort_align_m:
             # even the largest intercept, turned onto from the heading it has, would not have it on the axis
             # abort_align_m before the entrance: it would come in across the axis, turning at the last moment
             # (sweep seed 1 acoustics #12: 39 m off 32 m out after a vector-field path that did not reach the dock,
-            # entered at 23 deg and 0.9 m). The reach alone took the turn as made at once: unseen seeds 1259 plant
+            # entered at 23 deg and 0.9 m). The room is never less than the reach's |across| / tan(intercept);
+            # the reach alone took the turn as made at once: unseen seeds 1259 plant
             # #1 (23.5 m off 40 m out heading 22 deg away from the axis: 48 m of room needed, 35 m left) and 1047
             # plant #37 (22.2 m off 39.8 m out, 9 deg away: 39 m needed) were flown on and entered at -27.6 deg,
             # 1.45 m off and -18 deg, 1.05 m off
@@ -632,13 +632,24 @@ class Mission:
         if abs(across) > self._intercept_reach_m(along):
             return False
         m = self.s.mission
-        beta = -math.copysign(1.0, across) * wrap_pi(psi - dock.heading_rad)  # > 0: heading towards the axis
+        beta = self._towards_axis_rad(across, psi, dock)
         if beta <= m.terminal_max_intercept_rad:
             return True
-        u = water_speed_m_s if water_speed_m_s is not None and water_speed_m_s > 0.1 else m.docking_rpm * (
-            self.speed_per_rpm_m_s or 0.0)
-        radius = u / m.terminal_heading_ref_rate_max_rad_s
+        radius = self._terminal_turn_radius_m(water_speed_m_s, m.docking_rpm)
         return abs(across) >= radius * (1.0 - math.cos(beta))
+
+    @staticmethod
+    def _towards_axis_rad(across: float, psi: float, dock: DockEstimate) -> float:
+        """The heading's angle from the dock's axis towards it, for the nose `across` off it (< 0: heading away)."""
+        return -math.copysign(1.0, across) * wrap_pi(psi - dock.heading_rad)
+
+    def _terminal_turn_radius_m(self, water_speed_m_s: float | None, rpm: float) -> float:
+        """R = U / r_max, the turn at the terminal heading reference's rate limit: U the speed through the water,
+        or (none measured) the propeller map's at rpm; 0 without either."""
+        m = self.s.mission
+        u = water_speed_m_s if water_speed_m_s is not None and water_speed_m_s > 0.1 else rpm * (
+            self.speed_per_rpm_m_s or 0.0)
+        return u / m.terminal_heading_ref_rate_max_rad_s
 
     def _intercept_room_m(self, across: float, psi: float, dock: DockEstimate,
                           water_speed_m_s: float | None) -> float:
@@ -652,12 +663,10 @@ class Mission:
         m = self.s.mission
         b1 = m.terminal_max_intercept_rad
         d = abs(across)
-        u = water_speed_m_s if water_speed_m_s is not None and water_speed_m_s > 0.1 else m.terminal_rpm * (
-            self.speed_per_rpm_m_s or 0.0)
-        b0 = -math.copysign(1.0, across) * wrap_pi(psi - dock.heading_rad)
-        if u <= 0.0 or b0 >= b1:
+        b0 = self._towards_axis_rad(across, psi, dock)
+        r = self._terminal_turn_radius_m(water_speed_m_s, m.terminal_rpm)
+        if r <= 0.0 or b0 >= b1:
             return d / math.tan(b1)
-        r = u / m.terminal_heading_ref_rate_max_rad_s
         gain = r * (math.cos(b0) - math.cos(b1))
         if gain >= d:  # on the axis before the turn is done
             b = math.acos(max(-1.0, min(1.0, math.cos(b0) - d / r)))

@@ -123,17 +123,12 @@ def kill_loop(kills: int, seed: int, folder: Path) -> dict:
             "wall_s": time.perf_counter() - t0}
 
 
-def _loaded_generation(folder: Path) -> int:
-    _, ms = _stores(folder)
-    return round(ms.items[0].param1) if ms.items else 0
-
-
 def _resume(folder: Path) -> tuple[int, int]:
-    """(done, writing) for the next child: the mission's generation k, and k + 1 where the parameter already
-    holds it (a write killed between its two stores, each atomic on its own: the next child writes k + 1
-    again, and a child killed before its first report leaves the stores so)."""
-    k = _loaded_generation(folder)
-    ps, _ = _stores(folder)
+    """(done, writing) for the next child: the mission's generation k as loaded, and k + 1 where the parameter
+    already holds it (a write killed between its two stores, each atomic on its own: the next child writes
+    k + 1 again, and a child killed before its first report leaves the stores so)."""
+    ps, ms = _stores(folder)
+    k = round(ms.items[0].param1) if ms.items else 0
     return k, (k + 1 if ps.value("MIS_CRUISE_DEPTH") == depth_of(k + 1) else k)
 
 
