@@ -31,11 +31,11 @@ from guidance.fence import Fence, breach
 from guidance.goto import (
     GotoSettings,
     StationSettings,
+    approach_aim,
     goto,
     rpm_for_speed,
     speed_profile,
     station_keep,
-    upstream_aim,
     upstream_off_rad,
 )
 from guidance.hold import HoldCircle, hold_circle
@@ -141,6 +141,7 @@ class Autopilot:
         self.guided_target: tuple[float, float, float] | None = None
         self._guided_arrived = False
         self._guided_weathervane = False  # the last GUIDED tick held into the current (station_keep)
+        self._guided_on_line = False  # in a current: on the approach line up-current onto the point (approach_aim)
         self.water_track = WaterTrackCurrent(cfg.guided.water_track_tc_s, cfg.guided.water_track_max_age_s)
         self.last_dvl_body: np.ndarray | None = None  # the latest valid DVL (bottom-track) sample, and its time
         self._dvl_t = -math.inf
@@ -208,6 +209,7 @@ class Autopilot:
         """GUIDED's point (DO_REPOSITION, SET_POSITION_TARGET_*): the vehicle goes there and holds."""
         self.guided_target = (float(north_m), float(east_m), float(depth_m))
         self._guided_arrived = False
+        self._guided_on_line = False
         return f"guided: to N {north_m:.1f} E {east_m:.1f} at {depth_m:.1f} m"
 
     def _depth_estimate(self, t: float, depth_m: float, snap: Snapshot, att: Attitude) -> float:
@@ -620,8 +622,10 @@ class Autopilot:
         current = self._current(t, self.ekf.initialised)
         in_current = current is not None and math.hypot(current[0], current[1]) >= g.station_current_m_s
         into = current is None or not in_current or upstream_off_rad(psi, current) <= g.station_arrive_off_rad
-        if not self._guided_arrived and dist <= g.accept_radius_m and into:
+        accept_m = g.station_accept_m if in_current else g.accept_radius_m
+        if not self._guided_arrived and dist <= accept_m and into:
             self._guided_arrived = True
+            self._guided_on_line = False
             events.append(f"guided: arrived ({dist:.1f} m), holding" + (" into the current" if in_current else ""))
         elif self._guided_arrived and dist > g.hold_radius_m:
             self._guided_arrived = False
@@ -647,7 +651,16 @@ class Autopilot:
         psi_prev = self.last_psi_d_rad if math.isfinite(self.last_psi_d_rad) else psi
         aim = np.array([n, e])
         if in_current and current is not None:  # ending up-current onto the point, for the weathervane hold
-            aim = upstream_aim(pos, aim, current, g.station_approach_m)
+            aim, on_line = approach_aim(pos, aim, current, g.station_approach_m, g.station_stage_m,
+                                        g.station_cone_rad, self._guided_on_line)
+            if on_line != self._guided_on_line:
+                events.append("guided: on the approach up-current" if on_line else
+                              f"guided: to the staging point {g.station_stage_m:.0f} m down-current")
+            self._guided_on_line = on_line
+            if on_line:  # a carrot on a line, not a fixed point: no turning-circle rule (approach_aim)
+                settings = replace(settings, extend_m=0.0)
+        else:
+            self._guided_on_line = False
         cmd = goto(pos, aim, psi, current, psi_prev, settings)
         return cmd.psi_d_rad, depth_d, self._guided_rpm(cmd.speed_m_s, u_w, surge, dt)
 

@@ -116,7 +116,10 @@ class GuidedConfig:
     station_max_ground_m_s: float
     station_max_off_rad: float
     station_arrive_off_rad: float
+    station_accept_m: float
     station_approach_m: float
+    station_stage_m: float
+    station_cone_rad: float
     station_brake_margin_m_s: float
     water_track_tc_s: float
     water_track_max_age_s: float
@@ -299,12 +302,15 @@ def _guided(gd: Table, path: Path) -> GuidedConfig:
                           station_max_ground_m_s=gd.number("station_max_ground_m_s", 0.01, 1.0),
                           station_max_off_rad=math.radians(gd.number("station_max_off_deg", 0.0, 90.0)),
                           station_arrive_off_rad=math.radians(gd.number("station_arrive_off_deg", 0.0, 180.0)),
+                          station_accept_m=gd.number("station_accept_m", 0.5, 100.0),
                           station_approach_m=gd.number("station_approach_m", 0.0, 500.0),
+                          station_stage_m=gd.number("station_stage_m", 0.0, 500.0),
+                          station_cone_rad=math.radians(gd.number("station_cone_deg", 0.0, 89.0)),
                           station_brake_margin_m_s=gd.number("station_brake_margin_m_s", 0.0, 3.0),
                           water_track_tc_s=gd.number("water_track_tc_s", 0.0, 600.0),
                           water_track_max_age_s=gd.number("water_track_max_age_s", 0.1, 60.0))
-    if guided.hold_radius_m < guided.accept_radius_m:
-        raise ConfigError(path, "guided.hold_radius_m", "must be >= accept_radius_m")
+    if guided.hold_radius_m < max(guided.accept_radius_m, guided.station_accept_m):
+        raise ConfigError(path, "guided.hold_radius_m", "must be >= accept_radius_m and station_accept_m")
     if guided.min_speed_m_s >= guided.max_speed_m_s:
         raise ConfigError(path, "guided.min_speed_m_s", "must be below max_speed_m_s")
     return guided

@@ -99,12 +99,14 @@ def station_keep(pos_ne: np.ndarray, target_ne: np.ndarray, current_ne: np.ndarr
     if n > s.max_ground_m_s:
         v_d *= s.max_ground_m_s / n
     c = np.asarray(current_ne, dtype=float)
+    n_c = float(math.hypot(c[0], c[1]))
     v_w = v_d - c
     upstream = math.atan2(-c[1], -c[0])
     off = wrap_pi(math.atan2(v_w[1], v_w[0]) - upstream)
     psi_d = wrap_pi(upstream + min(s.max_off_rad, max(-s.max_off_rad, off)))
     along = float(v_w[0] * math.cos(psi_d) + v_w[1] * math.sin(psi_d))
-    return GotoCommand(psi_d, min(s.max_speed_m_s, max(s.min_speed_m_s, along)), dist)
+    floor = s.min_speed_m_s if along >= n_c else 0.0
+    return GotoCommand(psi_d, min(s.max_speed_m_s, max(floor, along)), dist)
 
 
 def upstream_aim(pos_ne: np.ndarray, target_ne: np.ndarray, current_ne: np.ndarray, lookahead_m: float) -> np.ndarray:
@@ -125,6 +127,40 @@ def upstream_aim(pos_ne: np.ndarray, target_ne: np.ndarray, current_ne: np.ndarr
     along = float((np.asarray(pos_ne, dtype=float) - t) @ up)  # negative: down-current of the point
     out: np.ndarray = t + up * min(0.0, along + lookahead_m)
     return out
+
+
+def approach_aim(pos_ne: np.ndarray, target_ne: np.ndarray, current_ne: np.ndarray, lookahead_m: float,
+                 stage_m: float, cone_rad: float, on_line: bool) -> tuple[np.ndarray, bool]:
+    """Where the transit steers in a current, and whether the vehicle is on the approach line (`on_line`, the
+    caller's latch). The weathervane hold is taken only heading near into the current, so the transit ends
+    running up the line through the point along the current: on the line, the carrot of `upstream_aim`. The
+    vehicle joins it inside a cone down-current of the point (half-angle `cone_rad`, at least stage_m / 2
+    down), and leaves it only past the point up-current by `lookahead_m` / 4 without having arrived. Outside
+    the cone, it steers for a staging point `stage_m` down-current of the point, and passes the point on the
+    way without holding (heading down-current). Without the staging point, a vehicle up-current of the point
+    or beside it steered straight for it, came down onto it with the current, braking and turning at full
+    rudder, and was taken by the arrival gate half-way round: 45-50 deg off into the current, drifting off at
+    0.1 m/s with hardly any speed through the water to turn by, it swung out to 8.4-8.9 m. (A staging point
+    tried before failed for another reason: the carrot moved with the vehicle, so the turning-circle rule,
+    meant for a fixed point, held the course for 250 s; on the line the caller lifts that rule, since a carrot
+    on a line is line-of-sight guidance, which converges from any heading.)"""
+    t = np.asarray(target_ne, dtype=float)
+    c = np.asarray(current_ne, dtype=float)
+    n = float(math.hypot(c[0], c[1]))
+    if n <= 0.0:
+        return t, False
+    up = -c / n
+    rel = np.asarray(pos_ne, dtype=float) - t
+    along = float(rel @ up)  # negative: down-current of the point
+    across = abs(float(rel[0] * up[1] - rel[1] * up[0]))
+    if on_line:
+        on_line = along <= 0.25 * lookahead_m
+    else:
+        on_line = along <= -0.5 * stage_m and across <= -along * math.tan(cone_rad)
+    if on_line:
+        return upstream_aim(pos_ne, t, c, lookahead_m), True
+    out: np.ndarray = t - up * stage_m
+    return out, False
 
 
 def upstream_off_rad(psi_rad: float, current_ne: np.ndarray) -> float:

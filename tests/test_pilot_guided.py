@@ -19,6 +19,7 @@ from configs.modes import MODE_NUMBERS_BY_NAME, MODES
 from guidance.goto import (
     GotoSettings,
     StationSettings,
+    approach_aim,
     goto,
     rpm_for_speed,
     speed_profile,
@@ -117,9 +118,17 @@ def test_station_keep_heads_into_the_current_at_its_speed_over_the_point():
     assert c.psi_d_rad == pytest.approx(math.atan2(0.2, 0.15))
     c = station_keep(np.array([-40.0, 0.0]), np.zeros(2), np.array([0.0, -0.02]), STN)
     assert c.psi_d_rad == pytest.approx(math.radians(30.0))  # clamped at 60 deg off east
-    # up-current of it: slower than the current, never slower than steerage way (the current carries it back)
+    # up-current of it: slower than the current, below steerage way if need be, so the current carries it back
+    # (held at steerage way, 0.15 m/s, a 0.12 m/s current could never bring it back)
     c = station_keep(np.array([0.0, 40.0]), np.zeros(2), current, STN)
-    assert c.psi_d_rad == pytest.approx(math.pi / 2) and c.speed_m_s == pytest.approx(0.15)
+    assert c.psi_d_rad == pytest.approx(math.pi / 2) and c.speed_m_s == pytest.approx(0.2 - 0.15)
+    weak = np.array([0.0, -0.12])
+    c = station_keep(np.array([0.0, 0.5]), np.zeros(2), weak, STN)
+    assert c.speed_m_s == pytest.approx(0.12 - 0.05)
+    assert c.speed_m_s * math.sin(c.psi_d_rad) + weak[1] < 0.0  # over ground: back down-current to the point
+    # down-current of it, the point ahead: at least steerage way (0.12 + 0.01 asked)
+    c = station_keep(np.array([0.0, -0.1]), np.zeros(2), weak, STN)
+    assert c.speed_m_s == pytest.approx(0.15)
 
 
 def test_station_keep_comes_to_rest_over_the_point_with_the_current_known():
@@ -155,6 +164,33 @@ def test_upstream_aim_runs_the_end_of_the_transit_up_the_current_onto_the_point(
     assert upstream_aim(np.array([12.0, 5.0]), target, current, 20.0) == pytest.approx(target)
     assert upstream_aim(np.array([-30.0, 60.0]), target, current, 20.0) == pytest.approx(target)
     assert upstream_aim(np.array([40.0, -80.0]), target, np.zeros(2), 20.0) == pytest.approx(target)
+
+def test_approach_aim_stages_down_current_then_runs_up_the_line():
+    current = np.array([0.0, -0.2])  # setting west: up-current is east, the line runs along y through the point
+    target = np.array([10.0, 20.0])
+    stage, cone = 40.0, math.radians(45.0)
+    stage_point = [10.0, -20.0]
+    # up-current of the point, or beside it: the staging point 40 m down-current, not the point
+    for pos in ([10.0, 60.0], [40.0, 20.0], [-15.0, 5.0]):
+        aim, on = approach_aim(np.array(pos), target, current, 20.0, stage, cone, False)
+        assert not on and aim == pytest.approx(stage_point), pos
+    # 30 m down-current and 25 m to the side: inside the cone, on the line (the carrot of upstream_aim)
+    aim, on = approach_aim(np.array([35.0, -10.0]), target, current, 20.0, stage, cone, False)
+    assert on and aim == pytest.approx([10.0, 10.0])
+    # down-current but outside the cone, or less than stage / 2 down: staging still
+    assert not approach_aim(np.array([45.0, -10.0]), target, current, 20.0, stage, cone, False)[1]
+    assert not approach_aim(np.array([10.0, 5.0]), target, current, 20.0, stage, cone, False)[1]
+    # on the line it stays on (the same point, latched), to 5 m past the point up-current ...
+    aim, on = approach_aim(np.array([10.0, 5.0]), target, current, 20.0, stage, cone, True)
+    assert on and aim == pytest.approx(target)
+    assert approach_aim(np.array([13.0, 24.0]), target, current, 20.0, stage, cone, True)[1]
+    # ... and past that, back to the staging point, to come round
+    aim, on = approach_aim(np.array([13.0, 26.0]), target, current, 20.0, stage, cone, True)
+    assert not on and aim == pytest.approx(stage_point)
+    # no current: the point itself
+    aim, on = approach_aim(np.array([40.0, -80.0]), target, np.zeros(2), 20.0, stage, cone, False)
+    assert not on and aim == pytest.approx(target)
+
 
 # -- GUIDED targets -----------------------------------------------------------------------------------------
 def _cmd_int(lat, lon, alt, frame=6):
