@@ -142,6 +142,8 @@ class Autopilot:
         self._guided_arrived = False
         self._guided_weathervane = False  # the last GUIDED tick held into the current (station_keep)
         self._guided_on_line = False  # in a current: on the approach line up-current onto the point (approach_aim)
+        self._guided_depth_reached = False  # within a quarter of GUID_DEPTH_BAND since the target was set
+        self._guided_circling = False  # the depth was lost again: circling instead of holding (_guided)
         self.water_track = WaterTrackCurrent(cfg.guided.water_track_tc_s, cfg.guided.water_track_max_age_s)
         self.last_dvl_body: np.ndarray | None = None  # the latest valid DVL (bottom-track) sample, and its time
         self._dvl_t = -math.inf
@@ -210,6 +212,7 @@ class Autopilot:
         self.guided_target = (float(north_m), float(east_m), float(depth_m))
         self._guided_arrived = False
         self._guided_on_line = False
+        self._guided_depth_reached = self._guided_circling = False
         return f"guided: to N {north_m:.1f} E {east_m:.1f} at {depth_m:.1f} m"
 
     def _depth_estimate(self, t: float, depth_m: float, snap: Snapshot, att: Attitude) -> float:
@@ -610,7 +613,8 @@ class Autopilot:
         stopped there (below GUID_STOP_SPEED over ground, by the filter: a drift). Entered without a target, the
         vehicle holds the point and depth where it was. In a current (at least GUID_STN_CURR estimated), the
         hold is a weathervane instead (guidance.goto.station_keep), taken only heading within GUID_STN_ARR of
-        into the current."""
+        into the current. Once the depth, reached, is lost again by GUID_DEPTH_BAND, the point is given up for
+        it: HOLD's circle at the target depth at cruise speed (below), until a new target."""
         if self.guided_target is None:
             self.set_guided_target(float(pos[0]), float(pos[1]), float(depth))
         g = self.cfg.guided
@@ -619,6 +623,22 @@ class Autopilot:
         assert self.guided_target is not None  # set just above when it was not
         n, e, depth_d = self.guided_target
         dist = math.hypot(n - pos[0], e - pos[1])
+        depth_off = depth - depth_d
+        if abs(depth_off) <= 0.25 * g.depth_band_m:  # reached well inside the band, not at its edge on the way
+            self._guided_depth_reached = True
+        elif self._guided_depth_reached and abs(depth_off) > g.depth_band_m and not self._guided_circling:
+            # a hull held by its fins cannot stop and keep its depth: below ~0.5 m/s through the water neither
+            # the planes (lift ~u^2: some 6 N at 0.2 m/s) nor the hull's pitch can hold a buoyancy error, which is
+            # +-0.5 % of the weight (+-270 N) at sea; stopped in the sweep's plant family, it sank to 16 m and
+            # to the floor or floated up. So once the depth is lost, the point is given up for the depth: HOLD's
+            # circle (MIS_LOITER_R, through where it is, clear of the chart) at the target depth at cruise speed
+            self._guided_circling = True
+            self._guided_arrived = self._guided_weathervane = False
+            self.hold_psi, self.hold_depth, self.hold_circle = psi, depth_d, None
+            events.append(f"guided: {depth_off:+.1f} m off the depth, which the hull cannot hold stopped: circling")
+        if self._guided_circling:
+            psi_c, _ = self._circle(t, pos, psi, depth_d, events)
+            return psi_c, depth_d, self.cfg.mission.cruise_rpm
         current = self._current(t, self.ekf.initialised)
         in_current = current is not None and math.hypot(current[0], current[1]) >= g.station_current_m_s
         into = current is None or not in_current or upstream_off_rad(psi, current) <= g.station_arrive_off_rad

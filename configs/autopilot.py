@@ -109,6 +109,7 @@ class GuidedConfig:
     back_rad: float
     accept_radius_m: float
     hold_radius_m: float
+    depth_band_m: float
     stop_speed_m_s: float
     hold_speed_m_s: float
     station_current_m_s: float
@@ -295,6 +296,7 @@ def _guided(gd: Table, path: Path) -> GuidedConfig:
                           back_rad=math.radians(gd.number("back_deg", 0.0, 90.0)),
                           accept_radius_m=gd.number("accept_radius_m", 0.5, 100.0),
                           hold_radius_m=gd.number("hold_radius_m", 0.5, 500.0),
+                          depth_band_m=gd.number("depth_band_m", 0.1, 50.0),
                           stop_speed_m_s=gd.number("stop_speed_m_s", 0.0, 1.0),
                           hold_speed_m_s=gd.number("hold_speed_m_s", 0.01, 3.0),
                           station_current_m_s=gd.number("station_current_m_s", 0.0, 2.0),

@@ -130,6 +130,7 @@ _TABLE: tuple[tuple[str, str, str], ...] = (
     ("GUID_BACK_DEG", "autopilot", "guided.back_deg"),
     ("GUID_ACCEPT_R", "autopilot", "guided.accept_radius_m"),
     ("GUID_HOLD_R", "autopilot", "guided.hold_radius_m"),
+    ("GUID_DEPTH_BAND", "autopilot", "guided.depth_band_m"),
     ("GUID_STOP_SPEED", "autopilot", "guided.stop_speed_m_s"),
     ("GUID_HOLD_SPEED", "autopilot", "guided.hold_speed_m_s"),
     ("GUID_STN_CURR", "autopilot", "guided.station_current_m_s"),

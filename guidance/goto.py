@@ -19,8 +19,9 @@ slow speed over ground back to the point, v_w = k (p_d - p) - c, so the vehicle 
 That needs the current to a few cm/s at low speed: the filter's estimate (from the propeller map's speed
 through the water, which misses the fin and cross-flow drag of a slow, turning hull and the propeller astern)
 was 0.1-1 m/s off there, the DVL's own (bottom less water track, autopilot.nav.water_track) is not. The hold is
-taken only heading near into the current, so the transit in a current ends running up-current onto the point
-(`upstream_aim`); a vehicle that arrives otherwise goes on, past the point and round."""
+taken only heading near into the current, so the transit in a current ends running up the line through the
+point along the current, joined down-current of it (`approach_aim`, `upstream_aim`); a vehicle that arrives
+otherwise goes on, past the point and round."""
 from __future__ import annotations
 
 import math
@@ -110,14 +111,9 @@ def station_keep(pos_ne: np.ndarray, target_ne: np.ndarray, current_ne: np.ndarr
 
 
 def upstream_aim(pos_ne: np.ndarray, target_ne: np.ndarray, current_ne: np.ndarray, lookahead_m: float) -> np.ndarray:
-    """Where the transit steers in a current, so that it tends to end running up-current into the point (the
-    weathervane hold is taken only heading near into the current): a carrot on the line through the point
-    along the current, `lookahead_m` up-current of the vehicle's projection on it and no farther up than the
-    point itself. Up-current of the point, or within a lookahead down-current of it, that is the point: a
-    vehicle that comes down onto it, or from the side too far off into the current, passes it, opens the
-    distance (`goto`'s turning-circle rule) and comes round. (A staging point down-current with a cone onto
-    the line was tried: the carrot it moved along the line stayed behind a vehicle heading down-current, and
-    the turning-circle rule held its course for 250 s, 280 m away.)"""
+    """The carrot on the approach line (`approach_aim`, which uses it only down-current of the point): on the
+    line through the point along the current, `lookahead_m` up-current of the vehicle's projection on it and
+    no farther up than the point itself, so within a lookahead of the point it is the point."""
     t = np.asarray(target_ne, dtype=float)
     c = np.asarray(current_ne, dtype=float)
     n = float(math.hypot(c[0], c[1]))

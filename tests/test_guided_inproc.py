@@ -1,0 +1,74 @@
+"""GUIDED in the in-process lockstep harness (harness.inproc, the same steps as the two processes).
+
+In a current: sweep variations whose current made the vehicle come down onto the point from up-current, or
+beside it, and whose hold then swung out to 8.4-8.9 m (guidance.goto.approach_aim). Now the transit goes round
+by the staging point down-current and runs up the line onto the point, and the hold keeps within 5 m, at the
+depth, nose into the current.
+
+With a buoyancy error: a hull that slows down cannot hold its depth; the plant family's variation with 239 N
+of it sank from the point to the floor. Now GUIDED gives the point up for the depth and circles as HOLD does
+(autopilot.core, GUID_DEPTH_BAND)."""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from autopilot.core import Mode
+from configs.scenario import DEFAULT_SCENARIO
+from harness.inproc import run_scenario, sweep_scenario
+
+pytestmark = pytest.mark.slow
+
+TARGET_N, TARGET_E, TARGET_DEPTH = -50.0, 30.0, 5.0
+
+
+def _fly(sc) -> tuple[dict, np.ndarray]:
+    """GUIDED to the point from the first tick to the 900 s limit: the result, and the truth per tick (t, north,
+    east, depth, heading, current north and east)."""
+    sc = replace(sc, run=replace(sc.run, time_limit_s=900.0), judge=replace(sc.judge, time_limit_s=900.0))
+    rows: list[tuple[float, ...]] = []
+
+    def probe(world, ap, out):
+        if not rows:
+            ap.set_mode(Mode.GUIDED)
+            ap.set_guided_target(TARGET_N, TARGET_E, TARGET_DEPTH)
+        x, c = world.x, world.current_ned
+        rows.append((world.t_s, x[6], x[7], x[8], x[11], c[0], c[1]))
+
+    res = run_scenario(sc, probe=probe, truth=False)
+    return res, np.array(rows)
+
+
+@pytest.mark.parametrize("seed, index", [(6, 2), (7, 3)])  # currents of 0.12 and 0.16 m/s
+def test_guided_in_a_current_arrives_up_the_line_and_holds_within_5_m(seed, index):
+    res, a = _fly(sweep_scenario(seed, index))
+    assert res["reason"] == "time_limit"  # nothing touched, the hold went on to the end
+    events = [e for _t, e in res["events"] if e.startswith("guided")]
+    assert "guided: on the approach up-current" in events
+    arrived = [t for t, e in res["events"] if e.startswith("guided: arrived") and e.endswith("into the current")]
+    assert arrived and not any("going back" in e for e in events), events
+    k0 = int(np.searchsorted(a[:, 0], arrived[0]))
+    assert a[-1, 0] - a[k0, 0] > 500.0  # a hold of several minutes
+    dist = np.hypot(a[k0:, 1] - TARGET_N, a[k0:, 2] - TARGET_E)
+    assert dist.max() <= 5.0, f"left the 5 m circle: {dist.max():.1f} m"
+    assert np.abs(a[k0:, 3] - TARGET_DEPTH).max() < 1.0
+    into = np.arctan2(-a[k0:, 6], -a[k0:, 5])
+    off = np.degrees(np.abs((a[k0:, 4] - into + math.pi) % (2 * math.pi) - math.pi))
+    assert np.percentile(off, 90) < 30.0
+
+
+def test_guided_gives_the_point_up_for_the_depth_when_a_buoyancy_error_sinks_it():
+    sc = sweep_scenario(1, 2, DEFAULT_SCENARIO, DEFAULT_SCENARIO.parent / "sweep_plant.toml")
+    assert sc.plant.net_buoyancy_n > 200.0  # heavy by 0.45 % of the weight
+    res, a = _fly(sc)
+    assert res["reason"] == "time_limit"  # it went to the floor at 485 s before
+    circling = [t for t, e in res["events"] if e.startswith("guided") and e.endswith("circling")]
+    assert len(circling) == 1 and circling[0] < 600.0
+    assert any(e.startswith("hold: circling") for _t, e in res["events"])
+    k = int(np.searchsorted(a[:, 0], circling[0]))
+    assert np.abs(a[k:, 3] - TARGET_DEPTH).max() < 2.0  # the overshoot while it gathers way
+    k1 = int(np.searchsorted(a[:, 0], circling[0] + 120.0))
+    assert np.abs(a[k1:, 3] - TARGET_DEPTH).max() < 0.5  # then the depth held, at cruise speed
