@@ -698,7 +698,10 @@ class Autopilot:
         u = self.water_track.speed(t, u_w)
         # astern only to brake an arrival faster than the demand by more than GUID_STN_BRAKE: astern thrust
         # takes the rudder's authority, and braking at every small excess lost the heading in the hold
-        brake = u > cmd.speed_m_s + g.station_brake_margin_m_s
+        margin = g.station_brake_margin_m_s
+        if cmd.speed_m_s < math.hypot(current[0], current[1]):  # ahead of the point, falling back: GUID_STN_FALLBRK
+            margin = g.station_fall_brake_margin_m_s
+        brake = u > cmd.speed_m_s + margin
         return cmd.psi_d_rad, self._guided_rpm(cmd.speed_m_s, u, surge, dt, astern=brake)
 
     def _guided_rpm(self, speed_d_m_s: float, u_w: float, surge: tuple[float, float, float], dt: float,

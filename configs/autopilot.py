@@ -122,6 +122,7 @@ class GuidedConfig:
     station_stage_m: float
     station_cone_rad: float
     station_brake_margin_m_s: float
+    station_fall_brake_margin_m_s: float
     water_track_tc_s: float
     water_track_max_age_s: float
 
@@ -309,6 +310,7 @@ def _guided(gd: Table, path: Path) -> GuidedConfig:
                           station_stage_m=gd.number("station_stage_m", 0.0, 500.0),
                           station_cone_rad=math.radians(gd.number("station_cone_deg", 0.0, 89.0)),
                           station_brake_margin_m_s=gd.number("station_brake_margin_m_s", 0.0, 3.0),
+                          station_fall_brake_margin_m_s=gd.number("station_fall_brake_margin_m_s", 0.0, 3.0),
                           water_track_tc_s=gd.number("water_track_tc_s", 0.0, 600.0),
                           water_track_max_age_s=gd.number("water_track_max_age_s", 0.1, 60.0))
     if guided.hold_radius_m < max(guided.accept_radius_m, guided.station_accept_m):

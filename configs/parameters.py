@@ -143,6 +143,7 @@ _TABLE: tuple[tuple[str, str, str], ...] = (
     ("GUID_STN_STAGE", "autopilot", "guided.station_stage_m"),
     ("GUID_STN_CONE", "autopilot", "guided.station_cone_deg"),
     ("GUID_STN_BRAKE", "autopilot", "guided.station_brake_margin_m_s"),
+    ("GUID_STN_FALLBRK", "autopilot", "guided.station_fall_brake_margin_m_s"),
     ("GUID_WT_TC", "autopilot", "guided.water_track_tc_s"),
     ("GUID_WT_AGE", "autopilot", "guided.water_track_max_age_s"),
     ("GCS_SIGNING", "autopilot", "gcs.signing"),
