@@ -32,6 +32,7 @@ from guidance.goto import (
     GotoSettings,
     StationSettings,
     approach_aim,
+    clear_turn,
     goto,
     rpm_for_speed,
     speed_profile,
@@ -206,6 +207,19 @@ class Autopilot:
         elif why is None and "fence" in self.failsafes.active:
             del self.failsafes.active["fence"]
             events.append("fence: back inside")
+
+    def guided_point_refusal(self, north_m: float, east_m: float) -> str | None:
+        """Why GUIDED cannot be sent to this point, or None: closer to a charted obstacle (or a fence exclusion)
+        than the homing safety radius. The transit goes straight for the point and the hold drifts and swings by
+        metres, so there it would touch (sent to a point inside obstacle 0, the vehicle met it)."""
+        p = np.array([float(north_m), float(east_m)])
+        safety = self.mission.s.safety_radius_m
+        for ob in self.mission.obstacles:
+            d = ob.distance(p)
+            if d < safety:
+                where = "inside a charted obstacle" if d <= 0.0 else f"{d:.1f} m from a charted obstacle"
+                return f"the point is {where} (within the homing safety radius, {safety:.0f} m)"
+        return None
 
     def set_guided_target(self, north_m: float, east_m: float, depth_m: float) -> str:
         """GUIDED's point (DO_REPOSITION, SET_POSITION_TARGET_*): the vehicle goes there and holds."""
@@ -682,7 +696,22 @@ class Autopilot:
         else:
             self._guided_on_line = False
         cmd = goto(pos, aim, psi, current, psi_prev, settings)
-        return cmd.psi_d_rad, depth_d, self._guided_rpm(cmd.speed_m_s, u_w, surge, dt)
+        psi_d = self._guided_clear(t, pos, psi, cmd.psi_d_rad) if cmd.speed_m_s > 0.0 else cmd.psi_d_rad
+        return psi_d, depth_d, self._guided_rpm(cmd.speed_m_s, u_w, surge, dt)
+
+    def _guided_clear(self, t: float, pos: np.ndarray, psi: float, psi_d: float) -> float:
+        """GUIDED's transit goes straight for the point it steers for; a turn of more than 90 deg onto it goes
+        the way whose turning disc (MIS_HOME_TURN_R) keeps clear of the chart and the platform
+        (guidance.goto.clear_turn). Sent at the start to a point behind it, a vehicle at cruise speed turned the
+        short way into the obstacle beside it (sweep variations 2#3 and 1319#1, 20-40 s in; plant 2#3). (Also
+        keeping every course clear, as SURFACE and HOLD do with Mission.clear_course, was tried: a course to a
+        point 12 m from obstacle 0 passed it at the safety radius, the heading asked toggled across it, and the
+        rudder's effect check took full rudder against the turn still under way for a lost rudder.)"""
+        safety = self.mission.s.safety_radius_m
+        dp = self.dock.pose(t)
+        platform = () if dp is None else (Circle((float(dp.position_ned[0]), float(dp.position_ned[1])), safety),)
+        return clear_turn(pos, psi, psi_d, self.cfg.mission.homing_turn_radius_m,
+                          (*self.mission.obstacles, *platform), safety)
 
     def _weathervane(self, t: float, target: np.ndarray, pos: np.ndarray, current: np.ndarray, u_w: float,
                      surge: tuple[float, float, float], dt: float) -> tuple[float, float]:

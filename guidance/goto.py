@@ -25,11 +25,14 @@ otherwise goes on, past the point and round."""
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from geometry.angles import wrap_pi
+from geometry.planar import Obstacle
+from guidance.hold import disc_clearance
 
 
 @dataclass(frozen=True)
@@ -89,10 +92,13 @@ def station_keep(pos_ne: np.ndarray, target_ne: np.ndarray, current_ne: np.ndarr
     """The weathervane hold in a current (module docstring): the heading and speed through the water that hold
     `target_ne` against `current_ne`: v_w = v_d - c with v_d = k (p_d - p) over ground. The heading stays
     within `max_off_rad` of heading into the current: a hull that turned beam-on at 0.2 m/s would need
-    minutes and ~30 m to turn back; the speed is the demand's component along it, at least steerage way (with
-    less, the vehicle falls back with the current and the point comes ahead again). No integral term: at
-    0.2 m/s the heading answers in minutes, and one (k_i = k^2 / 4) made the hold swing 1.4-5.8 m off where
-    the proportional law alone stays within 4.3 m; an error of the current of dc leaves an offset dc / k."""
+    minutes and ~30 m to turn back; the speed is the demand's component along it. While that is faster than
+    the current (the point ahead), it is at least steerage way; slower (the point behind, up-current of it),
+    it is as asked, below steerage way if need be, so that the current carries the vehicle back: held at
+    steerage way (0.15 m/s), a hold in a 0.11-0.15 m/s current crept up-current out of its circle. No
+    integral term: at 0.2 m/s the heading answers in minutes, and one (k_i = k^2 / 4) made the hold swing
+    1.4-5.8 m off where the proportional law alone stays within 4.3 m; an error of the current of dc leaves an
+    offset dc / k."""
     e = np.asarray(target_ne, dtype=float) - np.asarray(pos_ne, dtype=float)
     dist = float(math.hypot(e[0], e[1]))
     v_d = e * s.gain_1_s
@@ -157,6 +163,29 @@ def approach_aim(pos_ne: np.ndarray, target_ne: np.ndarray, current_ne: np.ndarr
         return upstream_aim(pos_ne, t, c, lookahead_m), True
     out: np.ndarray = t - up * stage_m
     return out, False
+
+
+def clear_turn(pos_ne: np.ndarray, psi_rad: float, psi_d_rad: float, radius_m: float,
+               obstacles: Sequence[Obstacle], clearance_m: float) -> float:
+    """The heading to ask for a turn from `psi_rad` onto `psi_d_rad` of more than 90 deg: the shorter way round
+    (the heading reference's way) unless the disc it turns on (`radius_m`, tangent at the vehicle, as
+    guidance.hold's) comes within `clearance_m` of an obstacle and the other way's keeps farther from them;
+    then the long way, asked 90 deg at a time. Sent back to a point behind it, a vehicle at cruise speed turned
+    the short way into the obstacle beside it (sweep variation 2#3, 20 s after the start)."""
+    d = wrap_pi(psi_d_rad - psi_rad)
+    if abs(d) <= 0.5 * math.pi or not obstacles:
+        return psi_d_rad
+    side = 1.0 if d > 0.0 else -1.0  # +1: to starboard (clockwise seen from above)
+
+    def clearance(sd: float) -> float:
+        a = psi_rad + sd * 0.5 * math.pi
+        centre = np.array([pos_ne[0] + radius_m * math.cos(a), pos_ne[1] + radius_m * math.sin(a)])
+        return disc_clearance(centre, radius_m, obstacles)
+
+    short, long = clearance(side), clearance(-side)
+    if short >= clearance_m or long <= short:
+        return psi_d_rad
+    return wrap_pi(psi_rad - side * 0.5 * math.pi)
 
 
 def upstream_off_rad(psi_rad: float, current_ne: np.ndarray) -> float:

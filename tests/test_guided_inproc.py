@@ -72,3 +72,15 @@ def test_guided_gives_the_point_up_for_the_depth_when_a_buoyancy_error_sinks_it(
     assert np.abs(a[k:, 3] - TARGET_DEPTH).max() < 2.0  # the overshoot while it gathers way
     k1 = int(np.searchsorted(a[:, 0], circling[0] + 120.0))
     assert np.abs(a[k1:, 3] - TARGET_DEPTH).max() < 0.5  # then the depth held, at cruise speed
+
+
+def test_guided_turns_round_clear_of_the_chart():
+    """Sweep variation 2#3 starts at cruise speed beside obstacle 0 and is sent to a point behind it: turned the
+    short way round it met the obstacle 20 s after the start; now it turns the other way
+    (guidance.goto.clear_turn), arrives and holds."""
+    res, a = _fly(sweep_scenario(2, 3))
+    assert res["reason"] == "time_limit"
+    arrived = [t for t, e in res["events"] if e.startswith("guided: arrived")]
+    assert arrived
+    k0 = int(np.searchsorted(a[:, 0], arrived[0]))
+    assert np.hypot(a[k0:, 1] - TARGET_N, a[k0:, 2] - TARGET_E).max() <= 5.0

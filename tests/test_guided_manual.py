@@ -78,10 +78,13 @@ def test_guided_reposition_goes_to_the_point_at_the_depth_and_holds(tmp_path):
                                  mavutil.mavlink.MAV_CMD_DO_REPOSITION, 0, 0, -1,
                                  mavutil.mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, 0,
                                  round(lat * 1e7), round(lon * 1e7), -target_depth)
-        # a point 80 km away is refused and changes nothing
+        # a point 80 km away, and one inside charted obstacle 0 (22 m from its centre), are refused and change
+        # nothing
         gcs.mav.command_int_send(1, 1, 6, 192, 0, 0, -1, 1, 0, 0, int(37.5e7), int(-121.9e7), -5.0)
+        lat_in, lon_in = ned_to_geodetic(40.0, 40.0, 36.8, -121.9)
+        gcs.mav.command_int_send(1, 1, 6, 192, 0, 0, -1, 1, 0, 0, round(lat_in * 1e7), round(lon_in * 1e7), -5.0)
         end = time.time() + 20
-        while time.time() < end and len(acks) < 2:
+        while time.time() < end and len(acks) < 3:
             m = gcs.recv_match(type=["COMMAND_ACK", "HEARTBEAT"], blocking=True, timeout=0.5)
             if m is not None and m.get_type() == "COMMAND_ACK" and m.command == 192:
                 acks.append(m.result)
@@ -92,7 +95,7 @@ def test_guided_reposition_goes_to_the_point_at_the_depth_and_holds(tmp_path):
         stop(sitl)
         stop(ap)
         gcs.close()
-    assert acks == [0, 2]  # ACCEPTED, then DENIED
+    assert acks == [0, 2, 2]  # ACCEPTED, then DENIED twice
     assert 4 in modes  # GUIDED's number in the heartbeat
     events = [e for _t, e in json.loads((out / "autopilot.json").read_text())["events"]]
     assert "guided: to N -50.0 E 30.0 at 5.0 m" in events

@@ -20,6 +20,7 @@ from guidance.goto import (
     GotoSettings,
     StationSettings,
     approach_aim,
+    clear_turn,
     goto,
     rpm_for_speed,
     speed_profile,
@@ -190,6 +191,34 @@ def test_approach_aim_stages_down_current_then_runs_up_the_line():
     # no current: the point itself
     aim, on = approach_aim(np.array([40.0, -80.0]), target, np.zeros(2), 20.0, stage, cone, False)
     assert not on and aim == pytest.approx(target)
+
+
+def test_clear_turn_takes_a_big_turn_the_way_its_disc_keeps_clear():
+    from geometry.planar import Circle
+
+    pos, north = np.zeros(2), 0.0
+    beside = [Circle((0.0, 30.0), 10.0)]  # 30 m to starboard: the starboard disc (25 m) reaches into it
+    # 170 deg to starboard, the short way: into the obstacle, so to port, 90 deg at a time
+    assert clear_turn(pos, north, math.radians(170.0), 25.0, beside, 10.0) == pytest.approx(-math.pi / 2)
+    # the same turn with nothing there, or to port anyway, or a turn of under 90 deg: as asked
+    assert clear_turn(pos, north, math.radians(170.0), 25.0, [], 10.0) == pytest.approx(math.radians(170.0))
+    assert clear_turn(pos, north, math.radians(-170.0), 25.0, beside, 10.0) == pytest.approx(math.radians(-170.0))
+    assert clear_turn(pos, north, math.radians(80.0), 25.0, beside, 10.0) == pytest.approx(math.radians(80.0))
+    # both ways blocked, the port one the worse: the short way, as asked
+    both = [Circle((0.0, 30.0), 10.0), Circle((0.0, -25.0), 5.0)]
+    assert clear_turn(pos, north, math.radians(170.0), 25.0, both, 10.0) == pytest.approx(math.radians(170.0))
+
+
+def test_a_guided_point_in_or_near_the_chart_is_refused():
+    from harness.inproc import build_autopilot
+
+    ap = build_autopilot()
+    assert ap.guided_point_refusal(-50.0, 30.0) is None  # the tests' point, clear
+    why = ap.guided_point_refusal(40.0, 40.0)  # 22 m from the centre of obstacle 0 (60, 50), radius 30
+    assert why is not None and "inside a charted obstacle" in why
+    why = ap.guided_point_refusal(60.0, 85.0)  # 5 m outside it: within the 10 m safety radius
+    assert why is not None and "5.0 m from a charted obstacle" in why
+    assert ap.guided_point_refusal(60.0, 91.0) is None  # 11 m outside
 
 
 # -- GUIDED targets -----------------------------------------------------------------------------------------

@@ -402,6 +402,10 @@ class GcsServer:
             self.counters.guided_refused += 1
             self.text(SEV_WARNING, f"reposition refused: {exc}")
             return DENIED
+        if (why := self.ap.guided_point_refusal(n, e)) is not None:
+            self.counters.guided_refused += 1
+            self.text(SEV_WARNING, f"reposition refused: {why}")
+            return DENIED
         if self.ap.mode is not Mode.GUIDED:
             self._set_mode_number(custom_mode(Mode.GUIDED))
         self._event(self.ap.set_guided_target(n, e, depth), SEV_INFO)
@@ -418,6 +422,10 @@ class GcsServer:
         except TargetError as exc:
             self.counters.guided_refused += 1
             self.text(SEV_WARNING, f"position target refused: {exc}")
+            return
+        if (why := self.ap.guided_point_refusal(n, e)) is not None:
+            self.counters.guided_refused += 1
+            self.text(SEV_WARNING, f"position target refused: {why}")
             return
         if self.ap.guided_target != (n, e, depth):
             self._event(self.ap.set_guided_target(n, e, depth), SEV_INFO)
