@@ -2,14 +2,16 @@
 harness (harness.inproc.run_scenario), and judged on the truth from its arrival to the time limit.
 
     python -m benchmarks.guided_hold [--seeds 1,2,3] [--variations 6] [--plant-variations 0] [--still]
-                                     [--point -50,30] [--depth 5] [--time-limit 900] [--jobs 2]
+                                     [--default] [--point -50,30] [--depth 5] [--time-limit 900] [--jobs 2]
 
 Cases: variations 0..V-1 of each sweep seed (configs/scenarios/sweep.toml), the same of the plant family
-(sweep_plant.toml: buoyancy errors), and with --still the default scenario without its current. One line per
-case: the current at the end, the arrival, the largest distance from the point after it, the largest depth
-error once the depth was reached (within 0.25 m), and whether the hold gave the point up for the depth
-(circling) or touched something. Then the share within 5 m with its Wilson 95 % interval, split at a current
-of 0.16 m/s. Tune on sweep seeds 1-3 only; report others (docs/ground_station.md has the figures).
+(sweep_plant.toml: buoyancy errors), with --still the default scenario without its current, with --default the
+default scenario itself. One line per case: the current at the end, the arrival, the largest distance from the
+point after it, the largest depth error once the depth was reached (within 0.25 m), whether the hold gave the point
+up for the depth (circling) or touched something, and the least clearance from the chart. Then the share of the
+sweep cases in a current within 5 m with its Wilson 95 % interval, split at a current of 0.16 m/s (the plant
+family's are counted apart: circling or touched). Tune on sweep seeds 1-3 only; report others
+(docs/ground_station.md has the figures).
 """
 from __future__ import annotations
 
@@ -26,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from configs.scenario import DEFAULT_SCENARIO, Scenario, load_scenario
+from geometry.planar import distance_to_obstacle
 from harness.families import wilson
 from harness.inproc import run_scenario, sweep_scenario
 
@@ -45,7 +48,9 @@ def _still() -> Scenario:
 
 
 def case_scenario(case: str) -> Scenario:
-    """'still', 'S#I' (sweep seed S, variation I) or 'plantS#I'."""
+    """'default', 'still', 'S#I' (sweep seed S, variation I) or 'plantS#I'."""
+    if case == "default":
+        return load_scenario(DEFAULT_SCENARIO)
     if case == "still":
         return _still()
     plant = case.startswith("plant")
@@ -82,6 +87,8 @@ def fly(case: str, point: tuple[float, float], depth_m: float, limit_s: float) -
         "arrived_s": arrived[0] if arrived else None, "circling_s": circling[0] if circling else None,
         "max_off_m": float(dist[k0:].max()) if k0 < len(t) else math.nan,
         "depth_err_m": float(np.abs(a[reached[0]:, 3] - depth_m).max()) if len(reached) else math.nan,
+        "clearance_m": float(min((distance_to_obstacle(a[:, 1:3], ob).min() for ob in sc.obstacles),
+                                 default=math.inf)),
     }
 
 
@@ -98,7 +105,8 @@ def summarise(results: list[dict[str, Any]]) -> dict[str, tuple[int, int, float,
         lo, hi = wilson(k, len(rs))
         return k, len(rs), lo, hi
 
-    current = [r for r in results if r["current_m_s"] > 0.0]
+    # the plant family's buoyancy errors make the hold give the point up for the depth by design: not counted
+    current = [r for r in results if r["current_m_s"] > 0.0 and not r["case"].startswith("plant")]
     return {"all": share(current), "strong": share([r for r in current if r["current_m_s"] >= STRONG_M_S]),
             "weak": share([r for r in current if r["current_m_s"] < STRONG_M_S])}
 
@@ -112,7 +120,8 @@ def _line(r: dict[str, Any]) -> str:
         what = "never arrived"
     else:
         what = f"arrived {r['arrived_s']:.0f} s, within {r['max_off_m']:.2f} m"
-    return f"{r['case']:14s} current {r['current_m_s']:.2f} m/s  depth err {r['depth_err_m']:.2f} m  {what}"
+    return (f"{r['case']:14s} current {r['current_m_s']:.2f} m/s  depth err {r['depth_err_m']:.2f} m  "
+            f"clearance {r['clearance_m']:5.1f} m  {what}")
 
 
 def _run(args: tuple[str, tuple[float, float], float, float]) -> dict[str, Any]:
@@ -125,6 +134,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--variations", type=int, default=6)
     ap.add_argument("--plant-variations", type=int, default=0)
     ap.add_argument("--still", action="store_true")
+    ap.add_argument("--default", action="store_true", help="also the default scenario (0.2 m/s current)")
     ap.add_argument("--point", default="-50,30", help="north,east (m) about the navigation origin")
     ap.add_argument("--depth", type=float, default=5.0)
     ap.add_argument("--time-limit", type=float, default=900.0)
@@ -135,11 +145,18 @@ def main(argv: list[str] | None = None) -> int:
     cases = [f"{s}#{i}" for s in seeds for i in range(a.variations)]
     cases += [f"plant{s}#{i}" for s in seeds for i in range(a.plant_variations)]
     cases += ["still"] if a.still else []
+    cases += ["default"] if a.default else []
     work = [(c, (n, e), a.depth, a.time_limit) for c in cases]
     with Pool(max(1, a.jobs)) as pool:
         results = pool.map(_run, work, chunksize=1)
     for r in results:
         print(_line(r))
+    plant = [r for r in results if r["case"].startswith("plant")]
+    if plant:
+        circling = sum(1 for r in plant if r["reason"] == "time_limit" and r["circling_s"] is not None)
+        touched = sum(1 for r in plant if r["reason"] != "time_limit")
+        print(f"plant family: {circling}/{len(plant)} gave the point up for the depth and circled, "
+              f"{touched} touched something")
     for name, (k, m, lo, hi) in summarise(results).items():
         if m:
             print(f"{name:6s} currents: {k}/{m} within {WITHIN_M:.0f} m, "
