@@ -11,6 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from autopilot.guided_route import GuidedRoute, RouteSettings
 from autopilot.homing_docking import DockEstimate as MissionDock
 from autopilot.homing_docking import Mission, MissionSettings, Phase
 from autopilot.inputs import Attitude, Snapshot
@@ -32,6 +33,7 @@ from guidance.goto import (
     GotoSettings,
     StationSettings,
     approach_aim,
+    clear_approach,
     clear_turn,
     goto,
     rpm_for_speed,
@@ -39,7 +41,7 @@ from guidance.goto import (
     station_keep,
     upstream_off_rad,
 )
-from guidance.hold import HoldCircle, hold_circle
+from guidance.hold import HoldCircle, hold_circle, keep_clear_heading
 from guidance.los import orbit_heading, orbit_lookahead
 
 _USBL_MAX_AGE_S = 2.5  # a terminal-homing fix older than this is not used for terminal guidance
@@ -145,6 +147,8 @@ class Autopilot:
         self._guided_on_line = False  # in a current: on the approach line up-current onto the point (approach_aim)
         self._guided_depth_reached = False  # within a quarter of GUID_DEPTH_BAND since the target was set
         self._guided_circling = False  # the depth was lost again: circling instead of holding (_guided)
+        self._guided_route = GuidedRoute()  # the transit's way round the chart, when its line is not clear
+        self._guided_line: np.ndarray | None = None  # the approach line's direction out from the point (clear_approach)
         self.water_track = WaterTrackCurrent(cfg.guided.water_track_tc_s, cfg.guided.water_track_max_age_s)
         self.last_dvl_body: np.ndarray | None = None  # the latest valid DVL (bottom-track) sample, and its time
         self._dvl_t = -math.inf
@@ -191,6 +195,8 @@ class Autopilot:
         its next plan on; the breach check uses the whole fence."""
         self.fence = fence
         self.mission.obstacles = tuple(fence.exclusions)
+        self._guided_route = GuidedRoute()  # planned again round the new chart
+        self._guided_line = None
         return f"fence: {len(fence.exclusions)} exclusion zones, {len(fence.inclusions)} inclusion zones"
 
     def _check_fence(self, t: float, pos: np.ndarray | None, events: list[str]) -> None:
@@ -210,8 +216,8 @@ class Autopilot:
 
     def guided_point_refusal(self, north_m: float, east_m: float) -> str | None:
         """Why GUIDED cannot be sent to this point, or None: closer to a charted obstacle (or a fence exclusion)
-        than the homing safety radius. The transit goes straight for the point and the hold drifts and swings by
-        metres, so there it would touch (sent to a point inside obstacle 0, the vehicle met it)."""
+        than the homing safety radius. The hold drifts and swings by metres, so there it would touch (sent to a
+        point inside obstacle 0, the vehicle met it); the way there goes round the chart (autopilot.guided_route)."""
         p = np.array([float(north_m), float(east_m)])
         safety = self.mission.s.safety_radius_m
         for ob in self.mission.obstacles:
@@ -227,6 +233,8 @@ class Autopilot:
         self._guided_arrived = False
         self._guided_on_line = False
         self._guided_depth_reached = self._guided_circling = False
+        self._guided_route = GuidedRoute()
+        self._guided_line = None
         return f"guided: to N {north_m:.1f} E {east_m:.1f} at {depth_m:.1f} m"
 
     def _depth_estimate(self, t: float, depth_m: float, snap: Snapshot, att: Attitude) -> float:
@@ -628,7 +636,8 @@ class Autopilot:
         vehicle holds the point and depth where it was. In a current (at least GUID_STN_CURR estimated), the
         hold is a weathervane instead (guidance.goto.station_keep), taken only heading within GUID_STN_ARR of
         into the current. Once the depth, reached, is lost again by GUID_DEPTH_BAND, the point is given up for
-        it: HOLD's circle at the target depth at cruise speed (below), until a new target."""
+        it: HOLD's circle at the target depth at cruise speed (below), until a new target. The transit goes round
+        the chart where the line to the point, or the turn onto it, is not clear (autopilot.guided_route)."""
         if self.guided_target is None:
             self.set_guided_target(float(pos[0]), float(pos[1]), float(depth))
         g = self.cfg.guided
@@ -646,10 +655,8 @@ class Autopilot:
             # +-0.5 % of the weight (+-270 N) at sea; stopped in the sweep's plant family, it sank to 16 m and
             # to the floor or floated up. So once the depth is lost, the point is given up for the depth: HOLD's
             # circle (MIS_LOITER_R, through where it is, clear of the chart) at the target depth at cruise speed
-            self._guided_circling = True
-            self._guided_arrived = self._guided_weathervane = False
-            self.hold_psi, self.hold_depth, self.hold_circle = psi, depth_d, None
-            events.append(f"guided: {depth_off:+.1f} m off the depth, which the hull cannot hold stopped: circling")
+            self._guided_give_up(psi, depth_d, f"{depth_off:+.1f} m off the depth, which the hull cannot hold "
+                                 "stopped", events)
         if self._guided_circling:
             psi_c, _ = self._circle(t, pos, psi, depth_d, events)
             return psi_c, depth_d, self.cfg.mission.cruise_rpm
@@ -684,8 +691,16 @@ class Autopilot:
             return rpm_for_speed(u_d, u_ground, surge, g.speed_tc_s, -g.astern_rpm, g.astern_rpm)
         psi_prev = self.last_psi_d_rad if math.isfinite(self.last_psi_d_rad) else psi
         aim = np.array([n, e])
-        if in_current and current is not None:  # ending up-current onto the point, for the weathervane hold
-            aim, on_line = approach_aim(pos, aim, current, g.station_approach_m, g.station_stage_m,
+        safety = self.mission.s.safety_radius_m
+        line = None if not in_current or current is None else clear_approach(
+            aim, current, g.station_stage_m, min(g.station_cone_rad, g.station_arrive_off_rad),
+            self.mission.obstacles, safety, keep=self._guided_line)
+        self._guided_line = line
+        if line is not None and current is not None:  # ending up-current onto the point, for the weathervane hold
+            # along the line clear of the chart (clear_approach: the current's direction, or turned off it)
+            c_norm = math.hypot(current[0], current[1])
+            along = current if np.allclose(line, current / c_norm) else line * c_norm
+            aim, on_line = approach_aim(pos, aim, along, g.station_approach_m, g.station_stage_m,
                                         g.station_cone_rad, self._guided_on_line)
             if on_line != self._guided_on_line:
                 events.append("guided: on the approach up-current" if on_line else
@@ -695,18 +710,56 @@ class Autopilot:
                 settings = replace(settings, extend_m=0.0)
         else:
             self._guided_on_line = False
+        # round the chart when the line to where it steers is not clear: on the approach line (clear of it out to
+        # the staging point, clear_approach), the carrot is joined from anywhere in the cone, so a route goes to
+        # the staging point
+        stage = None if line is None or not self._guided_on_line else np.array([n, e]) + g.station_stage_m * line
+        routed = self._guided_route.step(t, pos, psi, aim, self.mission.obstacles, self._route_settings(),
+                                         self.mission.planner, events, stage)
+        if routed.kind == "failed":
+            self._guided_give_up(psi, depth_d, f"no way round the chart to the point ({routed.reason})", events)
+            psi_c, _ = self._circle(t, pos, psi, depth_d, events)
+            return psi_c, depth_d, self.cfg.mission.cruise_rpm
+        if routed.kind != "direct":  # along the route, or clear of the chart (being planned, or none yet)
+            self.steering.heading_ref_rate_max = self.mission.homing_rate_max()  # turned as homing turns
+            if routed.kind == "route":
+                psi_r = routed.psi_d_rad
+                assert self._guided_route.path is not None  # being followed
+                end = self._guided_route.path[-1]
+                to_go = routed.to_go_m + math.hypot(n - end[0], e - end[1])
+            else:
+                psi_r, to_go = routed.psi_d_rad, dist
+            # braked for the way left along the route, not the straight distance, and never astern: astern
+            # thrust takes the rudder's authority, and braked for 23 m on a 49 m route between obstacles 0 and
+            # 3, the hull turned too slowly and the current set it onto obstacle 0 (sweep 2#2, point (90, 100))
+            return psi_r, depth_d, self._guided_rpm(speed_profile(to_go, settings), u_w, surge, dt, astern=False)
         cmd = goto(pos, aim, psi, current, psi_prev, settings)
         psi_d = self._guided_clear(t, pos, psi, cmd.psi_d_rad) if cmd.speed_m_s > 0.0 else cmd.psi_d_rad
         return psi_d, depth_d, self._guided_rpm(cmd.speed_m_s, u_w, surge, dt)
 
+    def _guided_give_up(self, psi: float, depth_d: float, why: str, events: list[str]) -> None:
+        """GUIDED gives the point up for HOLD's circle at the target depth (_circle), until a new target."""
+        self._guided_circling = True
+        self._guided_arrived = self._guided_weathervane = False
+        self.hold_psi, self.hold_depth, self.hold_circle = psi, depth_d, None
+        events.append(f"guided: {why}: circling")
+
+    def _route_settings(self) -> RouteSettings:
+        """The homing planner's settings in force, for GUIDED's route round the chart (autopilot.guided_route)."""
+        s = self.mission.s
+        return RouteSettings(s.safety_radius_m, s.homing_resolution_m, s.mission.planning_margin_m,
+                             s.mission.homing_turn_radius_m, s.potential, s.los, s.mission.replan_period_s,
+                             s.mission.wait_lookahead_m)
+
     def _guided_clear(self, t: float, pos: np.ndarray, psi: float, psi_d: float) -> float:
-        """GUIDED's transit goes straight for the point it steers for; a turn of more than 90 deg onto it goes
-        the way whose turning disc (MIS_HOME_TURN_R) keeps clear of the chart and the platform
-        (guidance.goto.clear_turn). Sent at the start to a point behind it, a vehicle at cruise speed turned the
-        short way into the obstacle beside it (sweep variations 2#3 and 1319#1, 20-40 s in; plant 2#3). (Also
-        keeping every course clear, as SURFACE and HOLD do with Mission.clear_course, was tried: a course to a
-        point 12 m from obstacle 0 passed it at the safety radius, the heading asked toggled across it, and the
-        rudder's effect check took full rudder against the turn still under way for a lost rudder.)"""
+        """GUIDED's transit steers for the point where autopilot.guided_route finds the line and the turn onto it
+        clear of the chart (else it goes round); a turn of more than 90 deg onto it goes the way whose turning
+        disc (MIS_HOME_TURN_R) keeps clear of the chart and the platform (guidance.goto.clear_turn). Sent at the
+        start to a point behind it, a vehicle at cruise speed turned the short way into the obstacle beside it
+        (sweep variations 2#3 and 1319#1, 20-40 s in; plant 2#3). (Also keeping every course clear, as SURFACE
+        and HOLD do with Mission.clear_course, was tried: a course to a point 12 m from obstacle 0 passed it at
+        the safety radius, the heading asked toggled across it, and the rudder's effect check took full rudder
+        against the turn still under way for a lost rudder.)"""
         safety = self.mission.s.safety_radius_m
         dp = self.dock.pose(t)
         platform = () if dp is None else (Circle((float(dp.position_ned[0]), float(dp.position_ned[1])), safety),)
@@ -761,10 +814,11 @@ class Autopilot:
     def _circle(self, t: float, pos: np.ndarray, psi: float, depth: float, events: list[str]) -> tuple[float, float]:
         """HOLD with a position: circle at the depth where the hold began, MIS_LOITER_R in radius, through the
         vehicle's position and along its heading, on the side the chart leaves clearer (guidance.hold); while
-        neither side is clear, the course held then turned away from the chart (Mission.clear_course) until one
-        is. A hull steered by its fins cannot stop and keep its depth; HOLD's straight course ran a mission
-        that ended in HOLD into obstacle 0 50 s later (tests/test_gcs_raw.py). The platform, when there is a dock
-        estimate, is a keep-out of the homing safety radius, as for a docking hold (Mission._hold_without_path)."""
+        neither side is clear, the least turn from the heading it has whose sweep and course keep clear of the
+        chart (guidance.hold.keep_clear_heading) until one is. A hull steered by its fins cannot stop and keep its
+        depth; HOLD's straight course ran a mission that ended in HOLD into obstacle 0 50 s later
+        (tests/test_gcs_raw.py). The platform, when there is a dock estimate, is a keep-out of the homing safety
+        radius, as for a docking hold (Mission._hold_without_path)."""
         if self.hold_psi is None or self.hold_depth is None:
             self.hold_psi, self.hold_depth = psi, depth
         # turned as homing turns (MIS_HOME_RATE): at control.toml's 3 deg/s a hold taken 34 m from obstacle 0,
@@ -779,8 +833,10 @@ class Autopilot:
             # flown 32-48 m out in the 0.2 m/s current: the lookahead's quarter of the radius)
             self.hold_circle = hold_circle(pos, psi, radius, (*self.mission.obstacles, *platform),
                                            safety + 0.25 * radius)
-            if self.hold_circle is None:
-                return self.mission.clear_course(pos, self.hold_psi, platform), self.hold_depth
+            if self.hold_circle is None:  # from the heading it has, the turn whose sweep and course keep clear
+                return keep_clear_heading(pos, psi, (*self.mission.obstacles, *platform),
+                                          self.cfg.mission.homing_turn_radius_m, self.cfg.mission.wait_lookahead_m,
+                                          safety), self.hold_depth
             events.append(f"hold: circling {radius:.0f} m to {'starboard' if self.hold_circle.clockwise else 'port'}")
         c = self.hold_circle
         look = orbit_lookahead(self.sequencer.los.lookahead_m, c.radius_m)

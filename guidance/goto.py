@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from geometry.angles import wrap_pi
-from geometry.planar import Obstacle
+from geometry.planar import Obstacle, segments_clearance
 from guidance.hold import disc_clearance
 
 
@@ -163,6 +163,49 @@ def approach_aim(pos_ne: np.ndarray, target_ne: np.ndarray, current_ne: np.ndarr
         return upstream_aim(pos_ne, t, c, lookahead_m), True
     out: np.ndarray = t - up * stage_m
     return out, False
+
+
+def clear_approach(target_ne: np.ndarray, current_ne: np.ndarray, stage_m: float, cone_rad: float,
+                   obstacles: Sequence[Obstacle], clearance_m: float, step_rad: float = math.radians(5.0),
+                   keep: np.ndarray | None = None, keep_margin_rad: float = math.radians(10.0)
+                   ) -> np.ndarray | None:
+    """The direction (a unit vector, from the point outward) of `approach_aim`'s line that is clear of the chart:
+    the current's own when the line from the point out to the staging point (`stage_m` down-current) keeps
+    `clearance_m` from every obstacle, else the current's turned by the least angle (in `step_rad` steps, to
+    starboard first at a tie) up to `cone_rad` that does; None when none does. A point just up-current of an
+    obstacle had its staging point inside it (point (100, 70) in the default 0.2 m/s current towards 200 deg,
+    40 m down-current: N 62 E 56, inside obstacle 0). The hold itself still heads into the current, so the
+    caller keeps `cone_rad` within the arrival gate (GUID_STN_ARR): running up a line that far off the current,
+    the hull, crabbed into it, heads no farther off than the line.
+
+    `keep`, the direction chosen last, is kept, when the current's own line is not clear, while its line is
+    clear and it is within cone_rad plus keep_margin_rad of the current: the current's estimate wanders by
+    degrees, and at (105, 30), where only lines some 40 deg off the current are clear, the line chosen came and
+    went with it, the transit's aim jumped between the staging point and the point, and sweep 1#2 wandered
+    round the point for 450 s."""
+    c = np.asarray(current_ne, dtype=float)
+    n = float(math.hypot(c[0], c[1]))
+    if n <= 0.0:
+        return None
+    down = math.atan2(c[1], c[0])
+    own: np.ndarray = c / n
+    t0 = np.asarray(target_ne, dtype=float)
+    if not obstacles or float(segments_clearance(t0[None], (t0 + stage_m * own)[None], obstacles)[0]) >= clearance_m:
+        return own
+    if keep is not None:
+        off = abs(wrap_pi(math.atan2(keep[1], keep[0]) - down))
+        if off <= cone_rad + keep_margin_rad and float(segments_clearance(
+                t0[None], (t0 + stage_m * keep)[None], obstacles)[0]) >= clearance_m:
+            return keep
+    k = int(math.floor(cone_rad / step_rad + 1e-9))
+    offs = np.array([0.0] + [s * i * step_rad for i in range(1, k + 1) for s in (1.0, -1.0)])
+    dirs = np.column_stack((np.cos(down + offs), np.sin(down + offs)))
+    clear = segments_clearance(np.repeat(t0[None, :], len(dirs), axis=0), t0 + stage_m * dirs, obstacles)
+    ok = np.nonzero(clear >= clearance_m)[0]
+    if not len(ok):
+        return None
+    out: np.ndarray = dirs[int(ok[0])]
+    return out
 
 
 def clear_turn(pos_ne: np.ndarray, psi_rad: float, psi_d_rad: float, radius_m: float,

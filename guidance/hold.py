@@ -14,7 +14,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from geometry.planar import Obstacle
+from geometry.planar import Obstacle, distance_to_obstacle, segment_clearance
+from guidance.homing import turn_arc
 
 
 class HoldCircle(NamedTuple):
@@ -42,3 +43,31 @@ def hold_circle(pos_ne: np.ndarray, psi_rad: float, radius_m: float, obstacles: 
         if clear > best_clear:
             best, best_clear = HoldCircle(c, radius_m, clockwise), clear
     return best if best_clear >= clearance_m else None
+
+
+def keep_clear_heading(pos_ne: np.ndarray, psi_rad: float, obstacles: Sequence[Obstacle], radius_m: float,
+                       lookahead_m: float, clearance_m: float, step_rad: float = math.radians(15.0)) -> float:
+    """A heading that keeps clear of the chart for a hull that turns on a circle of radius_m: of the turns from
+    psi_rad (0, +-step, ... +-180 deg) flown on that circle (guidance.homing.turn_arc) and then straight on for
+    lookahead_m, the least one that keeps `clearance_m` (or what the vehicle already has, less 0.5 m) from
+    every obstacle; when none does, the one that keeps farthest. (Mission.clear_course's quarter turn to the
+    side of the clearer course ahead, which ignores the turn's own sweep, turned a vehicle 9 m from obstacle 0
+    towards it: GUIDED, sweep 1361#0, point (90, 100); and asked of the course HOLD began on, it turned a
+    quarter from it once and held that, into obstacle 0: GUIDED's circle, sweep 3#1, point (105, 30).)"""
+    if not obstacles:
+        return psi_rad
+    here = min(ob.distance(pos_ne) for ob in obstacles)
+    need = min(clearance_m, here - 0.5)
+    n = int(math.floor(math.pi / step_rad + 1e-9))
+    best, best_clear = psi_rad, -math.inf
+    start = tuple(pos_ne.tolist())
+    for th in [0.0] + [sd * k * step_rad for k in range(1, n + 1) for sd in (1.0, -1.0)]:
+        arc, h = turn_arc(start, psi_rad, th, radius_m, 0.25 * radius_m)
+        end = arc[-1] + lookahead_m * np.array([math.cos(h), math.sin(h)])
+        clear = min(min(float(distance_to_obstacle(arc, ob).min()) for ob in obstacles),
+                    segment_clearance(tuple(arc[-1].tolist()), tuple(end.tolist()), obstacles))
+        if clear >= need:
+            return h
+        if clear > best_clear:
+            best, best_clear = h, clear
+    return best

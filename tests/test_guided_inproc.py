@@ -5,6 +5,8 @@ beside it, and whose hold then swung out to 8.4-8.9 m (guidance.goto.approach_ai
 by the staging point down-current and runs up the line onto the point, and the hold keeps within 5 m, at the
 depth, nose into the current.
 
+Behind an obstacle: the transit goes round the chart on the homing planner's route (autopilot.guided_route).
+
 With a buoyancy error: a hull that slows down cannot hold its depth; the plant family's variation with 239 N
 of it sank from the point to the floor. Now GUIDED gives the point up for the depth and circles as HOLD does
 (autopilot.core, GUID_DEPTH_BAND)."""
@@ -25,7 +27,7 @@ pytestmark = pytest.mark.slow
 TARGET_N, TARGET_E, TARGET_DEPTH = -50.0, 30.0, 5.0
 
 
-def _fly(sc) -> tuple[dict, np.ndarray]:
+def _fly(sc, target: tuple[float, float] = (TARGET_N, TARGET_E)) -> tuple[dict, np.ndarray]:
     """GUIDED to the point from the first tick to the 900 s limit: the result, and the truth per tick (t, north,
     east, depth, heading, current north and east)."""
     sc = replace(sc, run=replace(sc.run, time_limit_s=900.0), judge=replace(sc.judge, time_limit_s=900.0))
@@ -34,7 +36,7 @@ def _fly(sc) -> tuple[dict, np.ndarray]:
     def probe(world, ap, out):
         if not rows:
             ap.set_mode(Mode.GUIDED)
-            ap.set_guided_target(TARGET_N, TARGET_E, TARGET_DEPTH)
+            ap.set_guided_target(target[0], target[1], TARGET_DEPTH)
         x, c = world.x, world.current_ned
         rows.append((world.t_s, x[6], x[7], x[8], x[11], c[0], c[1]))
 
@@ -84,3 +86,21 @@ def test_guided_turns_round_clear_of_the_chart():
     assert arrived
     k0 = int(np.searchsorted(a[:, 0], arrived[0]))
     assert np.hypot(a[k0:, 1] - TARGET_N, a[k0:, 2] - TARGET_E).max() <= 5.0
+
+
+def test_guided_goes_round_the_chart_to_a_point_behind_an_obstacle():
+    """Sweep variation 1#0 sent to N 90 E 100, behind obstacle 0 from its start: flown straight at it the vehicle
+    met obstacle 0 (clearance 2.0 m, the run ended); now it goes round on the homing planner's route
+    (autopilot.guided_route), keeps the safety radius (10 m), arrives and holds."""
+    from geometry.planar import distance_to_obstacle
+
+    sc = sweep_scenario(1, 0)
+    res, a = _fly(sc, (90.0, 100.0))
+    assert res["reason"] == "time_limit"
+    assert any(e.startswith("guided: round the chart to the point") for _t, e in res["events"])
+    clearance = min(float(distance_to_obstacle(a[:, 1:3], ob).min()) for ob in sc.obstacles)
+    assert clearance >= 9.0, f"{clearance:.1f} m from the chart"  # 11.0 m measured; the radius less tracking
+    arrived = [t for t, e in res["events"] if e.startswith("guided: arrived")]
+    assert arrived
+    k0 = int(np.searchsorted(a[:, 0], arrived[0]))
+    assert np.hypot(a[k0:, 1] - 90.0, a[k0:, 2] - 100.0).max() <= 5.0

@@ -69,7 +69,8 @@ def test_a_hold_taken_heading_for_an_obstacle_turns_away_then_circles_clear_of_t
     assert circles and all(c is circles[0] for c in circles)  # one circle, chosen once
     chosen_at = t[next(i for i, c in enumerate(seen["circle"]) if c is not None)]
     assert 20.0 < chosen_at < 150.0, chosen_at  # not at once (both sides blocked), but soon after turning away
-    # the turn away (a 90 deg turn at 1.4 m/s advances ~20 m): 7.7 m measured, 2.4 m at control.toml's 3 deg/s
+    # the turn away (guidance.hold.keep_clear_heading): 13.6 m measured; 7.7 m with the quarter turn of
+    # Mission.clear_course (a 90 deg turn at 1.4 m/s advances ~20 m), 2.4 m at control.toml's 3 deg/s
     assert clearance[t < chosen_at].min() > 5.0, clearance[t < chosen_at].min()
     # on the circle: the homing safety radius and more (the disc was chosen 20 m clear)
     assert clearance[t >= chosen_at].min() > 15.0, clearance[t >= chosen_at].min()

@@ -20,6 +20,7 @@ from guidance.goto import (
     GotoSettings,
     StationSettings,
     approach_aim,
+    clear_approach,
     clear_turn,
     goto,
     rpm_for_speed,
@@ -207,6 +208,33 @@ def test_clear_turn_takes_a_big_turn_the_way_its_disc_keeps_clear():
     # both ways blocked, the port one the worse: the short way, as asked
     both = [Circle((0.0, 30.0), 10.0), Circle((0.0, -25.0), 5.0)]
     assert clear_turn(pos, north, math.radians(170.0), 25.0, both, 10.0) == pytest.approx(math.radians(170.0))
+
+
+def test_clear_approach_turns_the_line_off_the_current_to_clear_the_chart():
+    from geometry.planar import Circle, segment_clearance
+
+    chart = [Circle((60.0, 50.0), 30.0)]  # obstacle 0 of the default chart
+    c = 0.2 * np.array([math.cos(math.radians(200.0)), math.sin(math.radians(200.0))])  # towards 200 deg
+    # open water, or a line already clear: the current's own direction
+    assert clear_approach(np.array([-50.0, 30.0]), c, 40.0, math.radians(45.0), [], 10.0) == pytest.approx(c / 0.2)
+    assert clear_approach(np.array([-50.0, 30.0]), c, 40.0, math.radians(45.0), chart, 10.0) == pytest.approx(c / 0.2)
+    # N 90 E 100: 40 m down-current passes 7 m from obstacle 0; turned 5 deg to port (195 deg), 10.6 m
+    t = np.array([90.0, 100.0])
+    assert segment_clearance(tuple(t), tuple(t + 40.0 * c / 0.2), chart) < 10.0
+    d = clear_approach(t, c, 40.0, math.radians(45.0), chart, 10.0)
+    assert d is not None and math.degrees(math.atan2(d[1], d[0])) % 360.0 == pytest.approx(195.0)
+    assert segment_clearance(tuple(t), tuple(t + 40.0 * d), chart) >= 10.0
+    # N 100 E 70, just up-current of it: no line within 45 deg of the current is clear (60-70 deg off are)
+    assert clear_approach(np.array([100.0, 70.0]), c, 40.0, math.radians(45.0), chart, 10.0) is None
+    assert clear_approach(np.array([100.0, 70.0]), c, 40.0, math.radians(70.0), chart, 10.0) is not None
+    assert clear_approach(t, np.zeros(2), 40.0, math.radians(45.0), chart, 10.0) is None  # no current, no line
+    # the line chosen is kept while it is clear and within the cone and 10 deg of the current, not chosen afresh
+    keep = np.array([math.cos(math.radians(160.0)), math.sin(math.radians(160.0))])  # 40 deg off, clear
+    assert clear_approach(t, c, 40.0, math.radians(45.0), chart, 10.0, keep=keep) is keep
+    far = np.array([math.cos(math.radians(140.0)), math.sin(math.radians(140.0))])  # 60 deg off: chosen afresh
+    assert clear_approach(t, c, 40.0, math.radians(45.0), chart, 10.0, keep=far) == pytest.approx(d)
+    blocked = c / 0.2  # the current's own, 7 m from obstacle 0: chosen afresh
+    assert clear_approach(t, c, 40.0, math.radians(45.0), chart, 10.0, keep=blocked) == pytest.approx(d)
 
 
 def test_a_guided_point_in_or_near_the_chart_is_refused():
