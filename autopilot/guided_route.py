@@ -7,8 +7,10 @@ a grid over the box round the vehicle and the point grown by MIS_PLAN_MARGIN) an
 (guidance.los, eq. 24, corners turned at MIS_HOME_TURN_R); on its last leg, a straight line clear of the
 chart, the transit steers for the point again. As ArduPilot's object avoidance (Dijkstra round the fence)
 does for GUIDED. With no turn from the pose onto a way round that keeps clear (or no start outside the
-safety radius), the vehicle keeps clear of the chart and plans again every MIS_REPLAN_S; with no way round to
-the point at all, the caller gives the point up.
+safety radius, or a planner that failed), the vehicle keeps clear of the chart and plans again every
+MIS_REPLAN_S; when the planner finds no way to the point (none inside the box, or the point itself inside the
+chart's inflation), the caller gives the point up. After a route, the line from its last leg is judged at half
+the safety radius for the rest of the target (it grazes the radius it was planned at).
 
 The planner runs on the autopilot's executor when it has one (the daemon's planner process: 30-60 ms a plan),
 inside the tick otherwise (lockstep, tests). No I/O here: positions, the chart and time in, a step out."""
@@ -107,7 +109,11 @@ class GuidedRoute:
             try:
                 plan = job.result()
             except Exception as exc:  # noqa: BLE001 - the planner's failure must not stop the vehicle's loop
-                return RouteStep("failed", reason=f"the planner failed ({type(exc).__name__}: {exc})")
+                # says nothing of the point (the daemon's planner process broke): keep clear, plan again later
+                self.retry_s = t + s.replan_s
+                events.append(f"guided: the planner failed ({type(exc).__name__}: {exc}): keeping clear of the "
+                              f"chart, planning again in {s.replan_s:.0f} s")
+                return RouteStep("clear", self.clear_psi)
             return self._adopt(t, pos_ne, plan, s, events)
         if self.path is not None:
             return self._follow(t, pos_ne, s, events)
@@ -126,8 +132,13 @@ class GuidedRoute:
         lo = np.minimum(pos_ne, goal) - s.margin_m
         hi = np.maximum(pos_ne, goal) + s.margin_m
         ws = Workspace(float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]), s.resolution_m)
+        # the planner frees a cell only beyond the radius plus half a cell's diagonal, so a goal the transit
+        # accepts at just over the radius (a point at 10.0-10.2 m, a staging point on a line that keeps 10.07 m)
+        # had no free cell and the point was given up: planned then at a radius that frees the goal's cell
+        goal_clear = min((ob.distance(goal) for ob in obstacles), default=math.inf)
+        safety = max(0.5 * s.safety_radius_m, min(s.safety_radius_m, goal_clear - 0.75 * s.resolution_m))
         args = (tuple(float(v) for v in pos_ne), psi, tuple(float(v) for v in goal), obstacles, ws,
-                s.safety_radius_m, s.potential, s.turn_radius_m)
+                safety, s.potential, s.turn_radius_m)
         self.clear_psi = keep_clear_heading(pos_ne, psi, obstacles, s.turn_radius_m, s.clear_lookahead_m,
                                             s.safety_radius_m)
         if planner is None:

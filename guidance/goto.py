@@ -182,7 +182,8 @@ def clear_approach(target_ne: np.ndarray, current_ne: np.ndarray, stage_m: float
     clear and it is within cone_rad plus keep_margin_rad of the current: the current's estimate wanders by
     degrees, and at (105, 30), where only lines some 40 deg off the current are clear, the line chosen came and
     went with it, the transit's aim jumped between the staging point and the point, and sweep 1#2 wandered
-    round the point for 450 s."""
+    round the point for 450 s. (So a kept line may be up to keep_margin_rad beyond the arrival gate; kept only
+    within the cone, 1#2 wandered again and never arrived; with the margin it arrived at 470 s and held.)"""
     c = np.asarray(current_ne, dtype=float)
     n = float(math.hypot(c[0], c[1]))
     if n <= 0.0:

@@ -124,3 +124,29 @@ def test_the_heading_kept_clear_is_the_least_turn_whose_sweep_and_course_keep_cl
         return min(min(chart[0].distance(p) for p in arc), segment_clearance(tuple(arc[-1]), tuple(end), chart))
 
     assert clearance(turn) > 7.5 and clearance(0.0) < 5.0 and clearance(-90.0) < 1.0
+
+
+def test_a_goal_just_outside_the_radius_is_planned_to_not_given_up(ap):
+    """The planner frees a cell only beyond the radius plus half a cell's diagonal: a staging point 10.07 m from
+    obstacle 3 (target N 60 E 95, its line turned to 30 deg) had no free cell, and the point was given up."""
+    goal = np.array([94.6, 115.0])
+    assert 10.0 <= min(ob.distance(goal) for ob in ap.mission.obstacles) < 10.2
+    st = GuidedRoute().step(0.0, np.array([150.0, 150.0]), math.radians(200.0), goal, ap.mission.obstacles,
+                            ap._route_settings(), None, [])
+    assert st.kind == "route", st
+
+
+def test_a_planner_that_fails_is_waited_out_clear_of_the_chart(ap):
+    class Broken:
+        def submit(self, fn, *args):
+            from concurrent.futures import Future
+
+            f: Future = Future()
+            f.set_exception(RuntimeError("the planner process died"))
+            return f
+
+    route, s, events = GuidedRoute(), ap._route_settings(), []
+    assert route.step(0.0, START, 0.5, BEHIND, ap.mission.obstacles, s, Broken(), events).kind == "clear"
+    st = route.step(0.1, START, 0.5, BEHIND, ap.mission.obstacles, s, Broken(), events)
+    assert st.kind == "clear" and math.isfinite(st.psi_d_rad) and route.retry_s == pytest.approx(0.1 + s.replan_s)
+    assert any("the planner failed (RuntimeError" in e for e in events)
