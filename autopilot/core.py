@@ -760,11 +760,15 @@ class Autopilot:
         and HOLD do with Mission.clear_course, was tried: a course to a point 12 m from obstacle 0 passed it at
         the safety radius, the heading asked toggled across it, and the rudder's effect check took full rudder
         against the turn still under way for a lost rudder.)"""
-        safety = self.mission.s.safety_radius_m
-        dp = self.dock.pose(t)
-        platform = () if dp is None else (Circle((float(dp.position_ned[0]), float(dp.position_ned[1])), safety),)
         return clear_turn(pos, psi, psi_d, self.cfg.mission.homing_turn_radius_m,
-                          (*self.mission.obstacles, *platform), safety)
+                          (*self.mission.obstacles, *self._platform_keepout(t)), self.mission.s.safety_radius_m)
+
+    def _platform_keepout(self, t: float) -> tuple[Circle, ...]:
+        """The platform as a keep-out of the homing safety radius round the dock estimate (none without one)."""
+        dp = self.dock.pose(t)
+        if dp is None:
+            return ()
+        return (Circle((float(dp.position_ned[0]), float(dp.position_ned[1])), self.mission.s.safety_radius_m),)
 
     def _weathervane(self, t: float, target: np.ndarray, pos: np.ndarray, current: np.ndarray, u_w: float,
                      surge: tuple[float, float, float], dt: float) -> tuple[float, float]:
@@ -826,8 +830,7 @@ class Autopilot:
         self.steering.heading_ref_rate_max = self.mission.homing_rate_max()
         if self.hold_circle is None:
             safety = self.mission.s.safety_radius_m
-            dp = self.dock.pose(t)
-            platform = () if dp is None else (Circle((float(dp.position_ned[0]), float(dp.position_ned[1])), safety),)
+            platform = self._platform_keepout(t)
             radius = self.cfg.mission.loiter_radius_m
             # the disc clear by the homing safety radius and the ring's tracking error (a 40 m loiter ring was
             # flown 32-48 m out in the 0.2 m/s current: the lookahead's quarter of the radius)

@@ -23,8 +23,8 @@ from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
-from geometry.planar import Obstacle, distance_to_obstacle, segment_clearance
-from guidance.hold import keep_clear_heading
+from geometry.planar import Obstacle, points_clearance, segment_clearance
+from guidance.hold import clearance_needed, keep_clear_heading
 from guidance.homing import HomingPlan, PotentialParams, Workspace, plan_home_from_pose, turn_arc
 from guidance.los import LosParams, LosState, los_step
 
@@ -60,8 +60,7 @@ def line_blocked(pos_ne: np.ndarray, goal_ne: np.ndarray, obstacles: tuple[Obsta
     there is no worse than where it is)."""
     if not obstacles:
         return False
-    here = min(ob.distance(pos_ne) for ob in obstacles)
-    need = min(clearance_m, here - 0.5)
+    need = clearance_needed(pos_ne, obstacles, clearance_m)
     return segment_clearance(tuple(pos_ne.tolist()), tuple(goal_ne.tolist()), obstacles) < need
 
 
@@ -77,11 +76,9 @@ def turn_blocked(pos_ne: np.ndarray, psi_rad: float, goal_ne: np.ndarray, obstac
         return False
     turn = (math.atan2(goal_ne[1] - pos_ne[1], goal_ne[0] - pos_ne[0]) - psi_rad + math.pi) % (2.0 * math.pi) - math.pi
     arc, _ = turn_arc(tuple(pos_ne.tolist()), psi_rad, turn, radius_m, 0.25 * radius_m)
-    here = min(ob.distance(pos_ne) for ob in obstacles)
-    need = min(clearance_m, here - 0.5)
-    arc_clear = min(float(distance_to_obstacle(arc, ob).min()) for ob in obstacles)
+    need = clearance_needed(pos_ne, obstacles, clearance_m)
     end = tuple(arc[-1].tolist())
-    return arc_clear < need or segment_clearance(end, tuple(goal_ne.tolist()), obstacles) < need
+    return points_clearance(arc, obstacles) < need or segment_clearance(end, tuple(goal_ne.tolist()), obstacles) < need
 
 
 class GuidedRoute:

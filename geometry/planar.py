@@ -24,6 +24,7 @@ __all__ = [
     "finite_pair",
     "inside_polygon",
     "point_segment_distance",
+    "points_clearance",
     "polygon_problem",
     "segment_clearance",
     "segment_segment_distance",
@@ -232,6 +233,13 @@ def distance_to_obstacle(points: np.ndarray, obstacle: Obstacle) -> np.ndarray:
         d = point_segment_distance(p[:, None, :], v[None], w[None]).min(axis=1)
         return np.asarray(np.where(inside_polygon(p, v), 0.0, d))
     raise TypeError(f"not an obstacle: {obstacle!r}")
+
+
+def points_clearance(points: np.ndarray, obstacles: Sequence[Obstacle]) -> float:
+    """Exact minimum distance (m) from points (N, 2) to any obstacle (0 inside one); inf with no points or none."""
+    if not obstacles or len(points) == 0:
+        return math.inf
+    return float(min(distance_to_obstacle(points, ob).min() for ob in obstacles))
 
 
 def segments_clearance(a: np.ndarray, b: np.ndarray, obstacles: Sequence[Obstacle]) -> np.ndarray:

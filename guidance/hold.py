@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from geometry.planar import Obstacle, distance_to_obstacle, segment_clearance
+from geometry.planar import Obstacle, points_clearance, segment_clearance
 from guidance.homing import turn_arc
 
 
@@ -45,6 +45,12 @@ def hold_circle(pos_ne: np.ndarray, psi_rad: float, radius_m: float, obstacles: 
     return best if best_clear >= clearance_m else None
 
 
+def clearance_needed(pos_ne: np.ndarray, obstacles: Sequence[Obstacle], clearance_m: float) -> float:
+    """The clearance a way from the vehicle must keep: `clearance_m`, or what the vehicle already has less 0.5 m
+    when that is less (leaving an obstacle it passed, a way from there is no worse than where it is)."""
+    return min(clearance_m, min(ob.distance(pos_ne) for ob in obstacles) - 0.5)
+
+
 def keep_clear_heading(pos_ne: np.ndarray, psi_rad: float, obstacles: Sequence[Obstacle], radius_m: float,
                        lookahead_m: float, clearance_m: float, step_rad: float = math.radians(15.0)) -> float:
     """A heading that keeps clear of the chart for a hull that turns on a circle of radius_m: of the turns from
@@ -56,15 +62,14 @@ def keep_clear_heading(pos_ne: np.ndarray, psi_rad: float, obstacles: Sequence[O
     quarter from it once and held that, into obstacle 0: GUIDED's circle, sweep 3#1, point (105, 30).)"""
     if not obstacles:
         return psi_rad
-    here = min(ob.distance(pos_ne) for ob in obstacles)
-    need = min(clearance_m, here - 0.5)
+    need = clearance_needed(pos_ne, obstacles, clearance_m)
     n = int(math.floor(math.pi / step_rad + 1e-9))
     best, best_clear = psi_rad, -math.inf
     start = tuple(pos_ne.tolist())
     for th in [0.0] + [sd * k * step_rad for k in range(1, n + 1) for sd in (1.0, -1.0)]:
         arc, h = turn_arc(start, psi_rad, th, radius_m, 0.25 * radius_m)
         end = arc[-1] + lookahead_m * np.array([math.cos(h), math.sin(h)])
-        clear = min(min(float(distance_to_obstacle(arc, ob).min()) for ob in obstacles),
+        clear = min(points_clearance(arc, obstacles),
                     segment_clearance(tuple(arc[-1].tolist()), tuple(end.tolist()), obstacles))
         if clear >= need:
             return h

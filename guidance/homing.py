@@ -26,7 +26,7 @@ from scipy import ndimage, sparse
 from scipy.sparse import csgraph
 
 from geometry.angles import wrap_pi
-from geometry.planar import Circle, Obstacle, distance_to_obstacle, finite_pair, segments_clearance
+from geometry.planar import Circle, Obstacle, distance_to_obstacle, finite_pair, points_clearance, segments_clearance
 
 __all__ = [
     "Workspace",
@@ -431,12 +431,6 @@ def turn_arc(start_xy: Sequence[float], heading_rad: float, turn_rad: float, rad
     return pts, wrap_pi(heading_rad + s * sweep)
 
 
-def _points_clearance(pts: np.ndarray, obstacles: Sequence[Obstacle]) -> float:
-    if not obstacles or len(pts) == 0:
-        return math.inf
-    return float(min(distance_to_obstacle(pts, ob).min() for ob in obstacles))
-
-
 def _turn_first(th: float, plain: HomingPlan, f: _Field, start: tuple[float, float], h0: float,
                 goal: tuple[float, float], obstacles: tuple[Obstacle, ...], workspace: Workspace, safety: float,
                 need: float, radius_m: float) -> tuple[float, np.ndarray, int, np.ndarray, float] | None:
@@ -446,7 +440,7 @@ def _turn_first(th: float, plain: HomingPlan, f: _Field, start: tuple[float, flo
     spacing = 0.25 * radius_m
     arc, hq = turn_arc(start, h0, th, radius_m, spacing)
     q = (float(arc[-1, 0]), float(arc[-1, 1]))
-    if th != 0.0 and (not workspace.contains(q) or _points_clearance(arc, obstacles) < need):
+    if th != 0.0 and (not workspace.contains(q) or points_clearance(arc, obstacles) < need):
         return None
     if th == 0.0:
         wps, cells, centres = plain.waypoints, plain.grid_path_cells, plain.grid_path_xy
@@ -463,7 +457,7 @@ def _turn_first(th: float, plain: HomingPlan, f: _Field, start: tuple[float, flo
         # the turn onto the first leg is part of the path the vehicle is given (a follower of straight legs
         # does not fly a reversal on a circle: it cuts towards the next leg), then straight to the leg's end
         turn_in, _ = turn_arc(wps[0], hq, rem, radius_m, spacing)
-        if _points_clearance(turn_in, obstacles) < need:
+        if points_clearance(turn_in, obstacles) < need:
             return None
         wps = np.vstack([turn_in, wps[1:]])
         if obstacles and float(segments_clearance(wps[:-1], wps[1:], obstacles).min()) < need - 1e-6:
@@ -510,7 +504,7 @@ def plan_home_from_pose(
     if not plain.found:
         return plain
     assert field_ is not None  # a plan was found on it
-    need = min(safety, _points_clearance(np.array([start]), obstacles))
+    need = min(safety, points_clearance(np.array([start]), obstacles))
     n = int(math.floor(math.pi / turn_step_rad + 1e-9))
     thetas = [0.0] + [s * k * turn_step_rad for k in range(1, n + 1) for s in (1.0, -1.0)]
     best: tuple[float, np.ndarray, int, np.ndarray, float] | None = None
@@ -525,6 +519,6 @@ def plan_home_from_pose(
     if len(full) > 1 and obstacles:
         clr = float(segments_clearance(full[:-1], full[1:], obstacles).min())
     else:
-        clr = _points_clearance(full, obstacles)
+        clr = points_clearance(full, obstacles)
     reason = f"path found (from the start pose: an arc of {math.degrees(th):+.0f} deg first)" if th else plain.reason
     return HomingPlan(True, _ro(full), reason, clr, plain.cells_expanded, cells, _ro(centres))

@@ -64,7 +64,7 @@ def test_a_point_behind_an_obstacle_is_reached_round_it_clear_of_the_chart(ap):
     assert events[-1] == "guided: round the chart, on the last leg to the point"
     assert np.hypot(*(BEHIND - track[-1])) < 2.0
     clear = segments_clearance(track[:-1], track[1:], ap.mission.obstacles)
-    assert clear.min() > 8.0  # the straight line passed through obstacle 0 (clearance 0)
+    assert clear.min() > 8.0  # 10.1 m measured; the straight line passed through obstacle 0 (clearance 0)
     # handed back, the line from the last leg is judged at half the radius: no second route
     assert sum(1 for e in events if "round the chart to" in e) == 1 and route.routed
 
