@@ -41,7 +41,7 @@ from guidance.goto import (
     station_keep,
     upstream_off_rad,
 )
-from guidance.hold import HoldCircle, hold_circle, keep_clear_heading
+from guidance.hold import HoldCircle, hold_circle, keep_clear_heading, keep_course
 from guidance.los import orbit_heading, orbit_lookahead
 
 _USBL_MAX_AGE_S = 2.5  # a terminal-homing fix older than this is not used for terminal guidance
@@ -500,8 +500,8 @@ class Autopilot:
             if self._surfaced(depth, events):  # at the surface: propeller stopped, fins neutral
                 return self._neutral()
             psi_d, depth_d, rpm = self._hold(att.yaw_rad, 0.0)[0], 0.0, self.cfg.failsafe.surface_rpm
-            if pos is not None:  # rising, it keeps clear of the chart as a vehicle waiting for the dock does
-                psi_d = self.mission.clear_course(pos, psi_d)
+            if pos is not None:  # rising, it keeps its course clear of the chart and the platform
+                psi_d = self._surface_course(t, pos, att.yaw_rad, psi_d)
         elif self.mode is Mode.HOLD and pos is not None:
             psi_d, depth_d = self._circle(t, pos, att.yaw_rad, depth, events)
         elif self.mode is Mode.HOLD or pos is None:
@@ -757,7 +757,7 @@ class Autopilot:
         disc (MIS_HOME_TURN_R) keeps clear of the chart and the platform (guidance.goto.clear_turn). Sent at the
         start to a point behind it, a vehicle at cruise speed turned the short way into the obstacle beside it
         (sweep variations 2#3 and 1319#1, 20-40 s in; plant 2#3). (Also keeping every course clear, as SURFACE
-        and HOLD do with Mission.clear_course, was tried: a course to a point 12 m from obstacle 0 passed it at
+        and HOLD then did with Mission.clear_course, was tried: a course to a point 12 m from obstacle 0 passed it at
         the safety radius, the heading asked toggled across it, and the rudder's effect check took full rudder
         against the turn still under way for a lost rudder.)"""
         return clear_turn(pos, psi, psi_d, self.cfg.mission.homing_turn_radius_m,
@@ -844,6 +844,17 @@ class Autopilot:
         c = self.hold_circle
         look = orbit_lookahead(self.sequencer.los.lookahead_m, c.radius_m)
         return orbit_heading(pos, c.center_ne, c.radius_m, look, c.clockwise), self.hold_depth
+
+    def _surface_course(self, t: float, pos: np.ndarray, psi: float, course: float) -> float:
+        """SURFACE's course while it rises: the one it was entered on while the turn onto it and the course ahead
+        (autopilot.toml wait_lookahead_m) keep the homing safety radius from the chart and the platform, else the
+        least turn from the heading it has that does, held from then on (guidance.hold.keep_course), turned as
+        homing turns."""
+        self.steering.heading_ref_rate_max = self.mission.homing_rate_max()
+        m = self.cfg.mission
+        self.hold_psi = keep_course(pos, psi, course, (*self.mission.obstacles, *self._platform_keepout(t)),
+                                    m.homing_turn_radius_m, m.wait_lookahead_m, self.mission.s.safety_radius_m)
+        return self.hold_psi
 
     def _neutral(self) -> tuple[float, float, float, float, float]:
         return (0.0, 0.0, 0.0, 0.0, 0.0)

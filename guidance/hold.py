@@ -1,6 +1,7 @@
 """Where HOLD circles: a circle through the vehicle's position and along its heading, on the side whose disc
-keeps the chart farthest off, or none while neither side is clear (the vehicle then turns away on its course,
-autopilot.homing_docking.Mission.clear_course, and asks again). Pure: positions in m (north, east), angles in rad.
+keeps the chart farthest off, or none while neither side is clear (the vehicle then takes the least turn whose
+sweep and course keep clear, keep_clear_heading, and asks again); and the course SURFACE holds while it rises
+(keep_course). Pure: positions in m (north, east), angles in rad.
 
 A hull steered by its fins cannot stop and keep its depth, so it holds by circling, as PX4's fixed-wing Hold
 does; the circle's tangent start asks for no turn beyond the circle's own, and taking it to the clearer side
@@ -14,6 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from geometry.angles import wrap_pi
 from geometry.planar import Obstacle, points_clearance, segment_clearance
 from guidance.homing import turn_arc
 
@@ -65,14 +67,37 @@ def keep_clear_heading(pos_ne: np.ndarray, psi_rad: float, obstacles: Sequence[O
     need = clearance_needed(pos_ne, obstacles, clearance_m)
     n = int(math.floor(math.pi / step_rad + 1e-9))
     best, best_clear = psi_rad, -math.inf
-    start = tuple(pos_ne.tolist())
     for th in [0.0] + [sd * k * step_rad for k in range(1, n + 1) for sd in (1.0, -1.0)]:
-        arc, h = turn_arc(start, psi_rad, th, radius_m, 0.25 * radius_m)
-        end = arc[-1] + lookahead_m * np.array([math.cos(h), math.sin(h)])
-        clear = min(points_clearance(arc, obstacles),
-                    segment_clearance(tuple(arc[-1].tolist()), tuple(end.tolist()), obstacles))
+        h = wrap_pi(psi_rad + th)
+        clear = _turn_clearance(pos_ne, psi_rad, th, obstacles, radius_m, lookahead_m)
         if clear >= need:
             return h
         if clear > best_clear:
             best, best_clear = h, clear
     return best
+
+
+def _turn_clearance(pos_ne: np.ndarray, psi_rad: float, turn_rad: float, obstacles: Sequence[Obstacle],
+                    radius_m: float, lookahead_m: float) -> float:
+    """How far the chart keeps from a turn by turn_rad from the pose (pos_ne, psi_rad) on a circle of radius_m
+    (guidance.homing.turn_arc) and the course after it, lookahead_m long (m)."""
+    arc, h = turn_arc(tuple(pos_ne.tolist()), psi_rad, turn_rad, radius_m, 0.25 * radius_m)
+    end = arc[-1] + lookahead_m * np.array([math.cos(h), math.sin(h)])
+    return min(points_clearance(arc, obstacles),
+               segment_clearance(tuple(arc[-1].tolist()), tuple(end.tolist()), obstacles))
+
+
+def keep_course(pos_ne: np.ndarray, psi_rad: float, course_rad: float, obstacles: Sequence[Obstacle],
+                radius_m: float, lookahead_m: float, clearance_m: float) -> float:
+    """The course to hold for a vehicle with a course of its own and nowhere to be (SURFACE): course_rad while
+    the turn onto it from psi_rad (the short way, on a circle of radius_m) and the course after it, lookahead_m
+    long, keep `clearance_m` (or what the vehicle already has, less 0.5 m) from every obstacle; else
+    keep_clear_heading's least turn from psi_rad that does, which the caller then holds as its course. (SURFACE
+    held Mission.clear_course's quarter turn off the course it began on while that course stayed blocked:
+    entered 34 m short of obstacle 0, heading for it, the rising vehicle passed it at 7.1 m.)"""
+    if not obstacles:
+        return course_rad
+    need = clearance_needed(pos_ne, obstacles, clearance_m)
+    if _turn_clearance(pos_ne, psi_rad, wrap_pi(course_rad - psi_rad), obstacles, radius_m, lookahead_m) >= need:
+        return course_rad
+    return keep_clear_heading(pos_ne, psi_rad, obstacles, radius_m, lookahead_m, clearance_m)

@@ -78,3 +78,48 @@ def test_a_hold_taken_heading_for_an_obstacle_turns_away_then_circles_clear_of_t
     ring = np.hypot(*(ne[settled] - circles[0].center_ne).T)
     assert 30.0 < ring.min() and ring.max() < 50.0, (ring.min(), ring.max())  # on the 40 m circle
     assert np.abs(np.array(seen["depth"])[settled] - 8.0).max() < 1.0  # the hold's depth
+
+
+def test_keep_course_holds_a_clear_course_and_turns_off_a_blocked_one_by_the_least_clear_turn():
+    from guidance.hold import _turn_clearance, keep_course
+
+    pos, r, look, safety = np.array([0.0, 0.0]), 25.0, 40.0, 10.0
+    rock = (Circle((64.0, 0.0), 30.0),)  # 34 m ahead of a vehicle heading north
+    assert keep_course(pos, 0.0, math.pi / 2, rock, r, look, safety) == pytest.approx(math.pi / 2)  # east: clear
+    assert keep_course(pos, 0.0, 0.0, (), r, look, safety) == 0.0  # nothing charted
+    h = keep_course(pos, 0.0, 0.0, rock, r, look, safety)  # north, into the rock: turned off it
+    assert _turn_clearance(pos, 0.0, h, rock, r, look) >= safety
+    assert math.radians(30.0) <= abs(h) <= math.radians(90.0), math.degrees(h)  # the least turn (15 deg steps)
+    less = abs(h) - math.radians(15.0)  # one step less, either way, does not keep clear
+    assert max(_turn_clearance(pos, 0.0, sd * less, rock, r, look) for sd in (1.0, -1.0)) < safety
+    # a course a vehicle already 6 m off the chart is held if it keeps what the vehicle has, less 0.5 m
+    near = np.array([28.0, 0.0])  # 6 m short of the rock, heading away from it
+    assert keep_course(near, math.pi, math.pi, rock, r, look, safety) == pytest.approx(math.pi)
+
+
+@pytest.mark.slow
+def test_surface_taken_heading_for_an_obstacle_rises_clear_of_the_chart():
+    """The default scenario, SURFACE at 10 s, 34 m short of obstacle 0 and heading for it: the course it was
+    entered on is blocked, so it takes the least turn that keeps the homing safety radius and holds that while it
+    rises (guidance.hold.keep_course): 18.7 m measured at the closest. Mission.clear_course's quarter turn off
+    the blocked course, held while that course stayed blocked, passed the obstacle at 7.1 m."""
+    from autopilot.core import Mode
+    from configs.scenario import DEFAULT_SCENARIO, load_scenario
+    from harness.inproc import run_scenario
+
+    sc = load_scenario(DEFAULT_SCENARIO)
+    sc = replace(sc, run=replace(sc.run, time_limit_s=70.0), judge=replace(sc.judge, time_limit_s=70.0))
+    seen: list[tuple[float, float]] = []  # (clearance m, depth m) while in SURFACE
+
+    def probe(world, ap, out):
+        if world.t_s >= 10.0 and ap.mode is not Mode.SURFACE:
+            ap.set_mode(Mode.SURFACE)
+        if ap.mode is Mode.SURFACE and world.step_index % 10 == 0:
+            p = np.array(world.x[6:8])
+            seen.append((min(ob.distance(p) for ob in sc.obstacles), float(world.x[8])))
+
+    r = run_scenario(sc, probe=probe, truth=False)
+    assert r["reason"] == "time_limit", r  # no contact
+    clearance, depth = np.array(seen).T
+    assert clearance.min() > 15.0, clearance.min()  # the homing safety radius (10 m) and more
+    assert depth[-1] < 0.5, depth[-1]  # surfaced (FS_SURF_DEPTH)
