@@ -11,6 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from autopilot.control.slow_depth import SlowDepth, vertical_speed
 from autopilot.guided_route import GuidedRoute, RouteSettings
 from autopilot.homing_docking import DockEstimate as MissionDock
 from autopilot.homing_docking import Mission, MissionSettings, Phase
@@ -92,7 +93,7 @@ class _Setpoints(NamedTuple):
     psi_d: float
     depth_d: float
     rpm: float
-    planes: bool = True  # False: the stern planes neutral (GUIDED's weathervane hold, below their authority)
+    planes: bool = True  # False: not the depth law's (GUIDED's hold, below its authority): autopilot.control.slow_depth
     psi_d_rate: float = 0.0  # the set-point's own rate (rad/s), fed forward to the heading reference
 
 
@@ -103,6 +104,8 @@ class Autopilot:
         self.cfg = cfg
         self.vehicle = vehicle
         self.steering = Steering(vehicle, control, law)
+        # the stern plane below its control reversal speed, where the depth law of eq. 12 leaves it (GUIDED's hold)
+        self.slow_depth = SlowDepth(vehicle, control.slow_depth)
         self.mission = Mission(mission, obstacles,
                                speed_per_rpm_m_s=water_speed_from_rpm(1.0, vehicle.prop_advance_k_m))
         self.fence = Fence(self.mission.obstacles)  # the chart until a fence is uploaded (set_fence)
@@ -287,6 +290,7 @@ class Autopilot:
         old = self.steering
         self.steering = Steering(self.vehicle, control, None)
         self.steering.ref_h, self.steering.ref_d, self.steering.t_prev = old.ref_h, old.ref_d, old.t_prev
+        self.slow_depth = SlowDepth(self.vehicle, control.slow_depth)
         return f"control: {self.steering.law_name} with new gains"
 
     def reconfigure(self, cfg: AutopilotConfig, mission: MissionSettings) -> list[str]:
@@ -512,10 +516,10 @@ class Autopilot:
             if not isinstance(guided, tuple):  # holding: braking (fins neutral), then a drift
                 return self._neutral() if guided is None else (0.0, 0.0, 0.0, 0.0, guided)
             psi_d, depth_d, rpm = guided
-            # the planes neutral in the weathervane hold and below the laws' design floor (control.toml
-            # min_speed_m_s): at 0.2-0.3 m/s through the water the depth law switched them end to end, faster
-            # than the servos follow (the fin mismatch failsafe tripped); the neutrally buoyant hull keeps its
-            # depth without them, as in the still-water hold's drift
+            # the planes not the depth law's in the weathervane hold and below the laws' design floor
+            # (control.toml min_speed_m_s): at 0.2-0.3 m/s through the water it switched them end to end, faster
+            # than the servos follow (the fin mismatch failsafe tripped), as below the plane's control reversal
+            # speed (0.40 m/s) it must: there the slow depth law has them (autopilot.control.slow_depth)
             if self._guided_weathervane or self.water_track.speed(t, u_w) < self.steering.control.min_speed_m_s:
                 return _Setpoints(psi_d, depth_d, rpm, planes=False)
         elif self.mode is Mode.AUTO and (wpc := self.sequencer.step(t, pos, self.mission.phase)) is not None:
@@ -621,7 +625,9 @@ class Autopilot:
         self.last_psi_d_rad, self.last_depth_d_m = sp.psi_d, sp.depth_d
         if not sp.planes:  # the depth law starts afresh when the planes are its again
             self.steering.ds = self.steering.depth.initial_state()
-            return (st.rudder_rad, 0.0, 0.0, 0.0, sp.rpm)
+            slow = self.slow_depth.step(t, sp.depth_d, z, vertical_speed(u_r, w_r, theta), u_r)
+            return (st.rudder_rad, slow.stern_rad, 0.0, 0.0, sp.rpm)
+        self.slow_depth.reset()
         return (st.rudder_rad, st.stern_rad, 0.0, 0.0, sp.rpm)
 
     def _guided(self, t: float, pos: np.ndarray, psi: float, depth: float, u_w: float, dt: float,
@@ -776,7 +782,7 @@ class Autopilot:
         model solved on the speed through the water the DVL's water track measures (else the model's): it
         brakes a vehicle that arrives fast (coasting, the 5.4 t hull overshot the point by 10 m at 0.3 m/s),
         and ahead it settles at the straight-run speed of the demand (astern only to brake: GUID_STN_BRAKE).
-        The planes are neutral (_guidance)."""
+        The stern plane is the slow depth law's (_guidance, autopilot.control.slow_depth)."""
         g = self.cfg.guided
         station = StationSettings(g.station_gain_1_s, g.station_max_ground_m_s, g.station_max_off_rad, g.min_speed_m_s,
                                   g.max_speed_m_s)

@@ -28,6 +28,17 @@ class SubsystemGains:
 
 
 @dataclass(frozen=True)
+class SlowDepthConfig:
+    """[slow_depth]: the stern plane below its control reversal speed (autopilot.control.slow_depth)."""
+
+    bandwidth_rad_s: float
+    damping: float
+    rate_filter_s: float
+    rate_limit_rad_s: float
+    authority_share: float
+
+
+@dataclass(frozen=True)
 class ControlConfig:
     path: str
     law: str
@@ -35,6 +46,7 @@ class ControlConfig:
     speed_bin_m_s: float
     heading: SubsystemGains
     depth: SubsystemGains
+    slow_depth: SlowDepthConfig
 
 
 def _gains(t: Table, n: int, rate_key: str) -> SubsystemGains:
@@ -60,6 +72,18 @@ def _gains(t: Table, n: int, rate_key: str) -> SubsystemGains:
     return g
 
 
+def _slow_depth(t: Table) -> SlowDepthConfig:
+    c = SlowDepthConfig(
+        bandwidth_rad_s=t.number("bandwidth_rad_s", 1e-4, 1.0),
+        damping=t.number("damping", 0.1, 5.0),
+        rate_filter_s=t.number("rate_filter_s", 0.1, 120.0),
+        rate_limit_rad_s=math.radians(t.number("rate_limit_deg_s", 0.01, 30.0)),
+        authority_share=t.number("authority_share", 0.05, 0.95),
+    )
+    t.finish()
+    return c
+
+
 def load_control(path: Path | str = DEFAULT_CONTROL, data: dict[str, Any] | None = None) -> ControlConfig:
     """Read and validate the control file; problems raise ConfigError naming the key and the file."""
     path = Path(path)
@@ -72,6 +96,7 @@ def load_control(path: Path | str = DEFAULT_CONTROL, data: dict[str, Any] | None
         speed_bin_m_s=sched.number("speed_bin_m_s", 1e-4, 1.0),
         heading=_gains(root.table("heading"), 3, "ref_rate_max_deg_s"),
         depth=_gains(root.table("depth"), 4, "ref_rate_max_m_s"),
+        slow_depth=_slow_depth(root.table("slow_depth")),
     )
     sched.finish()
     root.finish()

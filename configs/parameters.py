@@ -21,6 +21,9 @@ _TABLE: tuple[tuple[str, str, str], ...] = (
     ("CTL_LAW", "control", "law"),
     ("CTL_MIN_SPEED", "control", "schedule.min_speed_m_s"),
     ("CTL_SPEED_BIN", "control", "schedule.speed_bin_m_s"),
+    ("CTL_SLOWZ_BW", "control", "slow_depth.bandwidth_rad_s"),
+    ("CTL_SLOWZ_ZETA", "control", "slow_depth.damping"),
+    ("CTL_SLOWZ_RATE", "control", "slow_depth.rate_limit_deg_s"),
     *((f"{p}_{n}", "control", f"{s}.{k}") for p, s, rate in (("HDG", "heading", "ref_rate_max_deg_s"),
                                                               ("DEP", "depth", "ref_rate_max_m_s"))
       for n, k in (("POLE", "poles"), ("SMC_K_DEG", "smc_k_deg"), ("SMC_PHI", "smc_phi"),

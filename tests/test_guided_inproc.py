@@ -9,7 +9,8 @@ Behind an obstacle: the transit goes round the chart on the homing planner's rou
 
 With a buoyancy error: a hull that slows down cannot hold its depth; the plant family's variation with 239 N
 of it sank from the point to the floor. Now GUIDED gives the point up for the depth and circles as HOLD does
-(autopilot.core, GUID_DEPTH_BAND)."""
+(autopilot.core, GUID_DEPTH_BAND). Without one, a hull crabbing in a weak current rose on its cross-flow lift;
+now the stern plane holds it (autopilot.control.slow_depth)."""
 from __future__ import annotations
 
 import math
@@ -104,3 +105,19 @@ def test_guided_goes_round_the_chart_to_a_point_behind_an_obstacle():
     assert arrived
     k0 = int(np.searchsorted(a[:, 0], arrived[0]))
     assert np.hypot(a[k0:, 1] - 90.0, a[k0:, 2] - 100.0).max() <= 5.0
+
+
+def test_guided_holds_its_depth_with_the_stern_plane_below_its_reversal_speed():
+    """Sweep variation 3#0 held at N 105 E 30 in a 0.12-0.15 m/s current: crabbing at 0.05 m/s through the
+    water, the hull's cross-flow lift (Z_vv v^2, ~2.5 N) raised it 1 m in 450 s with the planes neutral, and
+    GUIDED gave the point up for the depth at 599 s. Now the slow depth law has the stern plane
+    (autopilot.control.slow_depth: trailing edge up to go down, at these speeds): 0.44 m off at most."""
+    res, a = _fly(sweep_scenario(3, 0), (105.0, 30.0))
+    assert res["reason"] == "time_limit"
+    assert not any(e.endswith("circling") for _t, e in res["events"] if e.startswith("guided"))
+    arrived = [t for t, e in res["events"] if e.startswith("guided: arrived")]
+    assert arrived
+    k0 = int(np.searchsorted(a[:, 0], arrived[0]))
+    assert np.abs(a[k0:, 3] - TARGET_DEPTH).max() < 0.6, np.abs(a[k0:, 3] - TARGET_DEPTH).max()
+    last = a[:, 0] > a[-1, 0] - 60.0
+    assert np.abs(a[last, 3] - TARGET_DEPTH).max() < 0.15  # the last minute: back on it
