@@ -218,15 +218,18 @@ class Autopilot:
             events.append("fence: back inside")
 
     def guided_point_refusal(self, north_m: float, east_m: float) -> str | None:
-        """Why GUIDED cannot be sent to this point, or None: closer to a charted obstacle (or a fence exclusion)
-        than the homing safety radius. The hold drifts and swings by metres, so there it would touch (sent to a
-        point inside obstacle 0, the vehicle met it); the way there goes round the chart (autopilot.guided_route)."""
+        """Why GUIDED cannot be sent to this point, or None: closer to a charted obstacle (or a fence exclusion),
+        or to the platform's keep-out (the dock estimate, _platform_keepout), than the homing safety radius. The
+        hold drifts and swings by metres, so there it would touch (sent to a point inside obstacle 0, the vehicle
+        met it); the way there goes round the chart and the platform (autopilot.guided_route)."""
         p = np.array([float(north_m), float(east_m)])
         safety = self.mission.s.safety_radius_m
-        for ob in self.mission.obstacles:
+        platform = self._platform_keepout(self.last_t) if self.last_t is not None else ()
+        for ob, what in (*((ob, "a charted obstacle") for ob in self.mission.obstacles),
+                         *((ob, "the platform's keep-out") for ob in platform)):
             d = ob.distance(p)
             if d < safety:
-                where = "inside a charted obstacle" if d <= 0.0 else f"{d:.1f} m from a charted obstacle"
+                where = f"inside {what}" if d <= 0.0 else f"{d:.1f} m from {what}"
                 return f"the point is {where} (within the homing safety radius, {safety:.0f} m)"
         return None
 
@@ -698,9 +701,11 @@ class Autopilot:
         psi_prev = self.last_psi_d_rad if math.isfinite(self.last_psi_d_rad) else psi
         aim = np.array([n, e])
         safety = self.mission.s.safety_radius_m
+        # the chart and the platform (a keep-out round the dock estimate, as for clear_turn and HOLD's circle)
+        obstacles = (*self.mission.obstacles, *self._platform_keepout(t))
         line = None if not in_current or current is None else clear_approach(
             aim, current, g.station_stage_m, min(g.station_cone_rad, g.station_arrive_off_rad),
-            self.mission.obstacles, safety, keep=self._guided_line)
+            obstacles, safety, keep=self._guided_line)
         self._guided_line = line
         if line is not None and current is not None:  # ending up-current onto the point, for the weathervane hold
             # along the line clear of the chart (clear_approach: the current's direction, or turned off it)
@@ -720,7 +725,7 @@ class Autopilot:
         # the staging point, clear_approach), the carrot is joined from anywhere in the cone, so a route goes to
         # the staging point
         stage = None if line is None or not self._guided_on_line else np.array([n, e]) + g.station_stage_m * line
-        routed = self._guided_route.step(t, pos, psi, aim, self.mission.obstacles, self._route_settings(),
+        routed = self._guided_route.step(t, pos, psi, aim, obstacles, self._route_settings(),
                                          self.mission.planner, events, stage)
         if routed.kind == "failed":
             self._guided_give_up(psi, depth_d, f"no way round the chart to the point ({routed.reason})", events)

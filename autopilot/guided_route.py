@@ -10,7 +10,8 @@ does for GUIDED. With no turn from the pose onto a way round that keeps clear (o
 safety radius, or a planner that failed), the vehicle keeps clear of the chart and plans again every
 MIS_REPLAN_S; when the planner finds no way to the point (none inside the box, or the point itself inside the
 chart's inflation), the caller gives the point up. After a route, the line from its last leg is judged at half
-the safety radius for the rest of the target (it grazes the radius it was planned at).
+the safety radius for the rest of the target (it grazes the radius it was planned at). The chart it is given
+is the caller's: autopilot.core adds the platform, a keep-out round the dock estimate.
 
 The planner runs on the autopilot's executor when it has one (the daemon's planner process: 30-60 ms a plan),
 inside the tick otherwise (lockstep, tests). No I/O here: positions, the chart and time in, a step out."""

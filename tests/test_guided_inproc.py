@@ -121,3 +121,33 @@ def test_guided_holds_its_depth_with_the_stern_plane_below_its_reversal_speed():
     assert np.abs(a[k0:, 3] - TARGET_DEPTH).max() < 0.6, np.abs(a[k0:, 3] - TARGET_DEPTH).max()
     last = a[:, 0] > a[-1, 0] - 60.0
     assert np.abs(a[last, 3] - TARGET_DEPTH).max() < 0.15  # the last minute: back on it
+
+
+def test_guided_goes_round_the_platform():
+    """The default scenario sent to a point 25 m up-current of the dock, at the dock's depth: the approach line up
+    the current ran through the platform, and the vehicle passed 8.4 m from the dock's origin. Now the platform
+    (a keep-out of the homing safety radius round the dock estimate) is in the approach line's and the route's
+    chart: 19.3 m at the closest, and the hold within 5 m."""
+    from configs.scenario import load_scenario
+
+    point = (283.5, 188.6)
+    sc = load_scenario(DEFAULT_SCENARIO)
+    sc = replace(sc, run=replace(sc.run, time_limit_s=700.0), judge=replace(sc.judge, time_limit_s=700.0))
+    rows: list[tuple[float, ...]] = []
+
+    def probe(world, ap, out):
+        if not rows:
+            ap.set_mode(Mode.GUIDED)
+            ap.set_guided_target(point[0], point[1], 10.0)
+        d = world.dock.pose(world.t_s)
+        rows.append((world.t_s, world.x[6], world.x[7], d.position_ned[0], d.position_ned[1]))
+
+    res = run_scenario(sc, probe=probe, truth=False)
+    assert res["reason"] == "time_limit"
+    a = np.array(rows)
+    to_dock = np.hypot(a[:, 1] - a[:, 3], a[:, 2] - a[:, 4])
+    assert to_dock.min() > 15.0, to_dock.min()
+    arrived = [t for t, e in res["events"] if e.startswith("guided: arrived")]
+    assert arrived
+    k0 = int(np.searchsorted(a[:, 0], arrived[0]))
+    assert np.hypot(a[k0:, 1] - point[0], a[k0:, 2] - point[1]).max() <= 5.0

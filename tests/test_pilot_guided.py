@@ -249,6 +249,18 @@ def test_a_guided_point_in_or_near_the_chart_is_refused():
     assert ap.guided_point_refusal(60.0, 91.0) is None  # 11 m outside
 
 
+def test_a_guided_point_near_the_platform_is_refused_once_there_is_a_dock_estimate():
+    from harness.inproc import build_autopilot
+
+    ap = build_autopilot()
+    assert ap.guided_point_refusal(275.0, 180.0) is None  # no dock report yet: nothing known of the platform
+    assert ap.dock.update_report(0.0, (260.0, 180.0, 10.0), math.radians(20.0), 0.5, math.radians(2.0))
+    ap.last_t = 1.0
+    why = ap.guided_point_refusal(275.0, 180.0)  # 15 m from the dock: 5 m outside its 10 m keep-out
+    assert why is not None and "5.0 m from the platform's keep-out" in why, why
+    assert ap.guided_point_refusal(281.0, 180.0) is None  # 11 m outside it
+
+
 # -- GUIDED targets -----------------------------------------------------------------------------------------
 def _cmd_int(lat, lon, alt, frame=6):
     return SimpleNamespace(get_type=lambda: "COMMAND_INT", frame=frame, x=round(lat * 1e7),
