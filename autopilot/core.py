@@ -42,7 +42,7 @@ from guidance.goto import (
     station_keep,
     upstream_off_rad,
 )
-from guidance.hold import HoldCircle, hold_circle, keep_clear_heading, keep_course
+from guidance.hold import HoldCircle, hold_circle, keep_clear_heading, keep_course, loiter_circle
 from guidance.los import orbit_heading, orbit_lookahead
 
 _USBL_MAX_AGE_S = 2.5  # a terminal-homing fix older than this is not used for terminal guidance
@@ -150,6 +150,7 @@ class Autopilot:
         self._guided_on_line = False  # in a current: on the approach line up-current onto the point (approach_aim)
         self._guided_depth_reached = False  # within a quarter of GUID_DEPTH_BAND since the target was set
         self._guided_circling = False  # the depth was lost again: circling instead of holding (_guided)
+        self._guided_about: np.ndarray | None = None  # the centre of that circle when it is about the point
         self._guided_route = GuidedRoute()  # the transit's way round the chart, when its line is not clear
         self._guided_line: np.ndarray | None = None  # the approach line's direction out from the point (clear_approach)
         self.water_track = WaterTrackCurrent(cfg.guided.water_track_tc_s, cfg.guided.water_track_max_age_s)
@@ -239,6 +240,7 @@ class Autopilot:
         self._guided_arrived = False
         self._guided_on_line = False
         self._guided_depth_reached = self._guided_circling = False
+        self._guided_about = None
         self._guided_route = GuidedRoute()
         self._guided_line = None
         return f"guided: to N {north_m:.1f} E {east_m:.1f} at {depth_m:.1f} m"
@@ -662,12 +664,13 @@ class Autopilot:
             # a hull held by its fins cannot stop and keep its depth: below ~0.5 m/s through the water neither
             # the planes (lift ~u^2: some 6 N at 0.2 m/s) nor the hull's pitch can hold a buoyancy error, which is
             # +-0.5 % of the weight (+-270 N) at sea; stopped in the sweep's plant family, it sank to 16 m and
-            # to the floor or floated up. So once the depth is lost, the point is given up for the depth: HOLD's
-            # circle (MIS_LOITER_R, through where it is, clear of the chart) at the target depth at cruise speed
+            # to the floor or floated up. So once the depth is lost, the point is given up for the depth: a
+            # circle (MIS_LOITER_R) about the point where its disc is clear of the chart, else HOLD's (through
+            # where it is, clear of the chart), at the target depth at cruise speed
             self._guided_give_up(psi, depth_d, f"{depth_off:+.1f} m off the depth, which the hull cannot hold "
-                                 "stopped", events)
+                                 "stopped", events, about=np.array([n, e]))
         if self._guided_circling:
-            psi_c, _ = self._circle(t, pos, psi, depth_d, events)
+            psi_c, _ = self._circle(t, pos, psi, depth_d, events, about=self._guided_about)
             return psi_c, depth_d, self.cfg.mission.cruise_rpm
         current = self._current(t, self.ekf.initialised)
         in_current = current is not None and math.hypot(current[0], current[1]) >= g.station_current_m_s
@@ -729,7 +732,7 @@ class Autopilot:
                                          self.mission.planner, events, stage)
         if routed.kind == "failed":
             self._guided_give_up(psi, depth_d, f"no way round the chart to the point ({routed.reason})", events)
-            psi_c, _ = self._circle(t, pos, psi, depth_d, events)
+            psi_c, _ = self._circle(t, pos, psi, depth_d, events, about=self._guided_about)
             return psi_c, depth_d, self.cfg.mission.cruise_rpm
         if routed.kind != "direct":  # along the route, or clear of the chart (being planned, or none yet)
             self.steering.heading_ref_rate_max = self.mission.homing_rate_max()  # turned as homing turns
@@ -748,9 +751,12 @@ class Autopilot:
         psi_d = self._guided_clear(t, pos, psi, cmd.psi_d_rad) if cmd.speed_m_s > 0.0 else cmd.psi_d_rad
         return psi_d, depth_d, self._guided_rpm(cmd.speed_m_s, u_w, surge, dt)
 
-    def _guided_give_up(self, psi: float, depth_d: float, why: str, events: list[str]) -> None:
-        """GUIDED gives the point up for HOLD's circle at the target depth (_circle), until a new target."""
+    def _guided_give_up(self, psi: float, depth_d: float, why: str, events: list[str],
+                        about: np.ndarray | None = None) -> None:
+        """GUIDED gives the point up for a circle at the target depth (_circle), until a new target: about
+        `about` (the point, when it cannot hold its depth there) where that is clear, else HOLD's."""
         self._guided_circling = True
+        self._guided_about = about
         self._guided_arrived = self._guided_weathervane = False
         self.hold_psi, self.hold_depth, self.hold_circle = psi, depth_d, None
         events.append(f"guided: {why}: circling")
@@ -826,8 +832,10 @@ class Autopilot:
             self.hold_psi, self.hold_depth = psi, depth
         return self.hold_psi, self.hold_depth
 
-    def _circle(self, t: float, pos: np.ndarray, psi: float, depth: float, events: list[str]) -> tuple[float, float]:
-        """HOLD with a position: circle at the depth where the hold began, MIS_LOITER_R in radius, through the
+    def _circle(self, t: float, pos: np.ndarray, psi: float, depth: float, events: list[str],
+                about: np.ndarray | None = None) -> tuple[float, float]:
+        """HOLD with a position: circle at the depth where the hold began, MIS_LOITER_R in radius, about `about`
+        when it is given and that disc is clear (guidance.hold.loiter_circle: GUIDED's point), else through the
         vehicle's position and along its heading, on the side the chart leaves clearer (guidance.hold); while
         neither side is clear, the least turn from the heading it has whose sweep and course keep clear of the
         chart (guidance.hold.keep_clear_heading) until one is. A hull steered by its fins cannot stop and keep its
@@ -845,13 +853,17 @@ class Autopilot:
             radius = self.cfg.mission.loiter_radius_m
             # the disc clear by the homing safety radius and the ring's tracking error (a 40 m loiter ring was
             # flown 32-48 m out in the 0.2 m/s current: the lookahead's quarter of the radius)
-            self.hold_circle = hold_circle(pos, psi, radius, (*self.mission.obstacles, *platform),
-                                           safety + 0.25 * radius)
+            chart, need = (*self.mission.obstacles, *platform), safety + 0.25 * radius
+            self.hold_circle = None if about is None else loiter_circle(about, pos, psi, radius, chart, need)
+            where = "" if self.hold_circle is None else " about the point"
+            if self.hold_circle is None:
+                self.hold_circle = hold_circle(pos, psi, radius, chart, need)
             if self.hold_circle is None:  # from the heading it has, the turn whose sweep and course keep clear
                 return keep_clear_heading(pos, psi, (*self.mission.obstacles, *platform),
                                           self.cfg.mission.homing_turn_radius_m, self.cfg.mission.wait_lookahead_m,
                                           safety), self.hold_depth
-            events.append(f"hold: circling {radius:.0f} m to {'starboard' if self.hold_circle.clockwise else 'port'}")
+            events.append(f"hold: circling {radius:.0f} m to {'starboard' if self.hold_circle.clockwise else 'port'}"
+                          f"{where}")
         c = self.hold_circle
         look = orbit_lookahead(self.sequencer.los.lookahead_m, c.radius_m)
         return orbit_heading(pos, c.center_ne, c.radius_m, look, c.clockwise), self.hold_depth

@@ -1,7 +1,8 @@
 """Where HOLD circles: a circle through the vehicle's position and along its heading, on the side whose disc
 keeps the chart farthest off, or none while neither side is clear (the vehicle then takes the least turn whose
-sweep and course keep clear, keep_clear_heading, and asks again); and the course SURFACE holds while it rises
-(keep_course). Pure: positions in m (north, east), angles in rad.
+sweep and course keep clear, keep_clear_heading, and asks again); a circle about a point (loiter_circle, GUIDED's
+when the hull cannot hold its depth there); and the course SURFACE holds while it rises (keep_course). Pure:
+positions in m (north, east), angles in rad.
 
 A hull steered by its fins cannot stop and keep its depth, so it holds by circling, as PX4's fixed-wing Hold
 does; the circle's tangent start asks for no turn beyond the circle's own, and taking it to the clearer side
@@ -45,6 +46,19 @@ def hold_circle(pos_ne: np.ndarray, psi_rad: float, radius_m: float, obstacles: 
         if clear > best_clear:
             best, best_clear = HoldCircle(c, radius_m, clockwise), clear
     return best if best_clear >= clearance_m else None
+
+
+def loiter_circle(center_ne: np.ndarray, pos_ne: np.ndarray, psi_rad: float, radius_m: float,
+                  obstacles: Sequence[Obstacle], clearance_m: float) -> HoldCircle | None:
+    """The circle of radius_m about center_ne, flown the way the vehicle at pos_ne heading psi_rad already goes
+    round it (clockwise when the heading is within 90 deg of the clockwise tangent there); None when its disc
+    does not keep clearance_m from every obstacle. PX4's fixed-wing reposition loiters about the point so."""
+    c = np.asarray(center_ne, dtype=float)
+    if disc_clearance(c, radius_m, obstacles) < clearance_m:
+        return None
+    d = np.asarray(pos_ne, dtype=float) - c
+    tangent_cw = math.atan2(d[1], d[0]) + 0.5 * math.pi  # seen from above, north then east: the bearing grows
+    return HoldCircle(c, radius_m, math.cos(psi_rad - tangent_cw) >= 0.0)
 
 
 def clearance_needed(pos_ne: np.ndarray, obstacles: Sequence[Obstacle], clearance_m: float) -> float:

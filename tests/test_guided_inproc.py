@@ -75,6 +75,11 @@ def test_guided_gives_the_point_up_for_the_depth_when_a_buoyancy_error_sinks_it(
     assert np.abs(a[k:, 3] - TARGET_DEPTH).max() < 2.0  # the overshoot while it gathers way
     k1 = int(np.searchsorted(a[:, 0], circling[0] + 120.0))
     assert np.abs(a[k1:, 3] - TARGET_DEPTH).max() < 0.5  # then the depth held, at cruise speed
+    # on the 40 m circle about the point (guidance.hold.loiter_circle): 40.2-45.4 m measured; HOLD's circle
+    # through where it was, 18-105 m off
+    assert any(e.startswith("hold: circling") and e.endswith("about the point") for _t, e in res["events"])
+    off = np.hypot(a[k1:, 1] - TARGET_N, a[k1:, 2] - TARGET_E)
+    assert 35.0 < off.min() and off.max() < 50.0, (off.min(), off.max())
 
 
 def test_guided_turns_round_clear_of_the_chart():

@@ -28,6 +28,20 @@ def test_the_circle_is_tangent_to_the_heading_on_the_clearer_side():
     assert hold_circle(pos, psi, r, both, 15.0) is not None
 
 
+def test_the_loiter_circle_is_about_the_point_flown_the_way_the_vehicle_goes_round_it():
+    from guidance.hold import loiter_circle
+
+    point, r = np.array([0.0, 0.0]), 40.0
+    east_of_it = np.array([0.0, 5.0])  # clockwise there (north, east, south, west) is heading south
+    cw = loiter_circle(point, east_of_it, math.pi, r, (), 20.0)
+    assert cw is not None and cw.clockwise and cw.center_ne == pytest.approx(point) and cw.radius_m == r
+    ccw = loiter_circle(point, east_of_it, 0.0, r, (), 20.0)  # heading north there: anticlockwise
+    assert ccw is not None and not ccw.clockwise
+    rock = (Circle((0.0, 75.0), 20.0),)  # 15 m outside the disc
+    assert loiter_circle(point, east_of_it, 0.0, r, rock, 20.0) is None
+    assert loiter_circle(point, east_of_it, 0.0, r, rock, 10.0) is not None
+
+
 @pytest.mark.parametrize("clockwise", [True, False])
 def test_orbit_heading_runs_along_the_circle_and_turns_in_from_outside(clockwise):
     center, r, look = np.array([0.0, 0.0]), 40.0, 10.0
