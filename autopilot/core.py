@@ -859,9 +859,8 @@ class Autopilot:
             if self.hold_circle is None:
                 self.hold_circle = hold_circle(pos, psi, radius, chart, need)
             if self.hold_circle is None:  # from the heading it has, the turn whose sweep and course keep clear
-                return keep_clear_heading(pos, psi, (*self.mission.obstacles, *platform),
-                                          self.cfg.mission.homing_turn_radius_m, self.cfg.mission.wait_lookahead_m,
-                                          safety), self.hold_depth
+                return keep_clear_heading(pos, psi, chart, self.cfg.mission.homing_turn_radius_m,
+                                          self.cfg.mission.wait_lookahead_m, safety), self.hold_depth
             events.append(f"hold: circling {radius:.0f} m to {'starboard' if self.hold_circle.clockwise else 'port'}"
                           f"{where}")
         c = self.hold_circle
