@@ -139,6 +139,9 @@ class Autopilot:
         self.hold_psi: float | None = None
         self.hold_depth: float | None = None
         self.hold_circle: HoldCircle | None = None  # HOLD with a position: the circle it flies, once clear
+        # HOLD with no circle clear yet, SURFACE: when the chart was last searched and the heading it gave
+        # (searched again every MIS_CLEAR_S, not every tick: _circle, _surface_course)
+        self._clear_search: tuple[float, float] | None = None
         # MANUAL: the pilot's latest sticks, None when there are none or they are older than FS_PILOT_TIMEOUT (the
         # ground-station server keeps this on the wall clock, where the pilot lives)
         self.pilot: PilotInput | None = None
@@ -189,6 +192,7 @@ class Autopilot:
             self.sequencer.resume()
         self.mode = Mode(mode)
         self.hold_psi = self.hold_depth = self.hold_circle = None
+        self._clear_search = None
         self.surfaced = False
         if self.mode is not Mode.GUIDED:
             self.guided_target = None
@@ -759,6 +763,7 @@ class Autopilot:
         self._guided_about = about
         self._guided_arrived = self._guided_weathervane = False
         self.hold_psi, self.hold_depth, self.hold_circle = psi, depth_d, None
+        self._clear_search = None
         events.append(f"guided: {why}: circling")
 
     def _route_settings(self) -> RouteSettings:
@@ -766,7 +771,7 @@ class Autopilot:
         s = self.mission.s
         return RouteSettings(s.safety_radius_m, s.homing_resolution_m, s.mission.planning_margin_m,
                              s.mission.homing_turn_radius_m, s.potential, s.los, s.mission.replan_period_s,
-                             s.mission.wait_lookahead_m)
+                             s.mission.wait_lookahead_m, s.mission.clear_recheck_s)
 
     def _guided_clear(self, t: float, pos: np.ndarray, psi: float, psi_d: float) -> float:
         """GUIDED's transit steers for the point where autopilot.guided_route finds the line and the turn onto it
@@ -847,6 +852,8 @@ class Autopilot:
         # turned as homing turns (MIS_HOME_RATE): at control.toml's 3 deg/s a hold taken 34 m from obstacle 0,
         # heading for it, turned away 2.4 m from it (tests/test_hold.py)
         self.steering.heading_ref_rate_max = self.mission.homing_rate_max()
+        if self.hold_circle is None and (found := self._clear_found(t)) is not None:
+            return found, self.hold_depth  # searched less than MIS_CLEAR_S ago: the heading it gave
         if self.hold_circle is None:
             safety = self.mission.s.safety_radius_m
             platform = self._platform_keepout(t)
@@ -859,8 +866,10 @@ class Autopilot:
             if self.hold_circle is None:
                 self.hold_circle = hold_circle(pos, psi, radius, chart, need)
             if self.hold_circle is None:  # from the heading it has, the turn whose sweep and course keep clear
-                return keep_clear_heading(pos, psi, chart, self.cfg.mission.homing_turn_radius_m,
-                                          self.cfg.mission.wait_lookahead_m, safety), self.hold_depth
+                psi_c = keep_clear_heading(pos, psi, chart, self.cfg.mission.homing_turn_radius_m,
+                                           self.cfg.mission.wait_lookahead_m, safety)
+                self._clear_search = (t, psi_c)
+                return psi_c, self.hold_depth
             events.append(f"hold: circling {radius:.0f} m to {'starboard' if self.hold_circle.clockwise else 'port'}"
                           f"{where}")
         c = self.hold_circle
@@ -871,12 +880,26 @@ class Autopilot:
         """SURFACE's course while it rises: the one it was entered on while the turn onto it and the course ahead
         (autopilot.toml wait_lookahead_m) keep the homing safety radius from the chart and the platform, else the
         least turn from the heading it has that does, held from then on (guidance.hold.keep_course), turned as
-        homing turns."""
+        homing turns. Checked every MIS_CLEAR_S (_clear_found), the course held in between."""
         self.steering.heading_ref_rate_max = self.mission.homing_rate_max()
+        if (found := self._clear_found(t)) is not None:
+            return found
         m = self.cfg.mission
         self.hold_psi = keep_course(pos, psi, course, (*self.mission.obstacles, *self._platform_keepout(t)),
                                     m.homing_turn_radius_m, m.wait_lookahead_m, self.mission.s.safety_radius_m)
+        self._clear_search = (t, self.hold_psi)
         return self.hold_psi
+
+    def _clear_found(self, t: float) -> float | None:
+        """The heading the last search of the chart gave (HOLD's keep-clear heading while no circle is clear,
+        SURFACE's course) while it is less than MIS_CLEAR_S old, else None: search again. A search checks up to
+        25 turns against the chart (guidance.hold.keep_clear_heading, 9 ms on a slow host); asked every tick, it
+        made the real-time loop 22 ticks late after arming in HOLD 17 m from the default start, where no circle is
+        clear (tests/test_gcs_mavproxy.py)."""
+        s = self._clear_search
+        if s is None or not 0.0 <= t - s[0] < self.cfg.mission.clear_recheck_s:
+            return None
+        return s[1]
 
     def _neutral(self) -> tuple[float, float, float, float, float]:
         return (0.0, 0.0, 0.0, 0.0, 0.0)

@@ -41,7 +41,7 @@ class RouteSettings:
     los: LosParams
     replan_s: float = 10.0  # MIS_REPLAN_S
     clear_lookahead_m: float = 40.0  # [mission] wait_lookahead_m: the course kept clear while there is no way round
-    recheck_s: float = 1.0  # the straight line is checked this often while it is flown
+    recheck_s: float = 1.0  # MIS_CLEAR_S: the straight line is checked this often while it is flown
 
 
 class RouteStep(NamedTuple):

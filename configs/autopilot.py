@@ -51,6 +51,7 @@ class MissionConfig:
     homing_heading_ref_rate_max_rad_s: float = 0.0  # 0: control.toml's heading rate limit
     homing_replan_shift_m: float = 0.0  # 0: never replan homing
     loiter_radius_m: float = 40.0  # HOLD's circle, and a loiter item's without a radius
+    clear_recheck_s: float = 1.0  # HOLD's circle and keep-clear heading, SURFACE's course: searched this often
     max_approaches: int = 1  # approaches to the entrance before the last one is flown whatever it predicts
     abort_check_distance_m: float = 0.0  # the nose this close to the entrance plane: the funnel is checked ...
     abort_commit_distance_m: float = 0.0  # ... until this close (then committed)
@@ -232,6 +233,7 @@ def _mission(ms: Table, path: Path) -> MissionConfig:
         homing_heading_ref_rate_max_rad_s=math.radians(ms.number("homing_heading_ref_rate_max_deg_s", 0.0, 90.0)),
         homing_replan_shift_m=ms.number("homing_replan_shift_m", 0.0, 1000.0),
         loiter_radius_m=ms.number("loiter_radius_m", 10.0, 1000.0),
+        clear_recheck_s=ms.number("clear_recheck_s", 0.0, 60.0, 1.0),
         max_approaches=ms.integer("max_approaches", 1, 20),
         abort_check_distance_m=ms.number("abort_check_distance_m", 0.0, 200.0),
         abort_commit_distance_m=ms.number("abort_commit_distance_m", 0.0, 200.0),

@@ -64,6 +64,7 @@ _TABLE: tuple[tuple[str, str, str], ...] = (
     ("MIS_HOME_RATE", "autopilot", "mission.homing_heading_ref_rate_max_deg_s"),
     ("MIS_HOME_SHIFT", "autopilot", "mission.homing_replan_shift_m"),
     ("MIS_LOITER_R", "autopilot", "mission.loiter_radius_m"),
+    ("MIS_CLEAR_S", "autopilot", "mission.clear_recheck_s"),
     ("MIS_APPROACHES", "autopilot", "mission.max_approaches"),
     ("MIS_ABORT_DIST", "autopilot", "mission.abort_check_distance_m"),
     ("MIS_COMMIT_DIST", "autopilot", "mission.abort_commit_distance_m"),

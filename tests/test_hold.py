@@ -53,13 +53,25 @@ def test_orbit_heading_runs_along_the_circle_and_turns_in_from_outside(clockwise
 
 
 @pytest.mark.slow
-def test_a_hold_taken_heading_for_an_obstacle_turns_away_then_circles_clear_of_the_chart():
+def test_a_hold_taken_heading_for_an_obstacle_turns_away_then_circles_clear_of_the_chart(monkeypatch):
     """The default scenario, HOLD at 10 s: the vehicle (1.4 m/s, heading 52 deg) has obstacle 0 (r 30 m) 34 m
     ahead, and both tangent circles reach into it. HOLD's old straight course touched it at 34 s; now the
-    vehicle turns away on its course until a circle is clear (by 20 m) and circles it at the hold's depth."""
+    vehicle turns away on its course until a circle is clear (by 20 m) and circles it at the hold's depth. It
+    searches the chart for that turn every MIS_CLEAR_S, not every tick (a search is up to 25 turns checked)."""
+    import autopilot.core
     from autopilot.core import Mode
+    from configs.autopilot import load_autopilot
     from configs.scenario import DEFAULT_SCENARIO, load_scenario
     from harness.inproc import run_scenario
+
+    searches: list[float] = []
+    search = autopilot.core.keep_clear_heading
+
+    def counted(*args, **kwargs):
+        searches.append(0.0)
+        return search(*args, **kwargs)
+
+    monkeypatch.setattr(autopilot.core, "keep_clear_heading", counted)
 
     sc = load_scenario(DEFAULT_SCENARIO)
     sc = replace(sc, run=replace(sc.run, time_limit_s=400.0), judge=replace(sc.judge, time_limit_s=400.0))
@@ -83,9 +95,13 @@ def test_a_hold_taken_heading_for_an_obstacle_turns_away_then_circles_clear_of_t
     assert circles and all(c is circles[0] for c in circles)  # one circle, chosen once
     chosen_at = t[next(i for i, c in enumerate(seen["circle"]) if c is not None)]
     assert 20.0 < chosen_at < 150.0, chosen_at  # not at once (both sides blocked), but soon after turning away
-    # the turn away (guidance.hold.keep_clear_heading): 13.6 m measured; 7.7 m with the quarter turn of
-    # Mission.clear_course (a 90 deg turn at 1.4 m/s advances ~20 m), 2.4 m at control.toml's 3 deg/s
+    # the turn away (guidance.hold.keep_clear_heading): 13.9 m measured (13.6 searched every tick); 7.7 m with the
+    # quarter turn of Mission.clear_course (a 90 deg turn at 1.4 m/s advances ~20 m), 2.4 m at control.toml's 3 deg/s
     assert clearance[t < chosen_at].min() > 5.0, clearance[t < chosen_at].min()
+    # searched once a MIS_CLEAR_S (1 s) while no circle was clear: 50 searches in the 50.5 s to the circle, not
+    # one a tick (2525); each took up to 9 ms, which made the real-time loop late
+    recheck_s = load_autopilot().mission.clear_recheck_s
+    assert 0.5 * (chosen_at - 10.0) / recheck_s < len(searches) <= (chosen_at - 10.0) / recheck_s + 2, len(searches)
     # on the circle: the homing safety radius and more (the disc was chosen 20 m clear)
     assert clearance[t >= chosen_at].min() > 15.0, clearance[t >= chosen_at].min()
     settled = t > chosen_at + 90.0
