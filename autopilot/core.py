@@ -736,7 +736,7 @@ class Autopilot:
                                          self.mission.planner, events, stage)
         if routed.kind == "failed":
             self._guided_give_up(psi, depth_d, f"no way round the chart to the point ({routed.reason})", events)
-            psi_c, _ = self._circle(t, pos, psi, depth_d, events, about=self._guided_about)
+            psi_c, _ = self._circle(t, pos, psi, depth_d, events)  # HOLD's, through where it is: no way to the point
             return psi_c, depth_d, self.cfg.mission.cruise_rpm
         if routed.kind != "direct":  # along the route, or clear of the chart (being planned, or none yet)
             self.steering.heading_ref_rate_max = self.mission.homing_rate_max()  # turned as homing turns

@@ -48,11 +48,20 @@ def steady_gain(model: DesignModel, speed_m_s: float) -> float:
     return float(w - speed_m_s * theta)
 
 
-def reversal_speed(model: DesignModel) -> float:
-    """The control reversal speed (m/s): where steady_gain changes sign, between the tabulated speeds."""
-    g = np.array([steady_gain(model, u) for u in _GRID_M_S])
+def _gain_table(model: DesignModel) -> np.ndarray:
+    """steady_gain at each of the tabulated speeds."""
+    return np.array([steady_gain(model, u) for u in _GRID_M_S])
+
+
+def _sign_change(g: np.ndarray) -> float:
+    """Where the tabulated gain g changes sign (m/s), interpolated between the tabulated speeds."""
     k = int(np.nonzero(np.sign(g[1:]) != np.sign(g[:-1]))[0][0])
     return float(_GRID_M_S[k] - g[k] * (_GRID_M_S[k + 1] - _GRID_M_S[k]) / (g[k + 1] - g[k]))
+
+
+def reversal_speed(model: DesignModel) -> float:
+    """The control reversal speed (m/s): where steady_gain changes sign, between the tabulated speeds."""
+    return _sign_change(_gain_table(model))
 
 
 @dataclass(frozen=True)
@@ -69,8 +78,8 @@ class SlowDepth:
         self.cfg = cfg
         self.model = DesignModel(vehicle, Subsystem.DEPTH)
         self.fin_max_rad = vehicle.fin_max_rad
-        self._gain = np.array([steady_gain(self.model, u) for u in _GRID_M_S])
-        below = _GRID_M_S < reversal_speed(self.model)
+        self._gain = _gain_table(self.model)
+        below = _GRID_M_S < _sign_change(self._gain)
         strong = np.abs(self._gain) >= cfg.authority_share * float(np.abs(self._gain[below]).max())
         band = _GRID_M_S[strong & below]
         self.min_speed_m_s, self.max_speed_m_s = float(band.min()), float(band.max())
